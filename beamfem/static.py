@@ -84,18 +84,74 @@ class StaticProblem:
                       self.scale, self.settings, self.length)
 
 
-def solve_static(problem, steps=10, max_cuts=10, on_step=None, predictor="none"):
+def compiled_path_reason(problem, predictor="none"):
+    """Why ``problem`` cannot take the compiled dense path (``beamfem._dense_newton``), or None.
+
+    The compiled path covers: a plain ``StaticProblem`` on a plain ``BeamModel`` (HSR elements
+    only), dead ``PointLoad`` forces/moments, Dirichlet supports, no ``extra`` force terms,
+    fewer than ``linsolve.SMALL_N`` DOFs (where the linear solver is a dense LU anyway), a
+    non-symmetric solver whose chain starts with the dense LU ("auto" or "dense"), no predictor.
+    """
+    from beamfem.linsolve import SMALL_N, CheckedSolver
+    from beamfem.loads import PointLoad
+    from beamfem.model import BeamModel
+    model, solver = problem.model, problem.solver
+    if predictor != "none":
+        return f"predictor {predictor!r}"
+    if problem.extra:
+        return "extra force terms (e.g. crosslinks)"
+    if model.ndof >= SMALL_N:
+        return f"{model.ndof} DOFs >= {SMALL_N}"
+    cls = type(problem)
+    if any(getattr(cls, f) is not getattr(StaticProblem, f) for f in ("evaluate", "internal", "solve_at")):
+        return f"{cls.__name__} overrides the residual/tangent"
+    mcls = type(model)
+    if any(getattr(mcls, f) is not getattr(BeamModel, f) for f in ("evaluate", "apply_increment")):
+        return f"{mcls.__name__} overrides evaluate/apply_increment"
+    if not all(type(ld) is PointLoad for ld in problem.loads):
+        return "loads other than PointLoad"
+    if type(problem.settings) is not NewtonSettings:
+        return "custom Newton settings class"
+    if not isinstance(solver, CheckedSolver) or solver.symmetric:
+        return "linear solver is not a non-symmetric CheckedSolver"
+    chain = solver.small_chain if solver.small_chain is not None else solver.chain
+    if chain[0] != "dense":
+        return f"linear solver chain {chain} does not start with the dense LU"
+    return None
+
+
+def _compiled_arrays(problem, predictor, compiled):
+    if compiled is False or compiled == "never":
+        return None
+    if compiled not in (True, "auto"):
+        raise ValueError(f"compiled must be 'auto', True or False, got {compiled!r}")
+    why = compiled_path_reason(problem, predictor)
+    if why is not None:
+        if compiled is True:
+            raise ValueError(f"compiled path requested but not applicable: {why}")
+        return None
+    from beamfem._dense_newton import DenseArrays
+    return DenseArrays(problem)
+
+
+def solve_static(problem, steps=10, max_cuts=10, on_step=None, predictor="none", compiled="auto"):
     """Ramp the load factor to 1 in ``steps`` equal steps; ``on_step(k, factor, iterations)`` after each.
 
     predictor: "secant" starts each Newton solve from the linear extrapolation of the last two
     converged states in the load factor (rotations extrapolated on SO(3)); "none" from the last
     converged state (the default: on the EA/EI = 1e8 elastica benchmark the secant predictor
-    saved no iterations, 109 vs 105).  Returns a list of dicts ``{load_factor, iterations, substeps}``.
+    saved no iterations, 109 vs 105).
+    compiled: "auto" runs each load step (Newton iterations and cuts) in one numba call
+    (``beamfem._dense_newton``: same equations, same tests, dense storage) when
+    ``compiled_path_reason`` finds nothing against it; True requires it; False never uses it.
+    If its dense solve fails the backward-error check the step is redone here in Python.
+    Returns a list of dicts ``{load_factor, iterations, substeps}``.
     """
     if predictor not in ("secant", "none"):
         raise ValueError(f"predictor must be 'secant' or 'none', got {predictor!r}")
     if steps < 1:
         raise ValueError(f"steps must be >= 1, got {steps}")
+    dense = _compiled_arrays(problem, predictor, compiled)
     model = problem.model
     nominal = 1.0 / steps
     out = []
@@ -103,29 +159,64 @@ def solve_static(problem, steps=10, max_cuts=10, on_step=None, predictor="none")
     history = []  # [(load factor, state)] of the last two converged solutions
     for k in range(1, steps + 1):
         target = k * nominal if k < steps else 1.0
-        dlam, iters, sub, cuts = nominal, 0, 0, 0
-        while lam < target - 1e-14:
-            trial = min(lam + dlam, target)
-            saved = model.state()
-            if predictor == "secant" and len(history) == 2:
-                (l0, s0), (l1, s1) = history
-                model.extrapolate(s0, s1, (trial - l1) / (l1 - l0))
-            try:
-                iters += problem.solve_at(trial)
-            except NewtonFailure as err:
-                model.set_state(saved)
-                cuts += 1
-                if cuts > max_cuts:
-                    raise ConvergenceError(
-                        f"load step {k} of {steps} (load factor {lam:.6g} -> {target:.6g}) did not "
-                        f"converge after {max_cuts} step cuts: {err}") from None
-                dlam *= 0.5
-                continue
-            lam = trial
-            history = (history + [(lam, model.state())])[-2:]
-            sub += 1
-            dlam = min(2.0 * dlam, nominal)
+        iters, sub = 0, 0
+        if dense is not None:
+            lam, iters, sub, ok = _compiled_step(problem, dense, k, steps, lam, target, nominal, max_cuts)
+            if not ok:  # a dense solve failed its check: this and later steps in Python
+                dense = None
+        if lam < target - 1e-14:
+            lam, it_py, sub_py, history = _python_step(problem, k, steps, lam, target, nominal,
+                                                       max_cuts, predictor, history)
+            iters, sub = iters + it_py, sub + sub_py
         out.append({"load_factor": target, "iterations": iters, "substeps": sub})
         if on_step is not None:
             on_step(k, target, iters)
     return out
+
+
+def _compiled_step(problem, dense, k, steps, lam, target, nominal, max_cuts):
+    """One nominal step in ``_dense_newton.step_dense``: (lambda, iterations, substeps, ok)."""
+    from beamfem import _dense_newton as dn
+    model = problem.model
+    saved = model.state()
+    try:
+        info = dense.step(model, lam, target, nominal, max_cuts)
+    except np.linalg.LinAlgError:  # exactly singular dense matrix: let the Python path decide
+        model.set_state(saved)
+        return lam, 0, 0, False
+    status, lam_new = int(info[0]), float(info[1])
+    if status == dn.STEP_FAILED:
+        problem.factor = float(info[5])
+        raise ConvergenceError(
+            f"load step {k} of {steps} (load factor {lam_new:.6g} -> {target:.6g}) did not "
+            f"converge after {max_cuts} step cuts: {dn.failure_message(info, problem.settings.max_iter)}")
+    problem.factor = lam_new
+    return lam_new, int(info[2]), int(info[3]), status == dn.CONVERGED
+
+
+def _python_step(problem, k, steps, lam, target, nominal, max_cuts, predictor, history):
+    """One nominal step with ``newton.newton``: (lambda, iterations, substeps, history)."""
+    model = problem.model
+    dlam, iters, sub, cuts = nominal, 0, 0, 0
+    while lam < target - 1e-14:
+        trial = min(lam + dlam, target)
+        saved = model.state()
+        if predictor == "secant" and len(history) == 2:
+            (l0, s0), (l1, s1) = history
+            model.extrapolate(s0, s1, (trial - l1) / (l1 - l0))
+        try:
+            iters += problem.solve_at(trial)
+        except NewtonFailure as err:
+            model.set_state(saved)
+            cuts += 1
+            if cuts > max_cuts:
+                raise ConvergenceError(
+                    f"load step {k} of {steps} (load factor {lam:.6g} -> {target:.6g}) did not "
+                    f"converge after {max_cuts} step cuts: {err}") from None
+            dlam *= 0.5
+            continue
+        lam = trial
+        history = (history + [(lam, model.state())])[-2:]
+        sub += 1
+        dlam = min(2.0 * dlam, nominal)
+    return lam, iters, sub, history

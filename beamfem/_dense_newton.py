@@ -1,0 +1,299 @@
+"""Compiled (numba) Newton + load stepping for small HSR-only structures, dense storage.
+
+Why: for a 4-element cantilever (57 DOFs) one Newton iteration of the Python path
+(``static.StaticProblem`` + ``newton.newton``) spends most of its time outside the element
+kernels: load-vector rebuilds, CSR assembly, Dirichlet masks, the checked scipy LU, the
+increment update (``docs/benchmarks.md``, issue 2).  Here one nominal load step (its Newton
+iterations and step cuts) runs in one compiled call.
+
+It computes exactly what the Python path computes, in the same order of operations:
+
+* residual ``R(u; lambda) = f_int(u) - lambda f_ext(u)`` (pN, pN um), element residuals from
+  ``_hsr_kernels.residual`` added element by element into a dense vector; fixed DOFs zeroed;
+* tangent ``K = sum_e K_e - lambda dF_ext/du`` (dense, pN/um, pN, pN um), element blocks from
+  ``_hsr_kernels.tangent``, the load stiffness of a dead moment inside an element from
+  ``_hsr_kernels.moment_load_tangent``; Dirichlet rows and columns replaced by
+  ``max_i |K_ii|`` times the identity (``assembly.apply_dirichlet``);
+* ``du = K^{-1} (-R)`` by LAPACK gesv (``np.linalg.solve``), checked as ``linsolve.CheckedSolver``
+  does: normwise backward error ``||K du + R||_inf / (||K||_inf ||du||_inf + ||R||_inf)`` below
+  ``check_tol``; a failed check returns ``LINEAR_FAILED`` and the caller redoes the step on the
+  Python path (whose solver falls back to SuperLU);
+* update ``r += du_r``, ``t += du_t`` on boundary nodes, ``q <- exp(du_theta) q`` renormalised on
+  every node (``model._apply_increment``);
+* convergence as ``newton.newton``: ``||R||_2 <= tol_res * scale`` and ``||du||_inf <= tol_inc``
+  (um / rad), the round-off stall acceptance ``||du||_inf <= tol_stall * length`` with
+  ``||R|| <= stall_factor * tol_res * scale``, divergence ``||R|| > diverge_factor max(R_0, target)``,
+  non-finite numbers, ``max_iter``;
+* step cutting as ``static.solve_static``: a failed increment is halved (state restored) up to
+  ``max_cuts`` times and doubles back after each success, capped at the nominal increment.
+
+Dead point forces enter as precomputed vectors ``H^T F`` (no load stiffness); moments are
+re-evaluated at the current triads each time.
+"""
+import numpy as np
+from numba import njit
+
+from beamfem import _rotations as rot
+from beamfem.elements import _hsr_kernels as kern
+
+# status codes of newton_dense / step_dense (index 0 of the info array)
+CONVERGED = 0
+NONFINITE_RESIDUAL = 1
+DIVERGED = 2
+MAX_ITER = 3
+NONFINITE_INCREMENT = 4  # (reported by the Python path only; here a failed solve check)
+LINEAR_FAILED = 5  # backward-error check failed: the caller falls back to the Python path
+STEP_FAILED = 6  # step_dense: more than max_cuts cuts
+
+# layout of the float settings vector (``settings_vector``)
+S_TOL_RES, S_TOL_INC, S_MAX_ITER, S_DIVERGE, S_TOL_STALL, S_STALL, S_REUSE, S_REFRESH, \
+    S_SCALE, S_LENGTH, S_CHECK = range(11)
+
+
+def settings_vector(settings, scale, length, check_tol):
+    """Newton settings (``newton.NewtonSettings``), force scale (pN), length (um), check_tol as floats."""
+    return np.array([settings.tol_res, settings.tol_inc, settings.max_iter, settings.diverge_factor,
+                     settings.tol_stall, settings.stall_factor, float(settings.reuse_tangent),
+                     settings.refresh_ratio, max(float(scale), 1e-300), length, check_tol])
+
+
+@njit(cache=True)
+def residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
+                   f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, factor, fixed):
+    """R = f_int - factor f_ext (ndof,), zero at fixed DOFs (pN, pN um).
+
+    f_dofs (nf, 12), f_vec (nf, 12): DOFs and work-conjugate vectors H^T F of the point forces;
+    m_nodes (nm, 3), m_dofs (nm, 9), m_xi (nm,), m_mom (nm, 3): the point moments.
+    """
+    ndof = fixed.shape[0]
+    fi = np.zeros(ndof)
+    for e in range(el_nodes.shape[0]):
+        x, q1, q2, q3 = kern.gather(node_r, node_t, node_q, el_nodes[e])
+        re = kern.residual(x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])
+        for i in range(kern.NDOF):
+            fi[el_dofs[e, i]] += re[i]
+    fe = np.zeros(ndof)
+    for k in range(f_dofs.shape[0]):
+        for i in range(12):
+            fe[f_dofs[k, i]] += factor * f_vec[k, i]
+    for k in range(m_dofs.shape[0]):
+        mk = factor * m_mom[k]
+        nd = m_nodes[k]
+        v = kern.moment_load(node_q[nd[0]], node_q[nd[1]], node_q[nd[2]], m_xi[k], mk)
+        for i in range(9):
+            fe[m_dofs[k, i]] += v[i]
+    R = fi - fe
+    for i in range(ndof):
+        if fixed[i]:
+            R[i] = 0.0
+    return R
+
+
+@njit(cache=True)
+def tangent_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
+                  m_nodes, m_dofs, m_xi, m_mom, factor, fixed):
+    """Dense K = K_int - factor dF_ext/du with Dirichlet rows/columns -> max|K_ii| I."""
+    ndof = fixed.shape[0]
+    K = np.zeros((ndof, ndof))
+    for e in range(el_nodes.shape[0]):
+        x, q1, q2, q3 = kern.gather(node_r, node_t, node_q, el_nodes[e])
+        ke = kern.tangent(x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])
+        d = el_dofs[e]
+        for i in range(kern.NDOF):
+            for j in range(kern.NDOF):
+                K[d[i], d[j]] += ke[i, j]
+    for k in range(m_dofs.shape[0]):
+        if abs(abs(m_xi[k]) - 1.0) > 1e-14:  # at a node the moment has no load stiffness
+            nd = m_nodes[k]
+            kl = kern.moment_load_tangent(node_q[nd[0]], node_q[nd[1]], node_q[nd[2]], m_xi[k],
+                                          factor * m_mom[k])
+            d = m_dofs[k]
+            for i in range(9):
+                for j in range(9):
+                    K[d[i], d[j]] += -kl[i, j]
+    scale = 0.0
+    for i in range(ndof):
+        scale = max(scale, abs(K[i, i]))
+    if scale == 0.0:
+        scale = 1.0
+    for i in range(ndof):
+        if fixed[i]:
+            K[i, :] = 0.0
+            K[:, i] = 0.0
+    for i in range(ndof):
+        if fixed[i]:
+            K[i, i] = scale
+    return K
+
+
+@njit(cache=True)
+def apply_increment_dense(node_r, node_t, node_q, node_boundary, node_dof, du):
+    """r += du_r, t += du_t (boundary nodes); q <- exp(du_theta) q, renormalised (all nodes)."""
+    th = np.empty(3)
+    for n in range(node_q.shape[0]):
+        d = node_dof[n]
+        if node_boundary[n]:
+            for c in range(3):
+                node_r[n, c] += du[d + c]
+                node_t[n, c] += du[d + 6 + c]
+                th[c] = du[d + 3 + c]
+        else:
+            for c in range(3):
+                th[c] = du[d + c]
+        q = rot.quat_mul(rot.quat_from_rotvec(th), node_q[n])
+        node_q[n] = q / np.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+
+
+@njit(cache=True)
+def _checked_solve(K, R, check_tol):
+    """du = K^{-1} (-R) and whether its normwise backward error is <= check_tol."""
+    b = -R
+    du = np.linalg.solve(K, b)
+    normK = 0.0
+    for i in range(K.shape[0]):
+        normK = max(normK, np.abs(K[i]).sum())
+    res = np.abs(K @ du - b).max()
+    den = normK * np.abs(du).max() + np.abs(b).max()
+    rel = res / den if den > 0 else res
+    return du, np.isfinite(rel) and rel <= check_tol
+
+
+@njit(cache=True)
+def newton_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs, l, jf, jm,
+                 g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, factor, sv):
+    """Newton at load factor ``factor`` from the current state (updated in place).
+
+    Returns (status, iterations, last ||R||, target, last ||du||_inf); the same tests, in the
+    same order, as ``newton.newton``.
+    """
+    tol_res, tol_inc, max_iter = sv[S_TOL_RES], sv[S_TOL_INC], int(sv[S_MAX_ITER])
+    scale, length = sv[S_SCALE], sv[S_LENGTH]
+    target = tol_res * scale
+    reuse = sv[S_REUSE] != 0.0
+    R = residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
+                       f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
+    inc = np.inf
+    r0 = -1.0  # unset
+    refresh = True
+    K = np.zeros((0, 0))
+    it = 0
+    rn = 0.0
+    for it in range(max_iter + 1):
+        rn = np.sqrt(np.dot(R, R))
+        if not np.isfinite(rn):
+            return NONFINITE_RESIDUAL, it, rn, target, inc
+        if rn <= target and (it == 0 or inc <= tol_inc):
+            break
+        if inc <= sv[S_TOL_STALL] * length and rn <= sv[S_STALL] * target:
+            break  # increment at round-off level: no further iteration can move the state
+        if r0 < 0.0:
+            r0 = rn
+        if rn > sv[S_DIVERGE] * max(r0, target):
+            return DIVERGED, it, rn, target, inc
+        if it == max_iter:
+            return MAX_ITER, it, rn, target, inc
+        if refresh:
+            K = tangent_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
+                              m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
+        du, ok = _checked_solve(K, R, sv[S_CHECK])
+        if not ok:  # includes a non-finite du (the Python path's solver would fall back)
+            return LINEAR_FAILED, it, rn, target, inc
+        apply_increment_dense(node_r, node_t, node_q, node_boundary, node_dof, du)
+        inc = np.abs(du).max()
+        R = residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
+                           f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
+        refresh = (not reuse) or np.sqrt(np.dot(R, R)) > sv[S_REFRESH] * rn
+    return CONVERGED, it, rn, target, inc
+
+
+@njit(cache=True)
+def step_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs, l, jf, jm,
+               g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, sv,
+               lam, target, nominal, max_cuts):
+    """One nominal load step: lambda from ``lam`` to ``target`` with halving on failure.
+
+    Returns info (11,) = [status, lambda reached, iterations, substeps, cuts, last failed trial
+    factor, its Newton status, last ||R||, tolerance, last ||du||, iteration]; status CONVERGED, STEP_FAILED
+    (state restored to the last converged sub-step) or LINEAR_FAILED (state restored, lambda at
+    the last converged sub-step: redo the rest on the Python path).
+    """
+    info = np.zeros(11)
+    dlam = nominal
+    iters, sub, cuts = 0, 0, 0
+    sr, st, sq = node_r.copy(), node_t.copy(), node_q.copy()
+    while lam < target - 1e-14:
+        trial = min(lam + dlam, target)
+        sr[:] = node_r
+        st[:] = node_t
+        sq[:] = node_q
+        status, it, rn, tol, inc = newton_dense(node_r, node_t, node_q, node_boundary, node_dof,
+                                                el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
+                                                f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed,
+                                                trial, sv)
+        if status != CONVERGED:
+            node_r[:] = sr
+            node_t[:] = st
+            node_q[:] = sq
+            info[5], info[6], info[7], info[8], info[9], info[10] = trial, status, rn, tol, inc, it
+            if status == LINEAR_FAILED:
+                info[0], info[1], info[2], info[3], info[4] = LINEAR_FAILED, lam, iters, sub, cuts
+                return info
+            cuts += 1
+            if cuts > max_cuts:
+                info[0], info[1], info[2], info[3], info[4] = STEP_FAILED, lam, iters, sub, cuts
+                return info
+            dlam *= 0.5
+            continue
+        iters += it
+        lam = trial
+        sub += 1
+        dlam = min(2.0 * dlam, nominal)
+    info[0], info[1], info[2], info[3], info[4] = CONVERGED, lam, iters, sub, cuts
+    return info
+
+
+# ------------------------------------------------------------------ Python side: packing, messages
+
+class DenseArrays:
+    """The arrays ``step_dense`` needs, built once per problem (views of the model's state)."""
+
+    def __init__(self, problem):
+        from beamfem.loads import _position_dofs, _rotation_dofs, shape_matrix
+        m = problem.model
+        el = m.elements
+        f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom = [], [], [], [], [], []
+        for ld in problem.loads:
+            if np.any(ld.force):
+                f_dofs.append(_position_dofs(m, ld.element))
+                f_vec.append(shape_matrix(m, ld.element, ld.xi).T @ ld.force)
+            if np.any(ld.moment):
+                m_nodes.append(el.nodes[ld.element])
+                m_dofs.append(_rotation_dofs(m, ld.element))
+                m_xi.append(ld.xi)
+                m_mom.append(np.asarray(ld.moment, float))
+        i64 = np.int64
+        self.loads = (np.array(f_dofs, i64).reshape(-1, 12), np.array(f_vec, float).reshape(-1, 12),
+                      np.array(m_nodes, i64).reshape(-1, 3), np.array(m_dofs, i64).reshape(-1, 9),
+                      np.array(m_xi, float).reshape(-1), np.array(m_mom, float).reshape(-1, 3))
+        self.elements = (el.nodes, el.dofs, el.l, el.jf, el.jm, el.g0, el.k0, el.cf, el.cm)
+        self.fixed = np.ascontiguousarray(problem.fixed, bool)
+        self.node_boundary = np.ascontiguousarray(m.node_boundary, bool)
+        self.node_dof = np.ascontiguousarray(m.node_dof, i64)
+        self.sv = settings_vector(problem.settings, problem.scale, problem.length, problem.solver.check_tol)
+
+    def step(self, model, lam, target, nominal, max_cuts):
+        """``step_dense`` on the model's state arrays (updated in place); returns its info."""
+        return step_dense(model.node_r, model.node_t, model.node_q, self.node_boundary, self.node_dof,
+                          *self.elements, *self.loads, self.fixed, self.sv,
+                          float(lam), float(target), float(nominal), int(max_cuts))
+
+
+def failure_message(info, max_iter):
+    """The ``NewtonFailure`` text ``newton.newton`` would give for a failed Newton status."""
+    status, rn, tol, inc, it = int(info[6]), info[7], info[8], info[9], int(info[10])
+    if status == NONFINITE_RESIDUAL:
+        return f"non-finite residual at iteration {it}"
+    if status == DIVERGED:
+        return f"residual diverged to {rn:.3g} at iteration {it}"
+    return (f"no convergence in {max_iter} iterations (residual {rn:.3e}, tolerance {tol:.3e}, "
+            f"last increment {inc:.3e})")
