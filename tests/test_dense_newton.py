@@ -1,0 +1,178 @@
+"""The compiled dense Newton path (``beamfem._dense_newton``) against the Python path.
+
+Both paths solve the same equations with the same tests in the same order, so positions,
+tangents, rotations and Newton iteration counts must agree (to 1e-10 here; bitwise in practice).
+Also: which problems take the compiled path (small, HSR only, point loads, Dirichlet supports,
+no extra force terms, a dense-LU solver) and that `netforce beam` uses it.
+"""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from beamfem import static
+from beamfem.elements.linker import Crosslinks, default_stiffness
+from beamfem.linsolve import make_solver
+from beamfem.loads import PointLoad, support_mask
+from beamfem.model import BeamModel, Stiffness
+from beamfem.static import StaticProblem, compiled_path_reason, solve_static
+from pipelines.beam_problem import build_problem
+from pipelines.config import load_yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+SECTION = Stiffness.from_material(1e8, 1e8 / 2.6, 1.0, 1e-8, 1e-8, 2e-8)
+
+
+def _from_config(name):
+    cfg = load_yaml(ROOT / "configs" / "beam" / name)
+    model, loads, supports, steps, _, settings, _ = build_problem(cfg)
+    return model, loads, support_mask(model, supports), steps, settings
+
+
+def _solve_both(make, steps):
+    """(Python-path model, its step records, compiled-path model, its records) from ``make()``."""
+    out = []
+    for compiled in (False, True):
+        model, loads, fixed, settings = make()
+        p = StaticProblem(model, loads, fixed, solver=make_solver(), settings=settings)
+        assert compiled_path_reason(p) is None
+        out += [model, solve_static(p, steps, compiled=compiled), p]
+    return out
+
+
+def _assert_same(make, steps, tol=1e-10):
+    m0, r0, p0, m1, r1, p1 = _solve_both(make, steps)
+    assert [r["iterations"] for r in r1] == [r["iterations"] for r in r0]
+    assert [r["substeps"] for r in r1] == [r["substeps"] for r in r0]
+    b = m0.node_boundary
+    scale = 1.0 + np.abs(m0.node_r[b]).max()
+    assert np.abs(m1.node_r[b] - m0.node_r[b]).max() <= tol * scale
+    assert np.abs(m1.node_t[b] - m0.node_t[b]).max() <= tol
+    # q and -q are the same rotation, but both paths produce the same sign
+    assert np.abs(m1.node_q - m0.node_q).max() <= tol
+    assert p1.factor == p0.factor and abs(p0.factor - 1.0) < 1e-12
+    # reactions: the residual's round-off floor is ~eps * EA (the force terms cancel), so a state
+    # differing in the last bit moves them by that much
+    floor = 10 * np.finfo(float).eps * m0.elements.cf.max()
+    np.testing.assert_allclose(p1.reactions(), p0.reactions(), rtol=0,
+                               atol=1e-9 * np.abs(p0.reactions()).max() + floor)
+    return m0, r0
+
+
+def test_elastica_cantilever_matches_python_path():
+    def make():
+        m, loads, fixed, steps, settings = _from_config("elastica_cantilever.yaml")
+        return m, loads, fixed, settings
+    m, rec = _assert_same(make, 10)
+    tip = m.node_r[m.elements.nodes[-1, 1]]
+    np.testing.assert_allclose(tip[:2], [0.445004, 0.810609], atol=1e-4)  # the config's exact tip
+    assert sum(r["iterations"] for r in rec) > 10  # really nonlinear
+
+
+def test_circle_rollup_matches_python_path():
+    def make():
+        m, loads, fixed, steps, settings = _from_config("circle_rollup.yaml")
+        return m, loads, fixed, settings
+    m, _ = _assert_same(make, 10)
+    tip = m.node_r[m.elements.nodes[-1, 1]]
+    assert np.linalg.norm(tip) < 1e-3  # rolled up into a full circle: the tip is back at the clamp
+
+
+def test_propped_cantilever_pinned_support_interior_force_and_moment():
+    """Clamp at s = 0, pin at s = 1; force and moment inside an element (moment load stiffness)."""
+    def make():
+        m = BeamModel.from_polylines([np.array([[0.0, 0, 0], [1.0, 0, 0]])], 4, SECTION)
+        loads = [PointLoad.at(m, 0, 0.4, force=[0, 30.0, 5.0], moment=[0.5, 0.0, 2.0])]
+        assert abs(abs(loads[0].xi) - 1) > 0.1  # really inside an element
+        fixed = support_mask(m, [(0, 0.0, "clamped"), (0, 1.0, "pinned")])
+        return m, loads, fixed, static.NewtonSettings()
+    _assert_same(make, 4)
+
+
+def test_interior_moment_cantilever_three_dimensional():
+    """Free end, force at the tip and an interior moment with a torsional part: a 3D deformation."""
+    def make():
+        m = BeamModel.from_polylines([np.array([[0.0, 0, 0], [1.0, 0.2, 0]])], 3, SECTION)
+        L = m.filaments[0].length
+        loads = [PointLoad.at(m, 0, 0.55 * L, moment=[1.0, 0.5, 3.0]),
+                 PointLoad.at(m, 0, L, force=[0.0, 0.0, 2.0])]
+        return m, loads, support_mask(m, [(0, 0.0, "clamped")]), static.NewtonSettings()
+    m, _ = _assert_same(make, 5)
+    assert abs(m.node_r[m.elements.nodes[-1, 1], 2]) > 0.1
+
+
+def _cantilever(n=2, solver=None):
+    m = BeamModel.from_polylines([np.array([[0.0, 0, 0], [1.0, 0, 0]])], n, SECTION)
+    return StaticProblem(m, [PointLoad.at(m, 0, 1.0, force=[0, 1.0, 0])],
+                         support_mask(m, [(0, 0.0, "clamped")]), solver=solver or make_solver())
+
+
+def test_selection_falls_back_for_crosslinks_large_and_other_solvers():
+    assert compiled_path_reason(_cantilever()) is None
+    # crosslinked: two filaments and a linker beam as an extra force term
+    m = BeamModel.from_polylines([np.array([[0.0, 0, 0], [1.0, 0, 0]]), np.array([[0.0, 0.1, 0], [1.0, 0.1, 0]])],
+                                 2, SECTION)
+    xl = Crosslinks(m, default_stiffness())
+    xl.add((0, 0.0), (2, 0.0))
+    p = StaticProblem(m, [PointLoad.at(m, 0, 1.0, force=[0, 1e-3, 0])],
+                      support_mask(m, [(0, 0.0, "clamped"), (1, 0.0, "clamped")]), solver=make_solver(), extra=[xl])
+    assert "extra" in compiled_path_reason(p)
+    with pytest.raises(ValueError, match="not applicable"):
+        solve_static(p, 1, compiled=True)
+    big = _cantilever(70)
+    assert big.model.ndof >= 600 and "DOFs" in compiled_path_reason(big)
+    assert "dense" in compiled_path_reason(_cantilever(solver=make_solver("superlu")))
+    assert compiled_path_reason(_cantilever(), predictor="secant") is not None
+
+
+def test_auto_uses_compiled_path_and_falls_back(monkeypatch):
+    """auto: an eligible problem never enters the Python Newton; an ineligible one does."""
+    calls = []
+    orig = static._python_step
+    monkeypatch.setattr(static, "_python_step", lambda *a, **k: calls.append(1) or orig(*a, **k))
+    solve_static(_cantilever(), 3)
+    assert calls == []
+    solve_static(_cantilever(solver=make_solver("superlu")), 3)
+    assert len(calls) == 3
+
+
+def test_failed_dense_check_redoes_step_in_python(monkeypatch):
+    """A dense solve that fails its backward-error check hands the step to the Python path."""
+    p_ref = _cantilever(2)
+    ref = solve_static(p_ref, 3, compiled=False)
+    p = _cantilever(2)
+    from beamfem import _dense_newton as dn
+    orig = dn.DenseArrays.step
+    seen = []
+
+    def step(self, model, lam, target, nominal, max_cuts):
+        if lam > 0.3:  # from the second step on: pretend the check failed
+            self.sv[dn.S_CHECK] = -1.0
+        seen.append(lam)
+        return orig(self, model, lam, target, nominal, max_cuts)
+    monkeypatch.setattr(dn.DenseArrays, "step", step)
+    out = solve_static(p, 3)
+    assert len(seen) == 2  # step 2 fell back, step 3 never tried the compiled path
+    assert [r["iterations"] for r in out] == [r["iterations"] for r in ref]
+    np.testing.assert_allclose(p.model.node_r[p.model.node_boundary], p_ref.model.node_r[p_ref.model.node_boundary],
+                               atol=1e-12)
+
+
+def test_convergence_error_message_from_compiled_path():
+    p = _cantilever(2)
+    p.settings = static.NewtonSettings(max_iter=1)
+    with pytest.raises(static.ConvergenceError, match="did not converge after 2 step cuts: no convergence in 1"):
+        solve_static(p, 1, max_cuts=2)
+
+
+def test_netforce_beam_cli_elastica(tmp_path):
+    from typer.testing import CliRunner
+
+    from cli.main import app
+    out = tmp_path / "out.json"
+    res = CliRunner().invoke(app, ["beam", str(ROOT / "configs/beam/elastica_cantilever.yaml"), "--json", str(out)])
+    assert res.exit_code == 0, res.output
+    steps = json.loads(out.read_text())["steps"]
+    assert len(steps) == 10
+    tip = steps[-1]["probes"][0]["position"]
+    np.testing.assert_allclose(tip[:2], [0.445004, 0.810609], atol=1e-4)
