@@ -295,3 +295,60 @@ def quat_from_rotmat(R):
 def relative_rotvec(qa, qb):
     """Material rotation vector log(R(qa)^T R(qb)), via quaternions."""
     return rotvec_from_quat(quat_mul(quat_conj(qa), qb))
+
+
+# --- all coefficients at once (real arguments; the fast analytic tangents) -------------------
+
+_SER_BUNDLE = 1.0  # x = a^2 below which the bundle uses its series (9 terms for the values, 8 and 7
+#                    for dc and ddc: truncation < 1e-14 relative at x = 1); above it the closed
+#                    forms cancel by at most ~50x (ddc2 at x = 1: 4e-13 relative, vs mpmath)
+_SER_SINC = (1.0, -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362880.0, -1.0 / 39916800.0,
+             1.0 / 6227020800.0, -1.0 / 1307674368000.0, 1.0 / 355687428096000.0)
+_SER_C1 = (0.5, -1.0 / 24.0, 1.0 / 720.0, -1.0 / 40320.0, 1.0 / 3628800.0, -1.0 / 479001600.0,
+           1.0 / 87178291200.0, -1.0 / 20922789888000.0, 1.0 / 6402373705728000.0)
+_SER_C2 = (1.0 / 6.0, -1.0 / 120.0, 1.0 / 5040.0, -1.0 / 362880.0, 1.0 / 39916800.0,
+           -1.0 / 6227020800.0, 1.0 / 1307674368000.0, -1.0 / 355687428096000.0,
+           1.0 / 121645100408832000.0)
+
+
+@njit(cache=True, inline="always")
+def _horner9(c, x):
+    return c[0] + x * (c[1] + x * (c[2] + x * (c[3] + x * (c[4] + x * (c[5] + x * (c[6] + x * (c[7] + x * c[8])))))))
+
+
+@njit(cache=True, inline="always")
+def _dhorner9(c, x):
+    """2 d/dx of the series c (8 terms kept: the 9th coefficient's derivative)."""
+    return 2.0 * (c[1] + x * (2.0 * c[2] + x * (3.0 * c[3] + x * (4.0 * c[4] + x * (5.0 * c[5] + x * (
+        6.0 * c[6] + x * (7.0 * c[7] + x * 8.0 * c[8])))))))
+
+
+@njit(cache=True, inline="always")
+def _ddhorner9(c, x):
+    """4 d^2/dx^2 of the series c."""
+    return 4.0 * (2.0 * c[2] + x * (6.0 * c[3] + x * (12.0 * c[4] + x * (20.0 * c[5] + x * (
+        30.0 * c[6] + x * (42.0 * c[7] + x * 56.0 * c[8]))))))
+
+
+@njit(cache=True)
+def coef_bundle(x):
+    """(sinc, c1, c2, dc1, dc2, ddc1, ddc2) of x = a^2 = psi.psi (float64), one sin/cos.
+
+    sinc = sin a / a, c1 = (1 - cos a)/a^2, c2 = (a - sin a)/a^3 (R = I + sinc S + c1 S^2,
+    T = I + c1 S + c2 S^2); dc = 2 dc/dx (so that d c = dc (psi.dpsi)), ddc = 2 d(dc)/dx.
+    Closed forms: d sinc = c2 - c1, dc1 = (sinc - 2 c1)/x, dc2 = (c1 - 3 c2)/x,
+    ddc1 = (c2 - c1 - 4 dc1)/x, ddc2 = (dc1 - 5 dc2)/x; series below ``_SER_BUNDLE``.
+    The second derivatives are needed by the curvature Hessian (d^2 (T^T psi').M / dpsi^2).
+    """
+    if x < _SER_BUNDLE:
+        return (_horner9(_SER_SINC, x), _horner9(_SER_C1, x), _horner9(_SER_C2, x),
+                _dhorner9(_SER_C1, x), _dhorner9(_SER_C2, x), _ddhorner9(_SER_C1, x),
+                _ddhorner9(_SER_C2, x))
+    a = np.sqrt(x)
+    s = np.sin(a)
+    sinc = s / a
+    c1 = (1.0 - np.cos(a)) / x
+    c2 = (1.0 - sinc) / x
+    dc1 = (sinc - 2.0 * c1) / x
+    dc2 = (c1 - 3.0 * c2) / x
+    return sinc, c1, c2, dc1, dc2, (c2 - c1 - 4.0 * dc1) / x, (dc1 - 5.0 * dc2) / x

@@ -151,3 +151,153 @@ def rel_rotvec(qa, qb):
         f = np.arctan(s) / s
     c = 2.0 * f / w
     return (c * x, c * y, c * z)
+
+
+# --- 3x3 matrices as row-major 9-tuples (stack-allocated, for the analytic tangents) ----------
+# m = (m00, m01, m02, m10, m11, m12, m20, m21, m22); every helper works for float64 tuples.
+
+@njit(cache=True, inline="always")
+def m_skew(v):
+    """skew(v): skew(v) u = v x u."""
+    z = 0.0 * v[0]
+    return (z, -v[2], v[1], v[2], z, -v[0], -v[1], v[0], z)
+
+
+@njit(cache=True, inline="always")
+def m_eye(s):
+    """s I."""
+    z = 0.0 * s
+    return (s, z, z, z, s, z, z, z, s)
+
+
+@njit(cache=True, inline="always")
+def m_outer(a, b):
+    """a b^T."""
+    return (a[0] * b[0], a[0] * b[1], a[0] * b[2], a[1] * b[0], a[1] * b[1], a[1] * b[2],
+            a[2] * b[0], a[2] * b[1], a[2] * b[2])
+
+
+@njit(cache=True, inline="always")
+def m_add(A, B):
+    return (A[0] + B[0], A[1] + B[1], A[2] + B[2], A[3] + B[3], A[4] + B[4], A[5] + B[5],
+            A[6] + B[6], A[7] + B[7], A[8] + B[8])
+
+
+@njit(cache=True, inline="always")
+def m_sub(A, B):
+    return (A[0] - B[0], A[1] - B[1], A[2] - B[2], A[3] - B[3], A[4] - B[4], A[5] - B[5],
+            A[6] - B[6], A[7] - B[7], A[8] - B[8])
+
+
+@njit(cache=True, inline="always")
+def m_axpy(s, A, B):
+    """s A + B."""
+    return (s * A[0] + B[0], s * A[1] + B[1], s * A[2] + B[2], s * A[3] + B[3], s * A[4] + B[4],
+            s * A[5] + B[5], s * A[6] + B[6], s * A[7] + B[7], s * A[8] + B[8])
+
+
+@njit(cache=True, inline="always")
+def m_t(A):
+    """A^T."""
+    return (A[0], A[3], A[6], A[1], A[4], A[7], A[2], A[5], A[8])
+
+
+@njit(cache=True, inline="always")
+def m_mul(A, B):
+    """A B."""
+    return (A[0] * B[0] + A[1] * B[3] + A[2] * B[6], A[0] * B[1] + A[1] * B[4] + A[2] * B[7],
+            A[0] * B[2] + A[1] * B[5] + A[2] * B[8],
+            A[3] * B[0] + A[4] * B[3] + A[5] * B[6], A[3] * B[1] + A[4] * B[4] + A[5] * B[7],
+            A[3] * B[2] + A[4] * B[5] + A[5] * B[8],
+            A[6] * B[0] + A[7] * B[3] + A[8] * B[6], A[6] * B[1] + A[7] * B[4] + A[8] * B[7],
+            A[6] * B[2] + A[7] * B[5] + A[8] * B[8])
+
+
+@njit(cache=True, inline="always")
+def m_tmul(A, B):
+    """A^T B."""
+    return m_mul(m_t(A), B)
+
+
+@njit(cache=True, inline="always")
+def m_mult(A, B):
+    """A B^T."""
+    return m_mul(A, m_t(B))
+
+
+@njit(cache=True, inline="always")
+def m_vec(A, v):
+    """A v."""
+    return (A[0] * v[0] + A[1] * v[1] + A[2] * v[2], A[3] * v[0] + A[4] * v[1] + A[5] * v[2],
+            A[6] * v[0] + A[7] * v[1] + A[8] * v[2])
+
+
+@njit(cache=True, inline="always")
+def m_tvec(A, v):
+    """A^T v."""
+    return (A[0] * v[0] + A[3] * v[1] + A[6] * v[2], A[1] * v[0] + A[4] * v[1] + A[7] * v[2],
+            A[2] * v[0] + A[5] * v[1] + A[8] * v[2])
+
+
+@njit(cache=True, inline="always")
+def m_sandwich(A, c):
+    """A diag(c) A^T (symmetric)."""
+    a00 = c[0] * A[0] * A[0] + c[1] * A[1] * A[1] + c[2] * A[2] * A[2]
+    a01 = c[0] * A[0] * A[3] + c[1] * A[1] * A[4] + c[2] * A[2] * A[5]
+    a02 = c[0] * A[0] * A[6] + c[1] * A[1] * A[7] + c[2] * A[2] * A[8]
+    a11 = c[0] * A[3] * A[3] + c[1] * A[4] * A[4] + c[2] * A[5] * A[5]
+    a12 = c[0] * A[3] * A[6] + c[1] * A[4] * A[7] + c[2] * A[5] * A[8]
+    a22 = c[0] * A[6] * A[6] + c[1] * A[7] * A[7] + c[2] * A[8] * A[8]
+    return (a00, a01, a02, a01, a11, a12, a02, a12, a22)
+
+
+@njit(cache=True, inline="always")
+def m_diag_right(A, c):
+    """A diag(c)."""
+    return (A[0] * c[0], A[1] * c[1], A[2] * c[2], A[3] * c[0], A[4] * c[1], A[5] * c[2],
+            A[6] * c[0], A[7] * c[1], A[8] * c[2])
+
+
+@njit(cache=True, inline="always")
+def m_odd_even(psi, a, b):
+    """I + a S + b S^2 with S = skew(psi), S^2 = psi psi^T - (psi.psi) I."""
+    x = dot(psi, psi)
+    d = 1.0 - b * x
+    p0, p1, p2 = psi[0], psi[1], psi[2]
+    return (d + b * p0 * p0, -a * p2 + b * p0 * p1, a * p1 + b * p0 * p2,
+            a * p2 + b * p1 * p0, d + b * p1 * p1, -a * p0 + b * p1 * p2,
+            -a * p1 + b * p2 * p0, a * p0 + b * p2 * p1, d + b * p2 * p2)
+
+
+@njit(cache=True, inline="always")
+def m_odd_even_dir(psi, v, a, b, da, db):
+    """d/dpsi of (v + a psi x v + b psi x (psi x v)) at fixed v, with a, b functions of
+    x = psi.psi and da = 2 da/dx, db = 2 db/dx:
+
+    -a skew(v) - b (skew(psi x v) + skew(psi) skew(v)) + (da psi x v + db psi x (psi x v)) psi^T.
+    With (a, b) = (sinc, c1): dR(psi)v; (c1, c2): dT v; (-c1, c2): d(T^T) v; etc.
+    """
+    pv = cross(psi, v)
+    ppv = cross(psi, pv)
+    # skew(psi) skew(v) = v psi^T - (psi.v) I
+    pdv = dot(psi, v)
+    w = (da * pv[0] + db * ppv[0], da * pv[1] + db * ppv[1], da * pv[2] + db * ppv[2])
+    nb = -b
+    return (nb * (v[0] * psi[0] - pdv) + w[0] * psi[0],
+            a * v[2] + b * pv[2] + nb * v[0] * psi[1] + w[0] * psi[1],
+            -a * v[1] - b * pv[1] + nb * v[0] * psi[2] + w[0] * psi[2],
+            -a * v[2] - b * pv[2] + nb * v[1] * psi[0] + w[1] * psi[0],
+            nb * (v[1] * psi[1] - pdv) + w[1] * psi[1],
+            a * v[0] + b * pv[0] + nb * v[1] * psi[2] + w[1] * psi[2],
+            a * v[1] + b * pv[1] + nb * v[2] * psi[0] + w[2] * psi[0],
+            -a * v[0] - b * pv[0] + nb * v[2] * psi[1] + w[2] * psi[1],
+            nb * (v[2] * psi[2] - pdv) + w[2] * psi[2])
+
+
+@njit(cache=True, inline="always")
+def m_quat(q):
+    """R(q) of a unit quaternion q = (w, x, y, z)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
+            2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x),
+            2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))

@@ -20,19 +20,23 @@ flat local variables ``rho = Lambda_3^T r'``, ``Psi_1``, ``Psi_2``:
 * at a force point, ``dPi/d rho = R F`` and ``dPi/dPsi = T^T ((R F) x rho)`` with ``R = exp(Psi)``;
 * at a moment point, ``dPi/dPsi' = T M`` and ``(dPi/dPsi)_j = Psi'.(dT[e_j] M)``.
 
-The consistent tangent is the complex-step derivative of that residual (exact to round-off, no
-step-size error): column k is ``Im R(x + i h e_k) / h``, with a rotation DOF perturbed
-multiplicatively, ``q <- quat(exp(i h e_k)) q``.  This is exactly the derivative a Newton step with
-multiplicative rotation updates needs (it is not symmetric away from equilibrium).
+The consistent tangent ``tangent`` is that residual's derivative written out by the chain rule
+through the same flat variables (flat 18 x 18 Hessian from 6 x 6 point Hessians, then the linear
+maps above and their derivatives at fixed gradient; see its docstring): ~2.5x the residual's cost.
+``tangent_complex_step`` is the reference it is tested against: the complex-step derivative of the
+residual (exact to round-off, no step-size error), column k ``Im R(x + i h e_k) / h`` with a
+rotation DOF perturbed multiplicatively, ``q <- quat(exp(i h e_k)) q`` (~60x the residual's cost).
+Both are exactly the derivative a Newton step with multiplicative rotation updates needs (not
+symmetric away from equilibrium).
 """
 import numpy as np
 from numba import njit, prange
 
 from beamfem import _vec as V
 from beamfem._vec import axpy, scale
-from beamfem._rotations import (cross3, dot3, mm3, mtv3, mv3, quat_from_rotvec, quat_mul,
-                                relative_rotvec, rotmat_from_quat, rotmat_from_rotvec, tmat,
-                                tmat_dir, tmat_inv)
+from beamfem._rotations import (_c3, coef_bundle, cross3, dot3, mm3, mtv3, mv3, quat_from_rotvec,
+                                quat_mul, relative_rotvec, rotmat_from_quat, rotmat_from_rotvec,
+                                tmat, tmat_dir, tmat_inv)
 
 # quadrature: force terms 3-point Lobatto, moment terms 3-point Gauss (see beamfem/quadrature.py)
 XF = np.array([-1.0, 0.0, 1.0])
@@ -318,8 +322,10 @@ def _left_perturb(qc, q, k, hstep):
 
 
 @njit(cache=True)
-def tangent(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
-    """Consistent element tangent (21, 21) by complex-step differentiation of ``residual``.
+def tangent_complex_step(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
+    """Consistent element tangent (21, 21) by complex-step differentiation of ``residual``: the
+    reference for ``tangent`` (exact to round-off, 21 complex residual evaluations, ~60x the
+    residual's cost).
 
     Column k is Im R(state + i h e_k)/h; position/tangent columns need only the force terms.
     """
@@ -342,6 +348,248 @@ def tangent(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
                 qc[node][j] = qs[node][j]
         for i in range(NDOF):
             K[i, k] = col[i].imag / CS_STEP
+    return K
+
+
+# --- analytic consistent tangent -----------------------------------------------------------------
+# The 21 DOFs in 3-blocks: positions/tangents r1, t1, r2, t2 -> blocks 0, 2, 3, 5; theta_1,
+# theta_2 -> 1, 4; theta_3 -> 6.  In the flat variables z = (y_0..y_3, Psi_1, Psi_2) (y_a =
+# Lambda_3^T x_a) the flat blocks sit at the same block positions 0..5, which lets the flat
+# Hessian be assembled in place in the output array.
+_YB = (0, 2, 3, 5)
+_PB = (1, 4)
+
+
+@njit(cache=True, inline="always")
+def _blk(K, bi, bj):
+    """The 3x3 block (bi, bj) of K as a 9-tuple."""
+    i = 3 * bi
+    j = 3 * bj
+    return (K[i, j], K[i, j + 1], K[i, j + 2], K[i + 1, j], K[i + 1, j + 1], K[i + 1, j + 2],
+            K[i + 2, j], K[i + 2, j + 1], K[i + 2, j + 2])
+
+
+@njit(cache=True, inline="always")
+def _blk_set(K, bi, bj, A):
+    i = 3 * bi
+    j = 3 * bj
+    K[i, j], K[i, j + 1], K[i, j + 2] = A[0], A[1], A[2]
+    K[i + 1, j], K[i + 1, j + 1], K[i + 1, j + 2] = A[3], A[4], A[5]
+    K[i + 2, j], K[i + 2, j + 1], K[i + 2, j + 2] = A[6], A[7], A[8]
+
+
+@njit(cache=True, inline="always")
+def _blk_add(K, bi, bj, s, A):
+    """K[block bi, bj] += s A."""
+    i = 3 * bi
+    j = 3 * bj
+    K[i, j] += s * A[0]
+    K[i, j + 1] += s * A[1]
+    K[i, j + 2] += s * A[2]
+    K[i + 1, j] += s * A[3]
+    K[i + 1, j + 1] += s * A[4]
+    K[i + 1, j + 2] += s * A[5]
+    K[i + 2, j] += s * A[6]
+    K[i + 2, j + 1] += s * A[7]
+    K[i + 2, j + 2] += s * A[8]
+
+
+@njit(cache=True, inline="always")
+def _mul_skew(A, v):
+    """A skew(v) (cheaper than a general product)."""
+    return (A[1] * v[2] - A[2] * v[1], A[2] * v[0] - A[0] * v[2], A[0] * v[1] - A[1] * v[0],
+            A[4] * v[2] - A[5] * v[1], A[5] * v[0] - A[3] * v[2], A[3] * v[1] - A[4] * v[0],
+            A[7] * v[2] - A[8] * v[1], A[8] * v[0] - A[6] * v[2], A[6] * v[1] - A[7] * v[0])
+
+
+@njit(cache=True, inline="always")
+def _skew_mul(v, A):
+    """skew(v) A: column-wise v x A[:, j]."""
+    return (v[1] * A[6] - v[2] * A[3], v[1] * A[7] - v[2] * A[4], v[1] * A[8] - v[2] * A[5],
+            v[2] * A[0] - v[0] * A[6], v[2] * A[1] - v[0] * A[7], v[2] * A[2] - v[0] * A[8],
+            v[0] * A[3] - v[1] * A[0], v[0] * A[4] - v[1] * A[1], v[0] * A[5] - v[1] * A[2])
+
+
+@njit(cache=True)
+def tangent(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
+    """Consistent element tangent (21, 21), analytic (same result as ``tangent_complex_step`` to
+    round-off, ~10x cheaper).  Column k = dR/dq_k, rotation DOFs as spatial increments
+    ``Lambda_i <- exp(dtheta_i) Lambda_i``.
+
+    With the flat variables z = (y_a = Lambda_3^T x_a, Psi_1, Psi_2) the energy is a function
+    Pi(z) alone (frame invariance), and the local increments u_a = Lambda_3^T dx_a,
+    w_i = Lambda_3^T dtheta_i give dz = B dq: ``dy_a = u_a + skew(y_a) w_3``,
+    ``dPsi_i = T_i^{-1} (w_i - w_3)``.  The residual is Lambda (B^T grad Pi), hence
+
+        K = Lambda [ B^T H B + d(B^T)[.] grad Pi - skew(residual_local) (theta_3 columns) ] Lambda^T,
+
+    H = d^2 Pi/dz^2 (18 x 18) assembled from 6 x 6 point Hessians:
+
+    * force point, in (rho, psi): gamma = R^T rho, F = C_F (gamma - Gamma_0), w = F x gamma;
+      H_rho,rho = R C_F R^T, H_psi,rho = T^T (skew(R F) - skew(rho) H_rho,rho) =: Y,
+      H_psi,psi = d(T w)/dpsi|_w + Y skew(rho) T;
+    * moment point, in (psi, psi'): kappa = T^T psi', M = C_M (kappa - K_0), P = d(T^T psi')/dpsi;
+      H_psi',psi' = T C_M T^T, H_psi',psi = d(T M)/dpsi|_M + T C_M P,
+      H_psi,psi = P^T C_M P + d(P^T M)/dpsi|_M (the second derivative of T^T psi' contracted with
+      M, written out in closed form with the coefficients' second derivatives).
+
+    The geometric part: d(T_i^{-T} G_i)/dPsi_i = -T_i^{-T} d(T^T)[.] T_i^{-T} G_i, and the
+    x_a x (.) and Lambda_3 dependences of the theta_3 row and columns.  Units as ``residual``.
+    """
+    K = np.zeros((NDOF, NDOF))
+    psi1 = V.rel_rotvec(q3, q1)
+    psi2 = V.rel_rotvec(q3, q2)
+    L3 = V.m_quat(q3)
+    y0 = V.m_tvec(L3, (x[0], x[1], x[2]))
+    y1 = V.m_tvec(L3, (x[3], x[4], x[5]))
+    y2 = V.m_tvec(L3, (x[6], x[7], x[8]))
+    y3 = V.m_tvec(L3, (x[9], x[10], x[11]))
+    cfv = (cf[0], cf[1], cf[2])
+    cmv = (cm[0], cm[1], cm[2])
+    h = 0.5 * l
+    z3 = (0.0, 0.0, 0.0)
+    gy0, gy1, gy2, gy3, G1, G2 = z3, z3, z3, z3, z3, z3
+    for g in range(3):  # force (Gamma) terms, Lobatto points
+        xi = XF[g]
+        J = jf[g]
+        W = WF[g] * J
+        # d rho / d y_a (the Hermite derivatives with the l/2 factor on tangents)
+        e0 = (-3.0 + 3.0 * xi * xi) / (4.0 * J)
+        e1 = h * (-1.0 - 2.0 * xi + 3.0 * xi * xi) / (4.0 * J)
+        e3 = h * (-1.0 + 2.0 * xi + 3.0 * xi * xi) / (4.0 * J)
+        cs = (e0, e1, -e0, e3)
+        rho = axpy(e0, y0, axpy(e1, y1, axpy(-e0, y2, scale(e3, y3))))
+        L1 = 0.5 * xi * (xi - 1.0)
+        L2 = 0.5 * xi * (xi + 1.0)
+        psi = axpy(L1, psi1, scale(L2, psi2))
+        sn, a1, a2, da1, da2, _, _ = coef_bundle(V.dot(psi, psi))
+        Rm = V.m_odd_even(psi, sn, a1)
+        Tm = V.m_odd_even(psi, a1, a2)
+        gam = V.m_tvec(Rm, rho)
+        F = (cf[0] * (gam[0] - g0[g, 0]), cf[1] * (gam[1] - g0[g, 1]), cf[2] * (gam[2] - g0[g, 2]))
+        RF = V.m_vec(Rm, F)
+        w = V.cross(F, gam)
+        gpsi = V.m_vec(Tm, w)  # dPi/dpsi = T (F x gamma)
+        gy0 = axpy(W * e0, RF, gy0)
+        gy1 = axpy(W * e1, RF, gy1)
+        gy2 = axpy(-W * e0, RF, gy2)
+        gy3 = axpy(W * e3, RF, gy3)
+        G1 = axpy(W * L1, gpsi, G1)
+        G2 = axpy(W * L2, gpsi, G2)
+        Hrr = V.m_sandwich(Rm, cfv)
+        for a in range(4):
+            for b in range(4):
+                _blk_add(K, _YB[a], _YB[b], W * cs[a] * cs[b], Hrr)
+        if L1 == 0.0 and L2 == 0.0:
+            continue  # the middle Lobatto point: psi = 0 there does not depend on Psi_i
+        Y = V.m_tmul(Tm, V.m_sub(V.m_skew(RF), _skew_mul(rho, Hrr)))
+        Yt = V.m_t(Y)
+        Hpp = V.m_add(V.m_odd_even_dir(psi, w, a1, a2, da1, da2), V.m_mul(_mul_skew(Y, rho), Tm))
+        Ls = (L1, L2)
+        for i in range(2):
+            if Ls[i] == 0.0:
+                continue
+            for a in range(4):
+                _blk_add(K, _PB[i], _YB[a], W * Ls[i] * cs[a], Y)
+                _blk_add(K, _YB[a], _PB[i], W * Ls[i] * cs[a], Yt)
+            for j in range(2):
+                _blk_add(K, _PB[i], _PB[j], W * Ls[i] * Ls[j], Hpp)
+    for g in range(3):  # moment (K) terms, Gauss points
+        xi = XM[g]
+        J = jm[g]
+        W = WM[g] * J
+        L1 = 0.5 * xi * (xi - 1.0)
+        L2 = 0.5 * xi * (xi + 1.0)
+        dL1 = (xi - 0.5) / J
+        dL2 = (xi + 0.5) / J
+        psi = axpy(L1, psi1, scale(L2, psi2))
+        p = axpy(dL1, psi1, scale(dL2, psi2))
+        _, a1, a2, da1, da2, dda1, dda2 = coef_bundle(V.dot(psi, psi))
+        Tm = V.m_odd_even(psi, a1, a2)
+        kap = V.m_tvec(Tm, p)
+        M = (cm[0] * (kap[0] - k0[g, 0]), cm[1] * (kap[1] - k0[g, 1]), cm[2] * (kap[2] - k0[g, 2]))
+        TM = V.m_vec(Tm, M)
+        P = V.m_odd_even_dir(psi, p, -a1, a2, -da1, da2)  # d(T^T psi')/dpsi
+        gpsi = V.m_tvec(P, M)
+        G1 = axpy(W * dL1, TM, axpy(W * L1, gpsi, G1))
+        G2 = axpy(W * dL2, TM, axpy(W * L2, gpsi, G2))
+        Hqq = V.m_sandwich(Tm, cmv)  # psi', psi'
+        Hqp = V.m_add(V.m_odd_even_dir(psi, M, a1, a2, da1, da2), V.m_mul(V.m_diag_right(Tm, cmv), P))
+        # d(P^T M)/dpsi at fixed M, psi' (see V.curvature_gradient for P^T M itself)
+        pM = V.cross(psi, M)
+        ppM = V.cross(psi, pM)
+        t1 = V.cross(M, p)
+        t2 = V.add(V.cross(pM, p), V.cross(M, V.cross(p, psi)))
+        u = axpy(da1, t1, scale(da2, t2))
+        s0 = da1 * V.dot(p, pM) + da2 * V.dot(p, ppM)
+        s1 = dda1 * V.dot(p, pM) + dda2 * V.dot(p, ppM)
+        spM = V.m_mul(V.m_skew(p), V.m_skew(M))
+        Hpp = V.m_add(V.m_add(V.m_outer(u, psi), V.m_outer(psi, u)),
+                      V.m_axpy(s1, V.m_outer(psi, psi),
+                               V.m_axpy(a2, V.m_add(spM, V.m_t(spM)),
+                                        V.m_add(V.m_eye(s0), V.m_sandwich(V.m_t(P), cmv)))))
+        Hpq = V.m_t(Hqp)
+        Ls = (L1, L2)
+        dLs = (dL1, dL2)
+        for i in range(2):
+            for j in range(2):
+                A = V.m_axpy(Ls[i] * Ls[j], Hpp, V.m_axpy(Ls[i] * dLs[j], Hpq,
+                             V.m_axpy(dLs[i] * Ls[j], Hqp, V.m_axpy(dLs[i] * dLs[j], Hqq, V.m_eye(0.0)))))
+                _blk_add(K, _PB[i], _PB[j], W, A)
+    # dPsi_i = T_i^{-1} (w_i - w_3): Psi columns times T_i^{-1}, Psi rows times T_i^{-T}
+    x1 = V.dot(psi1, psi1)
+    x2 = V.dot(psi2, psi2)
+    Ti1 = V.m_odd_even(psi1, -0.5, _c3(x1))
+    Ti2 = V.m_odd_even(psi2, -0.5, _c3(x2))
+    Tis = (Ti1, Ti2)
+    for i in range(2):
+        pb = _PB[i]
+        for b in range(6):
+            _blk_set(K, b, pb, V.m_mul(_blk(K, b, pb), Tis[i]))
+        for b in range(6):
+            _blk_set(K, pb, b, V.m_tmul(Tis[i], _blk(K, pb, b)))
+    # theta_3 row and column: dy_a = ... + skew(y_a) w_3, dPsi_i = ... - T_i^{-1} w_3
+    ys = (y0, y1, y2, y3)
+    Z = V.m_eye(0.0)
+    for b in range(6):
+        acc = V.m_sub(Z, V.m_add(_blk(K, b, 1), _blk(K, b, 4)))
+        for a in range(4):
+            acc = V.m_add(acc, _mul_skew(_blk(K, b, _YB[a]), ys[a]))
+        _blk_set(K, b, 6, acc)
+    for b in range(7):
+        acc = V.m_sub(Z, V.m_add(_blk(K, 1, b), _blk(K, 4, b)))
+        for a in range(4):
+            acc = V.m_sub(acc, _skew_mul(ys[a], _blk(K, _YB[a], b)))
+        _blk_set(K, 6, b, acc)
+    # geometric terms at fixed grad Pi
+    gh1 = V.m_tvec(Ti1, G1)  # T_i^{-T} G_i: the local theta_i residuals
+    gh2 = V.m_tvec(Ti2, G2)
+    ghs = (gh1, gh2)
+    psis = (psi1, psi2)
+    xs = (x1, x2)
+    for i in range(2):
+        _, b1, b2, db1, db2, _, _ = coef_bundle(xs[i])
+        D = V.m_mul(V.m_tmul(Tis[i], V.m_odd_even_dir(psis[i], ghs[i], -b1, b2, -db1, db2)), Tis[i])
+        pb = _PB[i]
+        _blk_add(K, pb, pb, -1.0, D)
+        _blk_add(K, pb, 6, 1.0, D)
+        _blk_add(K, 6, pb, 1.0, D)
+        _blk_add(K, 6, 6, -1.0, D)
+    gys = (gy0, gy1, gy2, gy3)
+    r3 = V.sub(z3, V.add(gh1, gh2))
+    for a in range(4):
+        S = V.m_skew(gys[a])
+        _blk_add(K, 6, _YB[a], 1.0, S)
+        _blk_add(K, 6, 6, 1.0, _mul_skew(S, ys[a]))
+        _blk_add(K, _YB[a], 6, -1.0, S)  # d Lambda_3 [.] of the position residual
+        r3 = V.add(r3, V.cross(gys[a], ys[a]))
+    _blk_add(K, 1, 6, -1.0, V.m_skew(gh1))
+    _blk_add(K, 4, 6, -1.0, V.m_skew(gh2))
+    _blk_add(K, 6, 6, -1.0, V.m_skew(r3))
+    # back to spatial components: every block K_b <- Lambda_3 K_b Lambda_3^T
+    for bi in range(7):
+        for bj in range(7):
+            _blk_set(K, bi, bj, V.m_mult(V.m_mul(L3, _blk(K, bi, bj)), L3))
     return K
 
 
