@@ -19,7 +19,8 @@ It computes exactly what the Python path computes, in the same order of operatio
   ``check_tol``; a failed check returns ``LINEAR_FAILED`` and the caller redoes the step on the
   Python path (whose solver falls back to SuperLU);
 * update ``r += du_r``, ``t += du_t`` on boundary nodes, ``q <- exp(du_theta) q`` renormalised on
-  every node (``model._apply_increment``);
+  every node (``model._apply_increment``); then, if ``rt_sweeps`` > 0, the position/tangent
+  sweeps of ``StaticProblem.sweep`` (``newton`` module docstring);
 * convergence as ``newton.newton``: ``||R||_2 <= tol_res * scale`` and ``||du||_inf <= tol_inc``
   (um / rad), the round-off stall acceptance ``||du||_inf <= tol_stall * length`` with
   ``||R|| <= stall_factor * tol_res * scale``, divergence ``||R|| > diverge_factor max(R_0, target)``,
@@ -47,14 +48,15 @@ STEP_FAILED = 6  # step_dense: more than max_cuts cuts
 
 # layout of the float settings vector (``settings_vector``)
 S_TOL_RES, S_TOL_INC, S_MAX_ITER, S_DIVERGE, S_TOL_STALL, S_STALL, S_REUSE, S_REFRESH, \
-    S_SCALE, S_LENGTH, S_CHECK = range(11)
+    S_SCALE, S_LENGTH, S_CHECK, S_SWEEPS = range(12)
 
 
 def settings_vector(settings, scale, length, check_tol):
     """Newton settings (``newton.NewtonSettings``), force scale (pN), length (um), check_tol as floats."""
     return np.array([settings.tol_res, settings.tol_inc, settings.max_iter, settings.diverge_factor,
                      settings.tol_stall, settings.stall_factor, float(settings.reuse_tangent),
-                     settings.refresh_ratio, max(float(scale), 1e-300), length, check_tol])
+                     settings.refresh_ratio, max(float(scale), 1e-300), length, check_tol,
+                     settings.rt_sweeps])
 
 
 @njit(cache=True)
@@ -159,17 +161,68 @@ def _checked_solve(K, R, check_tol):
 
 
 @njit(cache=True)
+def sweeps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs, l, jf, jm,
+                 g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, factor,
+                 K, R, du, sel, n):
+    """Position/tangent sweeps after a Newton update, as ``StaticProblem.sweep``.
+
+    For fixed triads the force residual is linear in (r, t), so ``K_ss d = -R_s`` with the (r, t)
+    block of the iteration's tangent (s = free r, t DOFs ``sel``) removes the stretch that the
+    linearized position update leaves after a finite rotation (~EA dtheta^2 / 2).  A sweep is kept
+    only if ||R|| drops; they stop when it drops by less than half.  Returns (R, du + sum d).
+    """
+    ns = sel.shape[0]
+    total = du.copy()
+    if ns == 0:
+        return R, total
+    Kss = np.empty((ns, ns))
+    for i in range(ns):
+        for j in range(ns):
+            Kss[i, j] = K[sel[i], sel[j]]
+    rn = np.sqrt(np.dot(R, R))
+    step = np.zeros(du.shape[0])
+    b = np.empty(ns)
+    for _ in range(n):
+        for i in range(ns):
+            b[i] = -R[sel[i]]
+        d = np.linalg.solve(Kss, b)
+        if not np.all(np.isfinite(d)):
+            break
+        sr, st = node_r.copy(), node_t.copy()
+        sq = node_q.copy()
+        for i in range(ns):
+            step[sel[i]] = d[i]
+        apply_increment_dense(node_r, node_t, node_q, node_boundary, node_dof, step)
+        R2 = residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
+                            f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
+        n2 = np.sqrt(np.dot(R2, R2))
+        if not n2 < rn:  # no gain (or non-finite): keep the Newton iterate
+            node_r[:] = sr
+            node_t[:] = st
+            node_q[:] = sq
+            break
+        for i in range(ns):
+            total[sel[i]] += d[i]
+        stop = n2 > 0.5 * rn
+        R, rn = R2, n2
+        if stop:
+            break
+    return R, total
+
+
+@njit(cache=True)
 def newton_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs, l, jf, jm,
-                 g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, factor, sv):
+                 g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, sel, factor, sv):
     """Newton at load factor ``factor`` from the current state (updated in place).
 
     Returns (status, iterations, last ||R||, target, last ||du||_inf); the same tests, in the
-    same order, as ``newton.newton``.
+    same order, as ``newton.newton``; sel: free (r, t) DOFs for the ``rt_sweeps`` sweeps.
     """
     tol_res, tol_inc, max_iter = sv[S_TOL_RES], sv[S_TOL_INC], int(sv[S_MAX_ITER])
     scale, length = sv[S_SCALE], sv[S_LENGTH]
     target = tol_res * scale
     reuse = sv[S_REUSE] != 0.0
+    sweeps = int(sv[S_SWEEPS])
     R = residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
                        f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
     inc = np.inf
@@ -199,16 +252,20 @@ def newton_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
         if not ok:  # includes a non-finite du (the Python path's solver would fall back)
             return LINEAR_FAILED, it, rn, target, inc
         apply_increment_dense(node_r, node_t, node_q, node_boundary, node_dof, du)
-        inc = np.abs(du).max()
         R = residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
                            f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
+        if sweeps > 0:
+            R, du = sweeps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs,
+                                 l, jf, jm, g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi,
+                                 m_mom, fixed, factor, K, R, du, sel, sweeps)
+        inc = np.abs(du).max()
         refresh = (not reuse) or np.sqrt(np.dot(R, R)) > sv[S_REFRESH] * rn
     return CONVERGED, it, rn, target, inc
 
 
 @njit(cache=True)
 def step_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs, l, jf, jm,
-               g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, sv,
+               g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, sel, sv,
                lam, target, nominal, max_cuts):
     """One nominal load step: lambda from ``lam`` to ``target`` with halving on failure.
 
@@ -229,7 +286,7 @@ def step_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dof
         status, it, rn, tol, inc = newton_dense(node_r, node_t, node_q, node_boundary, node_dof,
                                                 el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
                                                 f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed,
-                                                trial, sv)
+                                                sel, trial, sv)
         if status != CONVERGED:
             node_r[:] = sr
             node_t[:] = st
@@ -279,12 +336,13 @@ class DenseArrays:
         self.fixed = np.ascontiguousarray(problem.fixed, bool)
         self.node_boundary = np.ascontiguousarray(m.node_boundary, bool)
         self.node_dof = np.ascontiguousarray(m.node_dof, i64)
+        self.sel = np.ascontiguousarray(problem.sweep_dofs(), np.int64)
         self.sv = settings_vector(problem.settings, problem.scale, problem.length, problem.solver.check_tol)
 
     def step(self, model, lam, target, nominal, max_cuts):
         """``step_dense`` on the model's state arrays (updated in place); returns its info."""
         return step_dense(model.node_r, model.node_t, model.node_q, self.node_boundary, self.node_dof,
-                          *self.elements, *self.loads, self.fixed, self.sv,
+                          *self.elements, *self.loads, self.fixed, self.sel, self.sv,
                           float(lam), float(target), float(nominal), int(max_cuts))
 
 

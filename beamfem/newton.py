@@ -17,6 +17,18 @@ Round-off floor: the residual cannot drop below about ``eps * EA`` (the force te
 ``Lambda^T r' - Gamma_0``), which for stiff sections can exceed ``tol_res * scale``.  An iterate
 whose increment is at round-off level (``||du||_inf <= tol_stall * length``) with a residual within
 ``stall_factor`` of the target is therefore accepted as converged: no further iteration can move it.
+
+Position/tangent sweeps (``rt_sweeps`` > 0, with a ``sweep`` callback, e.g.
+``StaticProblem.sweep``): a Newton update adds the linearized displacement to the positions while
+it rotates the triads by finite angles, so an element rotated by ``dtheta`` is stretched by
+``~dtheta^2 / 2`` and the residual jumps to ``~EA dtheta^2 / 2`` (1e6 times the load increment on
+the EA/EI = 1e8 elastica); the next tangent then carries that fictitious tension and Newton
+zigzags.  For fixed triads the force residual is *linear* in the positions and tangents (the
+strain ``Gamma = Lambda^T r' - Gamma_0`` is linear in r' = H(r, t)), so after each update up to
+``rt_sweeps`` solves with the (r, t) block ``K_ss`` of the iteration's tangent,
+``K_ss d = -R_s``, remove that stretch (each sweep is kept only if it lowers ||R||; they stop
+when ||R|| falls by less than half).  The increment tested against ``tol_inc`` is then the
+iteration's total increment (Newton step plus sweeps).
 """
 from dataclasses import dataclass
 
@@ -39,17 +51,20 @@ class NewtonSettings:
     stall_factor: float = 1e4
     reuse_tangent: bool = False
     refresh_ratio: float = 0.5
+    rt_sweeps: int = 0
 
 
 def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSettings(), length=1.0,
-           limit=None, counters=None):
+           limit=None, counters=None, sweep=None):
     """Iterate ``u <- u + du`` with ``K du = -R`` until converged; return the iteration count.
 
     evaluate(tangent) -> (R (ndof,), K CSR or None) at the current state; apply_increment(du)
     updates the state; masks: Dirichlet masks of the fixed DOFs (``Assembler.dirichlet_masks``);
     length: a length scale of the problem (um) for the round-off test; limit(du) -> du may shorten
     an increment (a trust region on nearly free spin modes); counters: dict accumulating
-    ``iterations`` and ``tangents``.
+    ``iterations`` and ``tangents``; sweep(K, R, du, n) -> (R, du): at most n position/tangent
+    sweeps after an update (see the module docstring), returning the new residual (fixed DOFs
+    zeroed) and the iteration's total increment; used when ``settings.rt_sweeps`` > 0.
     """
     fixed = masks[2]
     scale = max(float(scale), 1e-300)
@@ -82,9 +97,11 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
         if limit is not None:
             du = limit(du)
         apply_increment(du)
-        inc = float(np.abs(du).max())
         R, _ = evaluate(False)
         R[fixed] = 0.0
+        if sweep is not None and settings.rt_sweeps > 0:
+            R, du = sweep(K, R, du, settings.rt_sweeps)
+        inc = float(np.abs(du).max())
         refresh = not settings.reuse_tangent or np.linalg.norm(R) > settings.refresh_ratio * rn
     if counters is not None:
         counters["iterations"] = counters.get("iterations", 0) + it

@@ -81,7 +81,62 @@ class StaticProblem:
         """Newton at load factor ``factor`` from the current state; returns iterations."""
         self.factor = factor
         return newton(self.evaluate, self.model.apply_increment, self.masks, self.solver,
-                      self.scale, self.settings, self.length)
+                      self.scale, self.settings, self.length, sweep=self.sweep)
+
+    def sweep_dofs(self):
+        """Free position and tangent DOFs (sorted), the unknowns of ``sweep``."""
+        m = self.model
+        rt = np.zeros(m.ndof, bool)
+        for i in np.nonzero(m.node_boundary)[0]:
+            rt[m.node_field_dofs(i, "r")] = True
+            rt[m.node_field_dofs(i, "t")] = True
+        return np.nonzero(rt & ~np.asarray(self.fixed, bool))[0]
+
+    def sweep(self, K, R, du, n):
+        """Position/tangent sweeps after a Newton update (``beamfem.newton`` module docstring).
+
+        K: the iteration's tangent (CSR, Dirichlet applied); R: residual at the updated state
+        (fixed DOFs zeroed); du: the Newton increment.  Up to n times: solve ``K_ss d = -R_s`` on
+        the free (r, t) DOFs s and add d; keep it only if ||R|| drops, stop when it drops by less
+        than half.  Returns (R, total increment du + sum d).
+        """
+        from scipy.linalg import lu_factor, lu_solve
+        from scipy.sparse.linalg import splu
+
+        from beamfem.linsolve import SMALL_N
+        if getattr(self, "_sweep_sel", None) is None:
+            self._sweep_sel = self.sweep_dofs()
+        sel = self._sweep_sel
+        if sel.size == 0:
+            return R, du
+        Kss = K[sel][:, sel]
+        if sel.size < SMALL_N:
+            lu = lu_factor(Kss.toarray(), check_finite=False)
+            solve = lambda b: lu_solve(lu, b, check_finite=False)  # noqa: E731
+        else:
+            solve = splu(Kss.tocsc()).solve
+        rn = float(np.linalg.norm(R))
+        total = du.copy()
+        step = np.zeros(self.model.ndof)
+        fixed = self.masks[2]
+        for _ in range(n):
+            d = solve(-R[sel])
+            if not np.all(np.isfinite(d)):
+                break
+            saved = self.model.state()
+            step[sel] = d
+            self.model.apply_increment(step)
+            R2, _ = self.evaluate(False)
+            R2[fixed] = 0.0
+            n2 = float(np.linalg.norm(R2))
+            if not n2 < rn:  # no gain (or non-finite): keep the Newton iterate
+                self.model.set_state(saved)
+                break
+            total[sel] += d
+            R, stop, rn = R2, n2 > 0.5 * rn, n2
+            if stop:
+                break
+        return R, total
 
 
 def compiled_path_reason(problem, predictor="none"):

@@ -11,8 +11,14 @@ Contract (optional keys in brackets)::
     loads: [{filament: 0, s: 4.0, force: [0, 1e-4, 0]}, {filament: 0, s: 4.0, moment: [0, 0, 0.01]}]
     steps: 10                            # equal load increments
     probes: [{filament: 0, s: 4.0}]
-    [newton: {tol_res: 1e-8, tol_inc: 1e-10, max_iter: 25}]
+    [newton: {tol_res: 1e-8, tol_inc: 1e-10, max_iter: 25, rt_sweeps: 2}]
     [solver: auto]                       # a kind of beamfem.linsolve.make_solver
+
+``newton.rt_sweeps``: position/tangent sweeps after each Newton update (``beamfem.newton``); the
+default 2 cuts the elastica's Newton iterations from 69 / 104 to 52 / 64 (P L^2/EI = 1 / 10, 4
+elements, 10 steps) with the same converged answer; 0 is plain Newton.
+Problems below ``linsolve.SMALL_N`` DOFs with the dense-LU solver ("auto") are solved by the
+compiled path ``beamfem._dense_newton`` (``static.solve_static``), larger ones in Python.
 
 ``Iy`` bends about the section's g2 axis, ``Iz`` about g3; the triad's g2 is built from the
 global axis least parallel to the filament (``beamfem.model.triad_from_tangent``).
@@ -27,6 +33,7 @@ from beamfem.static import StaticProblem, solve_static
 from pipelines.config import (ConfigError, choice, get, integer, items, no_unknown, nonnegative,
                               number, positive, vector3)
 
+RT_SWEEPS = 2  # default position/tangent sweeps per Newton update (measured, docs/benchmarks.md)
 TOP_KEYS = {"material", "section", "filaments", "supports", "loads", "steps", "probes", "newton", "solver"}
 
 
@@ -122,10 +129,11 @@ def build_problem(cfg):
         no_unknown(pr, {"filament", "s"}, w)
         probes.append(_where_on(model, pr, w))
     nw = get(cfg, "newton", "", {})
-    no_unknown(nw, {"tol_res", "tol_inc", "max_iter"}, "newton")
+    no_unknown(nw, {"tol_res", "tol_inc", "max_iter", "rt_sweeps"}, "newton")
     settings = NewtonSettings(tol_res=get(nw, "tol_res", "newton", 1e-8, kind=positive),
                               tol_inc=get(nw, "tol_inc", "newton", 1e-10, kind=positive),
-                              max_iter=get(nw, "max_iter", "newton", 25, kind=lambda v, p: integer(v, p, 1)))
+                              max_iter=get(nw, "max_iter", "newton", 25, kind=lambda v, p: integer(v, p, 1)),
+                              rt_sweeps=get(nw, "rt_sweeps", "newton", RT_SWEEPS, kind=lambda v, p: integer(v, p, 0)))
     solver = get(cfg, "solver", "", "auto")
     return model, loads, supports, steps, probes, settings, solver
 
