@@ -20,7 +20,8 @@ It computes exactly what the Python path computes, in the same order of operatio
   Python path (whose solver falls back to SuperLU);
 * update ``r += du_r``, ``t += du_t`` on boundary nodes, ``q <- exp(du_theta) q`` renormalised on
   every node (``model._apply_increment``); then, if ``rt_sweeps`` > 0, the position/tangent
-  sweeps of ``StaticProblem.sweep`` (``newton`` module docstring);
+  sweeps of ``StaticProblem.sweep`` (``newton`` module docstring; ``rt_fresh_first``: after the
+  first update with the tangent re-evaluated there);
 * convergence as ``newton.newton``: ``||R||_2 <= tol_res * scale`` and ``||du||_inf <= tol_inc``
   (um / rad), the round-off stall acceptance ``||du||_inf <= tol_stall * length`` with
   ``||R|| <= stall_factor * tol_res * scale``, divergence ``||R|| > diverge_factor max(R_0, target)``,
@@ -48,7 +49,7 @@ STEP_FAILED = 6  # step_dense: more than max_cuts cuts
 
 # layout of the float settings vector (``settings_vector``)
 S_TOL_RES, S_TOL_INC, S_MAX_ITER, S_DIVERGE, S_TOL_STALL, S_STALL, S_REUSE, S_REFRESH, \
-    S_SCALE, S_LENGTH, S_CHECK, S_SWEEPS = range(12)
+    S_SCALE, S_LENGTH, S_CHECK, S_SWEEPS, S_FRESH = range(13)
 
 
 def settings_vector(settings, scale, length, check_tol):
@@ -56,7 +57,7 @@ def settings_vector(settings, scale, length, check_tol):
     return np.array([settings.tol_res, settings.tol_inc, settings.max_iter, settings.diverge_factor,
                      settings.tol_stall, settings.stall_factor, float(settings.reuse_tangent),
                      settings.refresh_ratio, max(float(scale), 1e-300), length, check_tol,
-                     settings.rt_sweeps])
+                     settings.rt_sweeps, float(settings.rt_fresh_first)])
 
 
 @njit(cache=True)
@@ -223,6 +224,7 @@ def newton_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
     target = tol_res * scale
     reuse = sv[S_REUSE] != 0.0
     sweeps = int(sv[S_SWEEPS])
+    fresh = sv[S_FRESH] != 0.0
     R = residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
                        f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
     inc = np.inf
@@ -255,9 +257,13 @@ def newton_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
         R = residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
                            f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
         if sweeps > 0:
+            Ks = K
+            if fresh and it == 0:  # the predictor: sweep with the exact (r, t) block
+                Ks = tangent_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf,
+                                   cm, m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
             R, du = sweeps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs,
                                  l, jf, jm, g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi,
-                                 m_mom, fixed, factor, K, R, du, sel, sweeps)
+                                 m_mom, fixed, factor, Ks, R, du, sel, sweeps)
         inc = np.abs(du).max()
         refresh = (not reuse) or np.sqrt(np.dot(R, R)) > sv[S_REFRESH] * rn
     return CONVERGED, it, rn, target, inc

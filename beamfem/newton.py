@@ -28,7 +28,11 @@ strain ``Gamma = Lambda^T r' - Gamma_0`` is linear in r' = H(r, t)), so after ea
 ``rt_sweeps`` solves with the (r, t) block ``K_ss`` of the iteration's tangent,
 ``K_ss d = -R_s``, remove that stretch (each sweep is kept only if it lowers ||R||; they stop
 when ||R|| falls by less than half).  The increment tested against ``tol_inc`` is then the
-iteration's total increment (Newton step plus sweeps).
+iteration's total increment (Newton step plus sweeps).  The block is that of the tangent before the
+update, so a sweep contracts the stretch by ~|dtheta| only; ``rt_fresh_first`` re-evaluates the
+tangent at the updated triads for the sweeps after the first update of a solve (the predictor,
+whose rotation increment is the largest), where the block is then exact: one more tangent per
+solve, measured to save 1-1.5 Newton iterations per load step on the elastica (docs/benchmarks.md).
 """
 from dataclasses import dataclass
 
@@ -52,6 +56,7 @@ class NewtonSettings:
     reuse_tangent: bool = False
     refresh_ratio: float = 0.5
     rt_sweeps: int = 0
+    rt_fresh_first: bool = False
 
 
 def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSettings(), length=1.0,
@@ -62,9 +67,10 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
     updates the state; masks: Dirichlet masks of the fixed DOFs (``Assembler.dirichlet_masks``);
     length: a length scale of the problem (um) for the round-off test; limit(du) -> du may shorten
     an increment (a trust region on nearly free spin modes); counters: dict accumulating
-    ``iterations`` and ``tangents``; sweep(K, R, du, n) -> (R, du): at most n position/tangent
-    sweeps after an update (see the module docstring), returning the new residual (fixed DOFs
-    zeroed) and the iteration's total increment; used when ``settings.rt_sweeps`` > 0.
+    ``iterations`` and ``tangents``; sweep(K, R, du, n, fresh) -> (R, du): at most n position/tangent
+    sweeps after an update (see the module docstring), with a tangent re-evaluated at the updated
+    state if ``fresh``, returning the new residual (fixed DOFs zeroed) and the iteration's total
+    increment; used when ``settings.rt_sweeps`` > 0.
     """
     fixed = masks[2]
     scale = max(float(scale), 1e-300)
@@ -100,7 +106,7 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
         R, _ = evaluate(False)
         R[fixed] = 0.0
         if sweep is not None and settings.rt_sweeps > 0:
-            R, du = sweep(K, R, du, settings.rt_sweeps)
+            R, du = sweep(K, R, du, settings.rt_sweeps, settings.rt_fresh_first and it == 0)
         inc = float(np.abs(du).max())
         refresh = not settings.reuse_tangent or np.linalg.norm(R) > settings.refresh_ratio * rn
     if counters is not None:

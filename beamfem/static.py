@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from beamfem.assembly import Assembler
+from beamfem.assembly import Assembler, apply_dirichlet
 from beamfem.loads import external_forces
 from beamfem.newton import NewtonFailure, NewtonSettings, newton
 
@@ -92,11 +92,12 @@ class StaticProblem:
             rt[m.node_field_dofs(i, "t")] = True
         return np.nonzero(rt & ~np.asarray(self.fixed, bool))[0]
 
-    def sweep(self, K, R, du, n):
+    def sweep(self, K, R, du, n, fresh=False):
         """Position/tangent sweeps after a Newton update (``beamfem.newton`` module docstring).
 
         K: the iteration's tangent (CSR, Dirichlet applied); R: residual at the updated state
-        (fixed DOFs zeroed); du: the Newton increment.  Up to n times: solve ``K_ss d = -R_s`` on
+        (fixed DOFs zeroed); du: the Newton increment; fresh: use the tangent at the updated
+        state instead of K.  Up to n times: solve ``K_ss d = -R_s`` on
         the free (r, t) DOFs s and add d; keep it only if ||R|| drops, stop when it drops by less
         than half.  Returns (R, total increment du + sum d).
         """
@@ -109,6 +110,9 @@ class StaticProblem:
         sel = self._sweep_sel
         if sel.size == 0:
             return R, du
+        if fresh:
+            _, K = self.evaluate(True)
+            apply_dirichlet(K, R.copy(), self.masks, scale=float(np.abs(K.diagonal()).max() or 1.0))
         Kss = K[sel][:, sel]
         if sel.size < SMALL_N:
             lu = lu_factor(Kss.toarray(), check_finite=False)

@@ -11,12 +11,13 @@ Contract (optional keys in brackets)::
     loads: [{filament: 0, s: 4.0, force: [0, 1e-4, 0]}, {filament: 0, s: 4.0, moment: [0, 0, 0.01]}]
     steps: 10                            # equal load increments
     probes: [{filament: 0, s: 4.0}]
-    [newton: {tol_res: 1e-8, tol_inc: 1e-10, max_iter: 25, rt_sweeps: 2}]
+    [newton: {tol_res: 1e-8, tol_inc: 1e-10, max_iter: 25, rt_sweeps: 3, rt_fresh_first: true}]
     [solver: auto]                       # a kind of beamfem.linsolve.make_solver
 
-``newton.rt_sweeps``: position/tangent sweeps after each Newton update (``beamfem.newton``); the
-default 2 cuts the elastica's Newton iterations from 69 / 104 to 52 / 64 (P L^2/EI = 1 / 10, 4
-elements, 10 steps) with the same converged answer; 0 is plain Newton.
+``newton.rt_sweeps``, ``newton.rt_fresh_first``: position/tangent sweeps after each Newton update
+(``beamfem.newton``); the defaults (3, true) cut the elastica's Newton iterations from 69 / 104 to
+40 / 48 (P L^2/EI = 1 / 10, 4 elements, 10 steps; plus one tangent per step) with the same
+converged answer; ``rt_sweeps: 0`` is plain Newton.
 Problems below ``linsolve.SMALL_N`` DOFs with the dense-LU solver ("auto") are solved by the
 compiled path ``beamfem._dense_newton`` (``static.solve_static``), larger ones in Python.
 
@@ -33,8 +34,15 @@ from beamfem.static import StaticProblem, solve_static
 from pipelines.config import (ConfigError, choice, get, integer, items, no_unknown, nonnegative,
                               number, positive, vector3)
 
-RT_SWEEPS = 2  # default position/tangent sweeps per Newton update (measured, docs/benchmarks.md)
+RT_SWEEPS = 3  # default position/tangent sweeps per Newton update (measured, docs/benchmarks.md)
+RT_FRESH_FIRST = True  # ... the first with a re-evaluated tangent
 TOP_KEYS = {"material", "section", "filaments", "supports", "loads", "steps", "probes", "newton", "solver"}
+
+
+def _boolean(v, path):
+    if not isinstance(v, bool):
+        raise ConfigError(f"key {path!r}: must be true or false, got {v!r}")
+    return v
 
 
 def parse_stiffness(material, section, where_m="material", where_s="section"):
@@ -129,11 +137,12 @@ def build_problem(cfg):
         no_unknown(pr, {"filament", "s"}, w)
         probes.append(_where_on(model, pr, w))
     nw = get(cfg, "newton", "", {})
-    no_unknown(nw, {"tol_res", "tol_inc", "max_iter", "rt_sweeps"}, "newton")
+    no_unknown(nw, {"tol_res", "tol_inc", "max_iter", "rt_sweeps", "rt_fresh_first"}, "newton")
     settings = NewtonSettings(tol_res=get(nw, "tol_res", "newton", 1e-8, kind=positive),
                               tol_inc=get(nw, "tol_inc", "newton", 1e-10, kind=positive),
                               max_iter=get(nw, "max_iter", "newton", 25, kind=lambda v, p: integer(v, p, 1)),
-                              rt_sweeps=get(nw, "rt_sweeps", "newton", RT_SWEEPS, kind=lambda v, p: integer(v, p, 0)))
+                              rt_sweeps=get(nw, "rt_sweeps", "newton", RT_SWEEPS, kind=lambda v, p: integer(v, p, 0)),
+                              rt_fresh_first=get(nw, "rt_fresh_first", "newton", RT_FRESH_FIRST, kind=_boolean))
     solver = get(cfg, "solver", "", "auto")
     return model, loads, supports, steps, probes, settings, solver
 

@@ -78,7 +78,10 @@ def test_circle_rollup_matches_python_path():
     assert np.linalg.norm(tip) < 1e-3  # rolled up into a full circle: the tip is back at the clamp
 
 
-@pytest.mark.parametrize("sweeps", [0, 2])
+SWEEPS = [(0, False), (2, False), (3, True)]  # (rt_sweeps, rt_fresh_first)
+
+
+@pytest.mark.parametrize("sweeps", SWEEPS)
 def test_propped_cantilever_pinned_support_interior_force_and_moment(sweeps):
     """Clamp at s = 0, pin at s = 1; force and moment inside an element (moment load stiffness)."""
     def make():
@@ -86,11 +89,11 @@ def test_propped_cantilever_pinned_support_interior_force_and_moment(sweeps):
         loads = [PointLoad.at(m, 0, 0.4, force=[0, 30.0, 5.0], moment=[0.5, 0.0, 2.0])]
         assert abs(abs(loads[0].xi) - 1) > 0.1  # really inside an element
         fixed = support_mask(m, [(0, 0.0, "clamped"), (0, 1.0, "pinned")])
-        return m, loads, fixed, static.NewtonSettings(rt_sweeps=sweeps)
+        return m, loads, fixed, static.NewtonSettings(rt_sweeps=sweeps[0], rt_fresh_first=sweeps[1])
     _assert_same(make, 4)
 
 
-@pytest.mark.parametrize("sweeps", [0, 2])
+@pytest.mark.parametrize("sweeps", SWEEPS)
 def test_interior_moment_cantilever_three_dimensional(sweeps):
     """Free end, force at the tip and an interior moment with a torsional part: a 3D deformation."""
     def make():
@@ -98,24 +101,24 @@ def test_interior_moment_cantilever_three_dimensional(sweeps):
         L = m.filaments[0].length
         loads = [PointLoad.at(m, 0, 0.55 * L, moment=[1.0, 0.5, 3.0]),
                  PointLoad.at(m, 0, L, force=[0.0, 0.0, 2.0])]
-        return m, loads, support_mask(m, [(0, 0.0, "clamped")]), static.NewtonSettings(rt_sweeps=sweeps)
+        return m, loads, support_mask(m, [(0, 0.0, "clamped")]), static.NewtonSettings(rt_sweeps=sweeps[0], rt_fresh_first=sweeps[1])
     m, _ = _assert_same(make, 5)
     assert abs(m.node_r[m.elements.nodes[-1, 1], 2]) > 0.1
 
 
 @pytest.mark.parametrize("compiled", [False, True])
 def test_sweeps_cut_iterations_not_the_answer(compiled):
-    """rt_sweeps (the beam pipeline's default 2) vs plain Newton on the elastica, PL^2/EI = 10."""
+    """The beam pipeline's sweeps (3, fresh first) vs plain Newton on the elastica, PL^2/EI = 10."""
     m, loads, fixed, steps, settings = _from_config("elastica_cantilever.yaml")
-    assert settings.rt_sweeps == 2
+    assert (settings.rt_sweeps, settings.rt_fresh_first) == (3, True)
     tips, its = [], []
-    for sweeps in (0, 2):
+    for sweeps in (0, 3):
         m, loads, fixed, steps, settings = _from_config("elastica_cantilever.yaml")
         settings.rt_sweeps = sweeps
         p = StaticProblem(m, loads, fixed, solver=make_solver(), settings=settings)
         its.append(sum(r["iterations"] for r in solve_static(p, steps, compiled=compiled)))
         tips.append(m.node_r[m.elements.nodes[-1, 1]].copy())
-    assert its[1] < 0.75 * its[0]  # measured 66 vs 105 with 8 elements
+    assert its[1] < 0.6 * its[0]  # measured 51 vs 105 with 8 elements
     assert np.abs(tips[1] - tips[0]).max() < 1e-8  # both converged to tol_res 1e-8 (error 3e-5)
 
 
