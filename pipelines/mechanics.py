@@ -31,7 +31,7 @@ from beamfem.newton import NewtonFailure, NewtonSettings, newton
 class Mechanics:
     """Filaments + crosslinks + drag of a ``Network``, fixed DOFs, and a dead external force vector."""
 
-    def __init__(self, net, fixed=None, solver=None, max_rotation=0.3):
+    def __init__(self, net, fixed=None, solver=None, max_rotation=0.3, element_kept=None, link_kept=None):
         s = net.scene
         self.net = net
         self.model = m = net.model
@@ -48,13 +48,31 @@ class Mechanics:
         self.rotation_dofs = self.drag.dofmaps[1].ravel()
         self.max_rotation = max_rotation
         self.length = 1.0 + float(np.abs(m.node_r[m.node_boundary]).max())
+        # elements/crosslinks left out of the residual and tangent (load-free parts of a static pull,
+        # ``pipelines/load_path.py``): None keeps all
+        self.element_kept = None if element_kept is None else np.asarray(element_kept, float)
+        self.link_kept = None if link_kept is None else np.asarray(link_kept, float)
+
+    def _elements(self, tangent):
+        res, kt = self.model.evaluate(tangent)
+        if self.element_kept is not None:
+            res = res * self.element_kept[:, None]
+            kt = kt * self.element_kept[:, None, None] if tangent else kt
+        return res, kt
+
+    def _links(self, tangent):
+        xv, xb = self.links.evaluate(tangent)
+        if self.link_kept is not None and self.links.n:
+            xv = [xv[0] * self.link_kept[:, None]]
+            xb = [xb[0] * self.link_kept[:, None, None]] if tangent else xb
+        return xv, xb
 
     # --- residuals ---------------------------------------------------------------------------
 
     def static_residual(self):
         """f_int + f_links - f_ext (ndof,), all DOFs (the fixed rows are the support reactions)."""
-        res, _ = self.model.evaluate(False)
-        xv, _ = self.links.evaluate(False)
+        res, _ = self._elements(False)
+        xv, _ = self._links(False)
         return self.static_asm.vector([res] + xv) - self.external
 
     def residual_norms(self):
@@ -63,10 +81,10 @@ class Mechanics:
         return float(np.linalg.norm(r)), float(np.abs(r).max(initial=0.0))
 
     def _evaluate(self, previous, dt, tangent, anchored):
-        res, kt = self.model.evaluate(tangent)
+        res, kt = self._elements(tangent)
         prev = previous if anchored else self.model.state()
         dv, db = self.drag.evaluate(prev, dt, tangent)
-        xv, xb = self.links.evaluate(tangent)
+        xv, xb = self._links(tangent)
         R = self.full_asm.vector([res] + dv + xv) - self.external
         K = self.full_asm.matrix([kt] + db + xb) if tangent else None
         return R, K

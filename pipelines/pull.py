@@ -5,7 +5,7 @@ The paper's protocol (:289-304), config section ``pull``::
     pull: {directions: [+t, -t, +n1, -n1, +n2, -n2], levels: null, filament: null, s: null,
            shell: 0.5, shell_frame: wrapped, pin: positions, mode: static, ramp_time: 1.0, dt: 0.01,
            tol_res: 1.0e-10, max_iter: 25, max_cuts: 12, relax_steps: 2000,
-           regularization_time: 1.0e4}
+           regularization_time: 1.0e4, prune: true}
 
 * **Periodicity removed.**  Positions are stored unwrapped, so every filament is a continuous curve;
   during the pull nothing is wrapped or re-imaged any more and the box does not deform.  The
@@ -37,6 +37,12 @@ The paper's protocol (:289-304), config section ``pull``::
 * **Disconnected parts.**  Only filaments connected to the loaded filament through crosslinks are
   solved; all DOFs of the others are held (their state is carried over unchanged; they carry no
   load).  The loaded cluster must contain at least one pinned node.
+* **Load-free parts** (``prune: true``, static mode only).  Parts of the loaded cluster hanging on a
+  single connection (a node or a crosslink) that leads neither to the load nor to the shell --
+  dangling filament ends beyond their last crosslink, filaments hanging on one crosslink -- carry
+  no force or moment; they are left out of the solve and moved rigidly with their attachment before
+  every recorded level (exact for a static equilibrium; ``pipelines/load_path.py``).  The viscous
+  ramp keeps them: their drag loads the network.
 
 Output ``pull_<direction>.h5``: layout in ``docs/hdf5.md``.
 """
@@ -56,6 +62,7 @@ from pipelines import checkpoint
 from pipelines.assemble import Progress
 from pipelines.config import ConfigError
 from pipelines.equilibrate import OUTPUT as EQUILIBRATED, load_network
+from pipelines.load_path import carry, load_path
 from pipelines.mechanics import Mechanics
 from pipelines.scene import DIRECTIONS
 
@@ -187,9 +194,26 @@ class PullSetup:
         if all(n in set(self.pinned.tolist()) for n in load_nodes):
             raise ConfigError(f"the load point (filament {self.filament}, s = {self.s:g} um) lies on an element "
                               f"whose nodes are all pinned (pull.shell = {p['shell']} um)")
+        self.path = None
+        if p["mode"] == "static" and p["prune"]:
+            cluster_elements = np.concatenate([m.filaments[f].elements for f in np.nonzero(self.in_cluster)[0]])
+            self.path = load_path(m, net.crosslinks, cluster_elements, self.element, self.pinned)
+            for n in self.path.held_nodes:
+                for fld in (("r", "theta", "t") if m.node_boundary[n] else ("theta",)):
+                    fixed[m.node_field_dofs(n, fld)] = True
         self.fixed = fixed
         self.solver = solver
         self.reference_state = m.state()
+
+    def mechanics(self):
+        """The ``Mechanics`` of a pull: the load-free parts (if pruned) left out of the solve."""
+        kept = (None, None) if self.path is None else (self.path.element_kept, self.path.link_kept)
+        return Mechanics(self.net, self.fixed, solver=self.solver, element_kept=kept[0], link_kept=kept[1])
+
+    def carry(self):
+        """Move the load-free parts rigidly with their attachments (a no-op without pruning)."""
+        if self.path is not None:
+            carry(self.model, self.net.crosslinks, self.path, self.reference_state)
 
     def unit_force_vector(self, direction):
         v = direction_vector(direction, self.tangent)
@@ -249,6 +273,7 @@ class Recorder:
 
     def record(self, F, iterations):
         s, m, mech = self.setup, self.setup.model, self.mech
+        s.carry()
         R = mech.static_residual()
         pos = post.point_values(m, s.element, s.xi)["position"]
         row = self.rows
@@ -360,7 +385,7 @@ def run_pull(setup, direction, out_path, realization=0, progress=True):
         raise ConfigError(f"direction {direction!r} unknown: choose from {list(DIRECTIONS)} or 'all'")
     net, m, p = setup.net, setup.model, setup.p
     m.set_state(setup.reference_state)
-    mech = Mechanics(net, setup.fixed, solver=setup.solver)
+    mech = setup.mechanics()
     v, f_unit = setup.unit_force_vector(direction)
     rec = Recorder(setup, mech)
     bar = Progress(len(p["levels"]), f"pull {direction}", progress)

@@ -56,7 +56,7 @@ DEFAULTS = {
     "pull": {"directions": ["+t", "-t", "+n1", "-n1", "+n2", "-n2"], "levels": None, "filament": None, "s": None,
              "shell": 0.5, "shell_frame": "wrapped", "pin": "positions", "mode": "static", "ramp_time": 1.0,
              "dt": 0.01, "tol_res": 1.0e-10, "max_iter": 25, "max_cuts": 12, "relax_steps": 2000,
-             "regularization_time": 1.0e4},
+             "regularization_time": 1.0e4, "prune": True},
     "campaign": {"realizations": 2, "jobs": None},
 }
 SECTIONS = set(DEFAULTS) | {"central_filament", "name"}
@@ -196,6 +196,12 @@ def parse_equilibrate(e):
             "regularization_time": get(e, "regularization_time", "equilibrate", kind=positive)}
 
 
+def _flag(v, name):
+    if not isinstance(v, bool):
+        raise ConfigError(f"key {name!r}: must be true or false, got {v!r}")
+    return v
+
+
 def parse_pull(p):
     """The ``pull`` section (see ``pipelines/pull.py``)."""
     dirs = p["directions"]
@@ -227,7 +233,8 @@ def parse_pull(p):
             "max_iter": integer(p["max_iter"], "pull.max_iter", 1),
             "max_cuts": integer(p["max_cuts"], "pull.max_cuts", 0),
             "relax_steps": integer(p["relax_steps"], "pull.relax_steps", 1),
-            "regularization_time": get(p, "regularization_time", "pull", kind=positive)}
+            "regularization_time": get(p, "regularization_time", "pull", kind=positive),
+            "prune": _flag(p["prune"], "pull.prune")}
 
 
 def parse_campaign(c):
