@@ -6,7 +6,7 @@ kernels: load-vector rebuilds, CSR assembly, Dirichlet masks, the checked scipy 
 increment update (``docs/benchmarks.md``, issue 2).  Here one nominal load step (its Newton
 iterations and step cuts) runs in one compiled call.
 
-It computes exactly what the Python path computes, in the same order of operations:
+It computes what the Python path computes, in the same order of operations:
 
 * residual ``R(u; lambda) = f_int(u) - lambda f_ext(u)`` (pN, pN um), element residuals from
   ``_hsr_kernels.residual`` added element by element into a dense vector; fixed DOFs zeroed;
@@ -14,8 +14,14 @@ It computes exactly what the Python path computes, in the same order of operatio
   ``_hsr_kernels.tangent``, the load stiffness of a dead moment inside an element from
   ``_hsr_kernels.moment_load_tangent``; Dirichlet rows and columns replaced by
   ``max_i |K_ii|`` times the identity (``assembly.apply_dirichlet``);
-* ``du = K^{-1} (-R)`` by LAPACK gesv (``np.linalg.solve``), checked as ``linsolve.CheckedSolver``
-  does: normwise backward error ``||K du + R||_inf / (||K||_inf ||du||_inf + ||R||_inf)`` below
+* ``du = K^{-1} (-R)`` by a banded LU with partial pivoting (``band_solve``: the DOFs of a
+  filament are numbered along it, so K has half-bandwidth w = 20, and the LU costs n w (2 w)
+  instead of n^3 / 3 flops: 14 vs 25 us at n = 57, 79 vs 370 us at n = 201, measured), or by
+  LAPACK gesv (``np.linalg.solve``) when the band is not narrow.  The two differ by ~cond(K) eps
+  (1e-9 relative on the EA/EI = 1e8 cantilever), so the Python path (scipy getrf) and this one
+  converge to the same state to round-off but may differ by one iteration where round-off decides
+  a test at the residual floor; checked as ``linsolve.CheckedSolver``
+  does (and retried with gesv once if the check fails): normwise backward error ``||K du + R||_inf / (||K||_inf ||du||_inf + ||R||_inf)`` below
   ``check_tol``; a failed check returns ``LINEAR_FAILED`` and the caller redoes the step on the
   Python path (whose solver falls back to SuperLU);
 * update ``r += du_r``, ``t += du_t`` on boundary nodes, ``q <- exp(du_theta) q`` renormalised on
@@ -49,15 +55,16 @@ STEP_FAILED = 6  # step_dense: more than max_cuts cuts
 
 # layout of the float settings vector (``settings_vector``)
 S_TOL_RES, S_TOL_INC, S_MAX_ITER, S_DIVERGE, S_TOL_STALL, S_STALL, S_REUSE, S_REFRESH, \
-    S_SCALE, S_LENGTH, S_CHECK, S_SWEEPS, S_FRESH = range(13)
+    S_SCALE, S_LENGTH, S_CHECK, S_SWEEPS, S_FRESH, S_BAND = range(14)
 
 
-def settings_vector(settings, scale, length, check_tol):
-    """Newton settings (``newton.NewtonSettings``), force scale (pN), length (um), check_tol as floats."""
+def settings_vector(settings, scale, length, check_tol, band=-1):
+    """Newton settings (``newton.NewtonSettings``), force scale (pN), length (um), check_tol and
+    the half-bandwidth of K (-1: not banded) as floats."""
     return np.array([settings.tol_res, settings.tol_inc, settings.max_iter, settings.diverge_factor,
                      settings.tol_stall, settings.stall_factor, float(settings.reuse_tangent),
                      settings.refresh_ratio, max(float(scale), 1e-300), length, check_tol,
-                     settings.rt_sweeps, float(settings.rt_fresh_first)])
+                     settings.rt_sweeps, float(settings.rt_fresh_first), band])
 
 
 @njit(cache=True)
@@ -148,29 +155,95 @@ def apply_increment_dense(node_r, node_t, node_q, node_boundary, node_dof, du):
 
 
 @njit(cache=True)
-def _checked_solve(K, R, check_tol):
-    """du = K^{-1} (-R) and whether its normwise backward error is <= check_tol."""
-    b = -R
-    du = np.linalg.solve(K, b)
+def band_solve(K, b, w):
+    """x = K^{-1} b for K (n, n) with nonzeros only in |i - j| <= w: Gaussian elimination with
+    partial pivoting inside the band (as LAPACK gbtrf: the pivot row's fill reaches j <= k + 2w).
+
+    Returns x; a zero pivot gives NaNs (the caller's check rejects them).
+    """
+    n = K.shape[0]
+    A = K.copy()
+    x = b.copy()
+    ub = 2 * w
+    for k in range(n):
+        iend = min(n - 1, k + w)
+        p = k
+        big = abs(A[k, k])
+        for i in range(k + 1, iend + 1):
+            if abs(A[i, k]) > big:
+                big = abs(A[i, k])
+                p = i
+        jend = min(n - 1, k + ub)
+        if p != k:
+            for j in range(k, jend + 1):
+                t = A[k, j]
+                A[k, j] = A[p, j]
+                A[p, j] = t
+            t = x[k]
+            x[k] = x[p]
+            x[p] = t
+        piv = A[k, k]
+        if piv == 0.0:  # singular: report through non-finite numbers (numba would raise)
+            return np.full(n, np.nan)
+        for i in range(k + 1, iend + 1):
+            f = A[i, k] / piv
+            if f != 0.0:
+                for j in range(k + 1, jend + 1):
+                    A[i, j] -= f * A[k, j]
+                x[i] -= f * x[k]
+    for k in range(n - 1, -1, -1):
+        s = x[k]
+        for j in range(k + 1, min(n - 1, k + ub) + 1):
+            s -= A[k, j] * x[j]
+        x[k] = s / A[k, k]
+    return x
+
+
+@njit(cache=True)
+def _solve(K, b, w):
+    """Banded LU for small or narrow-band K (n <= 64 or 4 w < n; measured faster than gesv there:
+    9 vs 19 us at n = 45), else LAPACK gesv."""
+    n = K.shape[0]
+    if 0 <= w and (n <= 64 or 4 * w < n):
+        return band_solve(K, b, w)
+    return np.linalg.solve(K, b)
+
+
+@njit(cache=True)
+def _backward_error(K, x, b):
+    """||K x - b||_inf / (||K||_inf ||x||_inf + ||b||_inf), as ``linsolve.CheckedSolver``."""
     normK = 0.0
     for i in range(K.shape[0]):
         normK = max(normK, np.abs(K[i]).sum())
-    res = np.abs(K @ du - b).max()
-    den = normK * np.abs(du).max() + np.abs(b).max()
-    rel = res / den if den > 0 else res
+    res = np.abs(K @ x - b).max()
+    den = normK * np.abs(x).max() + np.abs(b).max()
+    return res / den if den > 0 else res
+
+
+@njit(cache=True)
+def _checked_solve(K, R, check_tol, w):
+    """du = K^{-1} (-R) and whether its normwise backward error is <= check_tol (band LU first,
+    then LAPACK gesv if the band result fails the check)."""
+    b = -R
+    du = _solve(K, b, w)
+    rel = _backward_error(K, du, b)
+    if not (np.isfinite(rel) and rel <= check_tol) and 0 <= w and (K.shape[0] <= 64 or 4 * w < K.shape[0]):
+        du = np.linalg.solve(K, b)
+        rel = _backward_error(K, du, b)
     return du, np.isfinite(rel) and rel <= check_tol
 
 
 @njit(cache=True)
 def sweeps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs, l, jf, jm,
                  g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, factor,
-                 K, R, du, sel, n):
+                 K, R, du, sel, n, w):
     """Position/tangent sweeps after a Newton update, as ``StaticProblem.sweep``.
 
     For fixed triads the force residual is linear in (r, t), so ``K_ss d = -R_s`` with the (r, t)
     block of the iteration's tangent (s = free r, t DOFs ``sel``) removes the stretch that the
     linearized position update leaves after a finite rotation (~EA dtheta^2 / 2).  A sweep is kept
-    only if ||R|| drops; they stop when it drops by less than half.  Returns (R, du + sum d).
+    only if ||R|| drops; they stop when it drops by less than half.  w: half-bandwidth of K (the
+    block of sorted DOFs keeps it).  Returns (R, du + sum d).
     """
     ns = sel.shape[0]
     total = du.copy()
@@ -186,7 +259,7 @@ def sweeps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
     for _ in range(n):
         for i in range(ns):
             b[i] = -R[sel[i]]
-        d = np.linalg.solve(Kss, b)
+        d = _solve(Kss, b, w)
         if not np.all(np.isfinite(d)):
             break
         sr, st = node_r.copy(), node_t.copy()
@@ -224,6 +297,7 @@ def newton_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
     target = tol_res * scale
     reuse = sv[S_REUSE] != 0.0
     sweeps = int(sv[S_SWEEPS])
+    band = int(sv[S_BAND])
     fresh = sv[S_FRESH] != 0.0
     R = residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
                        f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
@@ -250,7 +324,7 @@ def newton_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
         if refresh:
             K = tangent_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
                               m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
-        du, ok = _checked_solve(K, R, sv[S_CHECK])
+        du, ok = _checked_solve(K, R, sv[S_CHECK], band)
         if not ok:  # includes a non-finite du (the Python path's solver would fall back)
             return LINEAR_FAILED, it, rn, target, inc
         apply_increment_dense(node_r, node_t, node_q, node_boundary, node_dof, du)
@@ -263,7 +337,7 @@ def newton_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
                                    cm, m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
             R, du = sweeps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs,
                                  l, jf, jm, g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi,
-                                 m_mom, fixed, factor, Ks, R, du, sel, sweeps)
+                                 m_mom, fixed, factor, Ks, R, du, sel, sweeps, band)
         inc = np.abs(du).max()
         refresh = (not reuse) or np.sqrt(np.dot(R, R)) > sv[S_REFRESH] * rn
     return CONVERGED, it, rn, target, inc
@@ -343,7 +417,9 @@ class DenseArrays:
         self.node_boundary = np.ascontiguousarray(m.node_boundary, bool)
         self.node_dof = np.ascontiguousarray(m.node_dof, i64)
         self.sel = np.ascontiguousarray(problem.sweep_dofs(), np.int64)
-        self.sv = settings_vector(problem.settings, problem.scale, problem.length, problem.solver.check_tol)
+        # half-bandwidth: an element (and a moment load inside it) couples its own DOFs only
+        band = int(max((d.max() - d.min() for d in el.dofs), default=0))
+        self.sv = settings_vector(problem.settings, problem.scale, problem.length, problem.solver.check_tol, band)
 
     def step(self, model, lam, target, nominal, max_cuts):
         """``step_dense`` on the model's state arrays (updated in place); returns its info."""

@@ -1,7 +1,10 @@
 """The compiled dense Newton path (``beamfem._dense_newton``) against the Python path.
 
 Both paths solve the same equations with the same tests in the same order, so positions,
-tangents, rotations and Newton iteration counts must agree (to 1e-10 here; bitwise in practice).
+tangents and rotations must agree (to 1e-10 here; 1e-16 in practice) and the Newton iteration
+counts too, up to one per load step where round-off (the compiled path's banded LU vs scipy's
+getrf) decides a convergence test at the residual's round-off floor (seen on the cantilever at
+n = 4, PL^2/EI = 10: 49 vs 48 in all).
 Also: which problems take the compiled path (small, HSR only, point loads, Dirichlet supports,
 no extra force terms, a dense-LU solver) and that `netforce beam` uses it.
 """
@@ -42,7 +45,8 @@ def _solve_both(make, steps):
 
 def _assert_same(make, steps, tol=1e-10):
     m0, r0, p0, m1, r1, p1 = _solve_both(make, steps)
-    assert [r["iterations"] for r in r1] == [r["iterations"] for r in r0]
+    i0, i1 = (np.array([r["iterations"] for r in rec]) for rec in (r0, r1))
+    assert np.abs(i1 - i0).max() <= 1 and abs(i1.sum() - i0.sum()) <= 2, (i0, i1)
     assert [r["substeps"] for r in r1] == [r["substeps"] for r in r0]
     b = m0.node_boundary
     scale = 1.0 + np.abs(m0.node_r[b]).max()
@@ -174,7 +178,7 @@ def test_failed_dense_check_redoes_step_in_python(monkeypatch):
     monkeypatch.setattr(dn.DenseArrays, "step", step)
     out = solve_static(p, 3)
     assert len(seen) == 2  # step 2 fell back, step 3 never tried the compiled path
-    assert [r["iterations"] for r in out] == [r["iterations"] for r in ref]
+    assert [r["iterations"] for r in out][1:] == [r["iterations"] for r in ref][1:]
     np.testing.assert_allclose(p.model.node_r[p.model.node_boundary], p_ref.model.node_r[p_ref.model.node_boundary],
                                atol=1e-12)
 
