@@ -301,3 +301,29 @@ def m_quat(q):
     return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
             2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x),
             2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
+
+
+# --- quaternions as tuples ------------------------------------------------------------------------
+
+@njit(cache=True, inline="always")
+def quat_mul(p, q):
+    """Hamilton product p q as a 4-tuple (R(p q) = R(p) R(q)); p, q arrays or tuples."""
+    return (p[0] * q[0] - p[1] * q[1] - p[2] * q[2] - p[3] * q[3],
+            p[0] * q[1] + p[1] * q[0] + p[2] * q[3] - p[3] * q[2],
+            p[0] * q[2] - p[1] * q[3] + p[2] * q[0] + p[3] * q[1],
+            p[0] * q[3] + p[1] * q[2] - p[2] * q[1] + p[3] * q[0])
+
+
+@njit(cache=True)
+def quat_exp(psi):
+    """Unit quaternion (cos(a/2), sin(a/2)/a psi) of a rotation vector (float64)."""
+    x = dot(psi, psi)
+    if x < 1e-2:
+        y = x / 4.0
+        c = 1.0 - y / 2.0 + y * y / 24.0 - y * y * y / 720.0 + y ** 4 / 40320.0
+        s = 0.5 * (1.0 - y / 6.0 + y * y / 120.0 - y * y * y / 5040.0 + y ** 4 / 362880.0)
+    else:
+        a = np.sqrt(x)
+        c = np.cos(0.5 * a)
+        s = np.sin(0.5 * a) / a
+    return (c, s * psi[0], s * psi[1], s * psi[2])

@@ -4,13 +4,15 @@
 ``tangent_complex_step`` (exact to round-off) in arbitrary states: large relative rotations
 (|Psi_i| up to 2.9 rad, |psi| at the points past the series threshold of the coefficients),
 curved references, arbitrary (nonzero) reference strains, anisotropic stiffness, and near the
-small-angle series branches.
+small-angle series branches.  Likewise the linker kernels (``_link_kernels``).
 """
 import numpy as np
 import pytest
 
 from beamfem import _rotations as rot
 from beamfem.elements import _hsr_kernels as hk
+from beamfem.elements import _link_kernels as lk
+from beamfem.elements.linker import Crosslinks, default_stiffness
 from beamfem.model import BeamModel, Stiffness
 
 ACTIN = Stiffness.from_material(1e9, 1e9 / 2.6, 1.9e-7, 2.85e-11, 2.85e-11, 5.7e-11)
@@ -147,3 +149,60 @@ def test_coefficient_bundle(x):
         ref = float(f(X))
         # closed forms cancel by up to ~50x just above the series threshold (ddc2 at x = 1)
         assert abs(g - ref) <= 1e-12 * abs(ref), (k, g, ref)
+# ------------------------------------------------------------------------------------------
+# linkers
+# ------------------------------------------------------------------------------------------
+
+def random_link(rng, rot_amp=1.2):
+    qa = rot.quat_from_rotvec(rng.uniform(0.0, 3.0) * unit(rng))
+    qb = rot.quat_from_rotvec(rng.uniform(0.0, 3.0) * unit(rng))
+    Qa = rot.quat_from_rotvec(rng.uniform(0.0, rot_amp) * unit(rng))
+    Qb = rot.quat_from_rotvec(rng.uniform(0.0, rot_amp) * unit(rng))
+    pa = rng.normal(size=3)
+    pb = pa + 0.1 * rng.normal(size=3)
+    shift = rng.normal(size=3) * 0.0
+    L0 = rng.uniform(0.05, 0.2)
+    st = default_stiffness()
+    return pa, qa, pb, qb, Qa, Qb, shift, L0, st.cf, st.cm
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_link_stiffness_equals_complex_step(seed):
+    rng = np.random.default_rng(seed)
+    args = random_link(rng)
+    Kc = lk.link_stiffness_complex_step(*args)
+    K = lk.link_stiffness(*args)
+    assert column_errors(K, Kc).max() <= 1e-9
+
+
+def linker_network(rng, n_links=6):
+    polys = [np.array([[0.0, 0, 0], [1.0, 0.1, 0], [2.0, 0, 0.1]]),
+             np.array([[0.5, 0.1, -0.5], [0.6, 0.0, 0.5], [0.5, 0.2, 1.5]])]
+    m = BeamModel.from_polylines(polys, 2, ACTIN)
+    cl = Crosslinks(m, default_stiffness())
+    for _ in range(n_links):
+        ea, eb = rng.integers(0, 2), rng.integers(2, 4)
+        cl.add((int(ea), rng.uniform(-1, 1)), (int(eb), rng.uniform(-1, 1)))
+    # deform: filaments move and twist (links stretch, bend, twist)
+    b = m.node_boundary
+    m.node_r[b] += 0.05 * rng.normal(size=(int(b.sum()), 3))
+    for i in range(len(m.node_q)):
+        m.node_q[i] = rot.quat_mul(rot.quat_from_rotvec(rng.uniform(0.1, 1.5) * unit(rng)), m.node_q[i])
+    return m, cl
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_evaluate_links_equals_reference(seed):
+    """The fast assembly of linker residuals and tangents (42 x 42) == the complex-step one."""
+    rng = np.random.default_rng(seed)
+    m, cl = linker_network(rng)
+    args = cl._args()
+    res, kt = lk.evaluate_links(*args, True)
+    res_ref, kt_ref = lk.evaluate_links_reference(*args, True)
+    scale = np.abs(res_ref).max()
+    assert np.abs(res - res_ref).max() <= 1e-12 * scale
+    for k in range(cl.n):
+        assert column_errors(kt[k], kt_ref[k])[np.linalg.norm(kt_ref[k], axis=0) > 0].max() <= 1e-9
+        assert np.all(kt[k][:, np.linalg.norm(kt_ref[k], axis=0) == 0] == 0.0)
+    res2, kt2 = lk.evaluate_links(*args, False)
+    assert kt2.shape[0] == 0 and np.abs(res2 - res).max() == 0.0

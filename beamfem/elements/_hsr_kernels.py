@@ -436,7 +436,15 @@ def tangent(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
     The geometric part: d(T_i^{-T} G_i)/dPsi_i = -T_i^{-T} d(T^T)[.] T_i^{-T} G_i, and the
     x_a x (.) and Lambda_3 dependences of the theta_3 row and columns.  Units as ``residual``.
     """
-    K = np.zeros((NDOF, NDOF))
+    K = np.empty((NDOF, NDOF))
+    tangent_into(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm)
+    return K
+
+
+@njit(cache=True)
+def tangent_into(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
+    """``tangent`` written into K (21, 21) (e.g. a row of the (ne, 21, 21) output: no temporary)."""
+    K[:, :] = 0.0
     psi1 = V.rel_rotvec(q3, q1)
     psi2 = V.rel_rotvec(q3, q2)
     L3 = V.m_quat(q3)
@@ -590,7 +598,6 @@ def tangent(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
     for bi in range(7):
         for bj in range(7):
             _blk_set(K, bi, bj, V.m_mult(V.m_mul(L3, _blk(K, bi, bj)), L3))
-    return K
 
 
 @njit(cache=True)
@@ -618,7 +625,7 @@ def _evaluate_one(e, res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0,
     x, q1, q2, q3 = gather(node_r, node_t, node_q, elem_nodes[e])
     res[e] = residual(x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])
     if want_tangent:
-        kt[e] = tangent(x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])
+        tangent_into(kt[e], x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])
 
 
 @njit(cache=True)

@@ -13,14 +13,22 @@ Spot loads (gradient of U with respect to spot positions and *spatial* spot rota
 ``f = Lambda_La R(Psi/2) F`` on b and ``-f`` on a; ``w = Lambda_La T(Psi)^{-T} G`` with
 ``G = L0/2 T(Psi/2)^T ((R F) x rho) + M``: ``m_b = w``, ``m_a = f x d - w``.  They are spread onto
 the element DOFs with the Hermite matrix H (forces) and the generalised rotation interpolation
-Itilde (moments).  Tangent: ``B^T K_l B`` (K_l by complex step over the 12 spot variables, B =
-[H; Itilde] of both spots) plus the dependence of Itilde on the triads at fixed moments.
+Itilde (moments).  Tangent: ``B^T K_l B`` (K_l over the 12 spot variables, B = [H; Itilde] of
+both spots) plus the dependence of Itilde on the triads at fixed moments.
+
+``evaluate_links`` (the one callers use) does all of it analytically with the tuple kernels of
+``beamfem._vec`` (K_l: ``_link_blocks``, the same flat-variable chain rule as the HSR element's
+``tangent``; Itilde and its triad derivative: ``_spot_full``), allocation-free per linker and
+parallel over linkers: ~7 us per linker for residual + 42 x 42 tangent, of which about half is
+writing the 14 kB dense block (measured, docs/benchmarks_tangent.md).  The previous complex-step
+implementation (``link_stiffness_complex_step``, ``interp_moment_stiffness``,
+``evaluate_links_reference``, ~50 us per linker) is kept as the reference it is tested against.
 """
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from beamfem import _vec as V
-from beamfem._rotations import quat_conj, quat_from_rotvec, quat_mul
+from beamfem._rotations import _c3, coef_bundle, quat_conj, quat_from_rotvec, quat_mul
 from beamfem.elements import _hsr_kernels as hk
 
 CS = 1e-30
@@ -70,8 +78,9 @@ def link_energy(pa, qa, pb, qb, Qa, Qb, shift, L0, cf, cm):
 
 
 @njit(cache=True)
-def link_stiffness(pa, qa, pb, qb, Qa, Qb, shift, L0, cf, cm):
-    """K_l (12, 12) = d gradient / d(p_a, theta_a, p_b, theta_b), complex step (multiplicative on q)."""
+def link_stiffness_complex_step(pa, qa, pb, qb, Qa, Qb, shift, L0, cf, cm):
+    """K_l (12, 12) = d gradient / d(p_a, theta_a, p_b, theta_b), complex step (multiplicative on
+    q): the reference for the analytic ``link_stiffness``."""
     K = np.empty((12, 12))
     pac = pa.astype(np.complex128)
     pbc = pb.astype(np.complex128)
@@ -191,9 +200,11 @@ def _spots_of_link(node_r, node_t, node_q, elem_nodes, elem_l, elems, xis):
 
 
 @njit(cache=True)
-def evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
-                   link_L0, cf, cm, want_tangent):
-    """Residual vectors (nl, 42) and tangents (nl, 42, 42) of all linkers on [element A, element B] DOFs."""
+def evaluate_links_reference(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
+                             link_shift, link_L0, cf, cm, want_tangent):
+    """Residual vectors (nl, 42) and tangents (nl, 42, 42) of all linkers on [element A, element B]
+    DOFs, with complex-step K_l and interpolation stiffness: the reference for ``evaluate_links``
+    (~7x slower)."""
     nl = link_elem.shape[0]
     res = np.zeros((nl, 42))
     kt = np.zeros((nl if want_tangent else 0, 42, 42))
@@ -210,7 +221,7 @@ def evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_x
                 res[k, 21 * s + j] = acc
         if not want_tangent:
             continue
-        Kl = link_stiffness(ps[0], qs[0], ps[1], qs[1], link_Q[k, 0], link_Q[k, 1], link_shift[k], link_L0[k], cf, cm)
+        Kl = link_stiffness_complex_step(ps[0], qs[0], ps[1], qs[1], link_Q[k, 0], link_Q[k, 1], link_shift[k], link_L0[k], cf, cm)
         Bf = np.zeros((12, 42))
         for s in range(2):
             x, q1, q2, q3, l = st[s]
@@ -222,6 +233,335 @@ def evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_x
             for i in range(9):
                 for j in range(9):
                     kt[k, 21 * s + ROT[i], 21 * s + ROT[j]] += Kg[i, j]
+    return res, kt
+
+
+# --- analytic linker tangent ---------------------------------------------------------------------
+
+@njit(cache=True, inline="always")
+def _neg(A):
+    return V.m_axpy(-1.0, A, V.m_eye(0.0))
+
+
+@njit(cache=True, inline="always")
+def _rot_blk(L, A):
+    """L A L^T (a local 3x3 block to spatial components)."""
+    return V.m_mult(V.m_mul(L, A), L)
+
+
+@njit(cache=True)
+def _link_blocks(pa, qa, pb, qb, Qa, Qb, shift, L0, cf, cm):
+    """Gradient (f_a, m_a, f_b, m_b) and the spatial 3x3 blocks of K_l, analytic.
+
+    Flat variables of the linker: y = Lambda_La^T d and Psi; U(y, Psi) is the force-point energy
+    of the HSR element at (rho = y / L0, psi = Psi / 2) times L0 plus Psi.C_M Psi / (2 L0), so
+    H_yy = R C_F R^T / L0, H_Psi,y = Y / 2, H_Psi,Psi = L0/4 (d(T w)/dpsi + Y skew(rho) T) + C_M/L0
+    (Y, w as in ``_hsr_kernels.tangent``).  Local increments u = Lambda_La^T (dp_b - dp_a),
+    w_a, w_b = Lambda_La^T dtheta: dy = u + skew(y) w_a, dPsi = T(Psi)^{-1} (w_b - w_a); the
+    geometric terms are those of the element's theta_3 (here theta_a) and T^{-T} G.
+    Returns (f_a, m_a, f_b, m_b), (K_uu, K_ua, K_ub, K_au, K_aa, K_ab, K_bu, K_ba, K_bb) in spatial
+    components, u standing for d = p_b - p_a (so K[p_a, .] = -K_u., K[p_b, .] = K_u.).
+    """
+    qLa = V.quat_mul(qa, Qa)
+    qLb = V.quat_mul(qb, Qb)
+    La = V.m_quat(qLa)
+    d = (pb[0] + shift[0] - pa[0], pb[1] + shift[1] - pa[1], pb[2] + shift[2] - pa[2])
+    psi = V.rel_rotvec(qLa, qLb)
+    phi = V.scale(0.5, psi)
+    y = V.m_tvec(La, d)
+    rho = V.scale(1.0 / L0, y)
+    sn, a1, a2, da1, da2, _, _ = coef_bundle(V.dot(phi, phi))
+    Rm = V.m_odd_even(phi, sn, a1)
+    Tm = V.m_odd_even(phi, a1, a2)
+    gam = V.m_tvec(Rm, rho)
+    F = (cf[0] * (gam[0] - 1.0), cf[1] * gam[1], cf[2] * gam[2])
+    RF = V.m_vec(Rm, F)
+    w = V.cross(F, gam)
+    gy = RF
+    gpsi = V.axpy(0.5 * L0, V.m_vec(Tm, w), (cm[0] * psi[0] / L0, cm[1] * psi[1] / L0, cm[2] * psi[2] / L0))
+    cfv = (cf[0], cf[1], cf[2])
+    Hrr = V.m_sandwich(Rm, cfv)
+    Y = V.m_tmul(Tm, V.m_sub(V.m_skew(RF), hk._skew_mul(rho, Hrr)))
+    Hf = V.m_add(V.m_odd_even_dir(phi, w, a1, a2, da1, da2), V.m_mul(hk._mul_skew(Y, rho), Tm))
+    Hyy = V.m_axpy(1.0 / L0, Hrr, V.m_eye(0.0))
+    HPP = V.m_axpy(0.25 * L0, Hf, (cm[0] / L0, 0.0, 0.0, 0.0, cm[1] / L0, 0.0, 0.0, 0.0, cm[2] / L0))
+    xP = V.dot(psi, psi)
+    _, b1, b2, db1, db2, _, _ = coef_bundle(xP)
+    Ti = V.m_odd_even(psi, -0.5, _c3(xP))
+    HPy = V.m_tmul(Ti, V.m_axpy(0.5, Y, V.m_eye(0.0)))
+    HyP = V.m_t(HPy)
+    HPP = V.m_mul(V.m_tmul(Ti, HPP), Ti)
+    gh = V.m_tvec(Ti, gpsi)  # local moment on b
+    # chain through dy = u + skew(y) w_a, (T^-1 already in) dPsi = w_b - w_a
+    Kuu = Hyy
+    Kub = HyP
+    Kbu = HPy
+    Kbb = HPP
+    Kua = V.m_sub(hk._mul_skew(Hyy, y), HyP)
+    Kba = V.m_sub(hk._mul_skew(HPy, y), HPP)
+    Kau = V.m_sub(_neg(hk._skew_mul(y, Hyy)), HPy)
+    Kab = V.m_sub(_neg(hk._skew_mul(y, HyP)), HPP)
+    Kaa = V.m_sub(_neg(hk._skew_mul(y, Kua)), Kba)
+    # geometric: d(T^{-T} G)/dPsi = -T^{-T} d(T^T)[.] T^{-T} G, then times T^{-1}
+    D = V.m_mul(V.m_tmul(Ti, V.m_odd_even_dir(psi, gh, -b1, b2, -db1, db2)), Ti)
+    Kbb = V.m_sub(Kbb, D)
+    Kba = V.m_add(Kba, D)
+    Kab = V.m_add(Kab, D)
+    Kaa = V.m_sub(Kaa, D)
+    Sg = V.m_skew(gy)
+    Kau = V.m_add(Kau, Sg)  # m_a contains (Lambda g_y) x d
+    Kaa = V.m_add(Kaa, hk._mul_skew(Sg, y))
+    ra = V.sub(V.cross(gy, y), gh)
+    # dLambda_La[dtheta_a] of every spatial residual block: -skew(residual) dtheta_a
+    Kua = V.m_sub(Kua, Sg)
+    Kba = V.m_sub(Kba, V.m_skew(gh))
+    Kaa = V.m_sub(Kaa, V.m_skew(ra))
+    f = V.m_vec(La, gy)
+    wv = V.m_vec(La, gh)
+    ma = V.sub(V.cross(f, d), wv)
+    grad = (V.scale(-1.0, f), ma, f, wv)
+    blocks = (_rot_blk(La, Kuu), _rot_blk(La, Kua), _rot_blk(La, Kub), _rot_blk(La, Kau), _rot_blk(La, Kaa),
+              _rot_blk(La, Kab), _rot_blk(La, Kbu), _rot_blk(La, Kba), _rot_blk(La, Kbb))
+    return grad, blocks
+
+
+@njit(cache=True)
+def link_stiffness(pa, qa, pb, qb, Qa, Qb, shift, L0, cf, cm):
+    """K_l (12, 12) = d gradient / d(p_a, theta_a, p_b, theta_b) (multiplicative, spatial theta),
+    analytic (``_link_blocks``); equals ``link_stiffness_complex_step`` to round-off."""
+    _, B = _link_blocks(pa, qa, pb, qb, Qa, Qb, shift, L0, cf, cm)
+    K = np.empty((12, 12))
+    _link_blocks_to(K, B)
+    return K
+
+
+@njit(cache=True, inline="always")
+def _link_block(B, r, c):
+    """Block (r, c) of K_l over (p_a, theta_a, p_b, theta_b) from the 9 (u, a, b) blocks."""
+    ir = (0, 1, 0, 2)[r]
+    ic = (0, 1, 0, 2)[c]
+    sg = (-1.0 if r == 0 else 1.0) * (-1.0 if c == 0 else 1.0)  # d = p_b - p_a
+    return V.m_axpy(sg, B[3 * ir + ic], V.m_eye(0.0))
+
+
+@njit(cache=True)
+def _link_blocks_to(K, B):
+    for r in range(4):
+        for c in range(4):
+            hk._blk_set(K, r, c, _link_block(B, r, c))
+
+
+@njit(cache=True)
+def _spot_full(node_r, node_t, node_q, nodes, l, xi, m, want_kg):
+    """One spot of a linker inside an HSR element (all spatial components):
+
+    p (position), q_s (triad quaternion, Lambda_3 exp(Psi(xi))), n (Hermite weights of r1, t1,
+    r2, t2, with the l/2 on tangents), It = (I_1, I_2, I_3): dtheta_spot = sum_i I_i dtheta_i
+    (generalised rotation interpolation), and if want_kg the 3x3 blocks Kg[i][j] of
+    d(Itilde^T m)/d(theta_1, theta_2, theta_3) at fixed spot moment m (the triad dependence of
+    the interpolation): with mu = Lambda_3^T m, v = T(psi)^T mu, a_i = T_i^{-T} v,
+    P = d(T^T mu)/dpsi:  Kg_ij = L_i L_j T_i^{-T} P T_j^{-1} - delta_ij L_i T_i^{-T} d(T^T a_i)/dPsi_i
+    T_i^{-1} (i, j = 1, 2), Kg_i3 = -sum_j Kg_ij + L_i (T_i^{-T} T^T skew(mu) - skew(a_i)),
+    Kg_3j = -(Kg_1j + Kg_2j) (local, then rotated by Lambda_3).  m is only read if want_kg.
+    """
+    xi2 = xi * xi
+    n0 = (2.0 - 3.0 * xi + xi2 * xi) / 4.0
+    n1 = 0.5 * l * (1.0 - xi - xi2 + xi2 * xi) / 4.0
+    n2 = (2.0 + 3.0 * xi - xi2 * xi) / 4.0
+    n3 = 0.5 * l * (-1.0 - xi + xi2 + xi2 * xi) / 4.0
+    r1 = node_r[nodes[0]]
+    t1 = node_t[nodes[0]]
+    r2 = node_r[nodes[1]]
+    t2 = node_t[nodes[1]]
+    p = (n0 * r1[0] + n1 * t1[0] + n2 * r2[0] + n3 * t2[0],
+         n0 * r1[1] + n1 * t1[1] + n2 * r2[1] + n3 * t2[1],
+         n0 * r1[2] + n1 * t1[2] + n2 * r2[2] + n3 * t2[2])
+    q1 = node_q[nodes[0]]
+    q2 = node_q[nodes[1]]
+    q3 = node_q[nodes[2]]
+    psi1 = V.rel_rotvec(q3, q1)
+    psi2 = V.rel_rotvec(q3, q2)
+    L1 = 0.5 * xi * (xi - 1.0)
+    L2 = 0.5 * xi * (xi + 1.0)
+    psi = V.axpy(L1, psi1, V.scale(L2, psi2))
+    qs = V.quat_mul(q3, V.quat_exp(psi))
+    L3 = V.m_quat(q3)
+    x1 = V.dot(psi1, psi1)
+    x2 = V.dot(psi2, psi2)
+    Ti1 = V.m_odd_even(psi1, -0.5, _c3(x1))
+    Ti2 = V.m_odd_even(psi2, -0.5, _c3(x2))
+    _, c1, c2, dc1, dc2, _, _ = coef_bundle(V.dot(psi, psi))
+    Tm = V.m_odd_even(psi, c1, c2)
+    I1 = _rot_blk(L3, V.m_axpy(L1, V.m_mul(Tm, Ti1), V.m_eye(0.0)))
+    I2 = _rot_blk(L3, V.m_axpy(L2, V.m_mul(Tm, Ti2), V.m_eye(0.0)))
+    I3 = V.m_sub(V.m_eye(1.0), V.m_add(I1, I2))
+    Z = V.m_eye(0.0)
+    kg = (Z, Z, Z, Z, Z, Z, Z, Z, Z)
+    if want_kg:
+        mu = V.m_tvec(L3, m)
+        v = V.m_tvec(Tm, mu)
+        a1 = V.m_tvec(Ti1, v)
+        a2 = V.m_tvec(Ti2, v)
+        P = V.m_odd_even_dir(psi, mu, -c1, c2, -dc1, dc2)
+        _, e1, e2, de1, de2, _, _ = coef_bundle(x1)
+        D1 = V.m_mul(V.m_tmul(Ti1, V.m_odd_even_dir(psi1, a1, -e1, e2, -de1, de2)), Ti1)
+        _, e1, e2, de1, de2, _, _ = coef_bundle(x2)
+        D2 = V.m_mul(V.m_tmul(Ti2, V.m_odd_even_dir(psi2, a2, -e1, e2, -de1, de2)), Ti2)
+        P1 = V.m_tmul(Ti1, P)
+        P2 = V.m_tmul(Ti2, P)
+        k11 = V.m_sub(V.m_axpy(L1 * L1, V.m_mul(P1, Ti1), Z), V.m_axpy(L1, D1, Z))
+        k12 = V.m_axpy(L1 * L2, V.m_mul(P1, Ti2), Z)
+        k21 = V.m_axpy(L2 * L1, V.m_mul(P2, Ti1), Z)
+        k22 = V.m_sub(V.m_axpy(L2 * L2, V.m_mul(P2, Ti2), Z), V.m_axpy(L2, D2, Z))
+        E = hk._mul_skew(V.m_t(Tm), mu)  # T^T skew(mu)
+        k13 = V.m_axpy(L1, V.m_sub(V.m_tmul(Ti1, E), V.m_skew(a1)), _neg(V.m_add(k11, k12)))
+        k23 = V.m_axpy(L2, V.m_sub(V.m_tmul(Ti2, E), V.m_skew(a2)), _neg(V.m_add(k21, k22)))
+        k31 = _neg(V.m_add(k11, k21))
+        k32 = _neg(V.m_add(k12, k22))
+        k33 = _neg(V.m_add(k13, k23))
+        kg = (_rot_blk(L3, k11), _rot_blk(L3, k12), _rot_blk(L3, k13), _rot_blk(L3, k21), _rot_blk(L3, k22),
+              _rot_blk(L3, k23), _rot_blk(L3, k31), _rot_blk(L3, k32), _rot_blk(L3, k33))
+    return p, qs, (n0, n1, n2, n3), (I1, I2, I3), kg
+
+
+_POSB = (0, 2, 3, 5)  # element 3-blocks of r1, t1, r2, t2
+_ROTB = (1, 4, 6)     # element 3-blocks of theta_1, theta_2, theta_3
+
+
+@njit(cache=True, inline="always")
+def _spot_residual(res, k, o, n, It, f, m):
+    """res[k, o:o+21] = B^T (f, m) of one spot: n_a f on r1, t1, r2, t2, I_j^T m on theta_j."""
+    for a in range(4):
+        for i in range(3):
+            res[k, o + 3 * _POSB[a] + i] = n[a] * f[i]
+    I1, I2, I3 = It
+    m1 = V.m_tvec(I1, m)
+    m2 = V.m_tvec(I2, m)
+    m3 = V.m_tvec(I3, m)
+    for i in range(3):
+        res[k, o + 3 + i] = m1[i]
+        res[k, o + 12 + i] = m2[i]
+        res[k, o + 18 + i] = m3[i]
+
+
+@njit(cache=True)
+def _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
+                   link_shift, link_L0, cf, cm, want_tangent):
+    """Residual res[k] (42,) and, if asked, tangent kt[k] (42, 42) of linker k (see evaluate_links)."""
+    ea = link_elem[k, 0]
+    eb = link_elem[k, 1]
+    z3 = (0.0, 0.0, 0.0)
+    pa, qa, na, Ia, _ = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], z3, False)
+    pb, qb, nb, Ib, _ = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], z3, False)
+    grad, B = _link_blocks(pa, qa, pb, qb, link_Q[k, 0], link_Q[k, 1], link_shift[k], link_L0[k], cf, cm)
+    _spot_residual(res, k, 0, na, Ia, grad[0], grad[1])
+    _spot_residual(res, k, 21, nb, Ib, grad[2], grad[3])
+    if not want_tangent:
+        return
+    K = kt[k]
+    # B^T K_l B pair by pair of spots; the blocks are passed one by one (literal tuple indices:
+    # runtime indexing into tuples of 3x3 tuples made numba copy them and cost 10 us per linker)
+    Kuu, Kua, Kub, Kau, Kaa, Kab, Kbu, Kba, Kbb = B
+    _pair(K, 0, 0, na, na, Ia, Ia, 1.0, Kuu, -1.0, Kua, -1.0, Kau, Kaa)  # d = p_b - p_a
+    _pair(K, 0, 7, na, nb, Ia, Ib, -1.0, Kuu, -1.0, Kub, 1.0, Kau, Kab)
+    _pair(K, 7, 0, nb, na, Ib, Ia, -1.0, Kuu, 1.0, Kua, -1.0, Kbu, Kba)
+    _pair(K, 7, 7, nb, nb, Ib, Ib, 1.0, Kuu, 1.0, Kub, 1.0, Kbu, Kbb)
+    # triad dependence of the rotation interpolation at fixed spot moments
+    _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], grad[1], True)
+    _add_kg(K, 0, kg)
+    _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], grad[3], True)
+    _add_kg(K, 7, kg)
+
+
+@njit(cache=True, inline="always")
+def _pos_blocks(K, bi, bj, n, A, row):
+    """Blocks n_a A at (position block a of row/column group bi, block bj) for a = 0..3."""
+    for a in range(4):
+        if row:
+            hk._blk_set(K, bi + _POSB[a], bj, V.m_axpy(n[a], A, V.m_eye(0.0)))
+        else:
+            hk._blk_set(K, bj, bi + _POSB[a], V.m_axpy(n[a], A, V.m_eye(0.0)))
+
+
+@njit(cache=True, inline="always")
+def _pair(K, bs, bt, ns, nt, Is, It, spp, Kpp, spr, Kpr, srp, Krp, Krr):
+    """Spot pair (s, t) of B^T K_l B into the element blocks starting at bs (rows), bt (columns):
+    [pos, pos] = n_a n_b Kpp, [pos, rot_j] = n_a Kpr I_j, [rot_i, pos] = I_i^T Krp n_b,
+    [rot_i, rot_j] = I_i^T Krr I_j; spp, spr, srp: signs of Kpp, Kpr, Krp."""
+    for a in range(4):
+        for b in range(4):
+            hk._blk_set(K, bs + _POSB[a], bt + _POSB[b], V.m_axpy(spp * ns[a] * nt[b], Kpp, V.m_eye(0.0)))
+    I1, I2, I3 = It
+    J1, J2, J3 = Is
+    _pos_blocks(K, bs, bt + 1, ns, V.m_axpy(spr, V.m_mul(Kpr, I1), V.m_eye(0.0)), True)
+    _pos_blocks(K, bs, bt + 4, ns, V.m_axpy(spr, V.m_mul(Kpr, I2), V.m_eye(0.0)), True)
+    _pos_blocks(K, bs, bt + 6, ns, V.m_axpy(spr, V.m_mul(Kpr, I3), V.m_eye(0.0)), True)
+    _pos_blocks(K, bt, bs + 1, nt, V.m_axpy(srp, V.m_tmul(J1, Krp), V.m_eye(0.0)), False)
+    _pos_blocks(K, bt, bs + 4, nt, V.m_axpy(srp, V.m_tmul(J2, Krp), V.m_eye(0.0)), False)
+    _pos_blocks(K, bt, bs + 6, nt, V.m_axpy(srp, V.m_tmul(J3, Krp), V.m_eye(0.0)), False)
+    A1 = V.m_mul(Krr, I1)
+    A2 = V.m_mul(Krr, I2)
+    A3 = V.m_mul(Krr, I3)
+    hk._blk_set(K, bs + 1, bt + 1, V.m_tmul(J1, A1))
+    hk._blk_set(K, bs + 1, bt + 4, V.m_tmul(J1, A2))
+    hk._blk_set(K, bs + 1, bt + 6, V.m_tmul(J1, A3))
+    hk._blk_set(K, bs + 4, bt + 1, V.m_tmul(J2, A1))
+    hk._blk_set(K, bs + 4, bt + 4, V.m_tmul(J2, A2))
+    hk._blk_set(K, bs + 4, bt + 6, V.m_tmul(J2, A3))
+    hk._blk_set(K, bs + 6, bt + 1, V.m_tmul(J3, A1))
+    hk._blk_set(K, bs + 6, bt + 4, V.m_tmul(J3, A2))
+    hk._blk_set(K, bs + 6, bt + 6, V.m_tmul(J3, A3))
+
+
+@njit(cache=True, inline="always")
+def _add_kg(K, b0, kg):
+    """Add the 3x3 blocks kg (rows/columns theta_1, theta_2, theta_3) at element block offset b0."""
+    hk._blk_add(K, b0 + 1, b0 + 1, 1.0, kg[0])
+    hk._blk_add(K, b0 + 1, b0 + 4, 1.0, kg[1])
+    hk._blk_add(K, b0 + 1, b0 + 6, 1.0, kg[2])
+    hk._blk_add(K, b0 + 4, b0 + 1, 1.0, kg[3])
+    hk._blk_add(K, b0 + 4, b0 + 4, 1.0, kg[4])
+    hk._blk_add(K, b0 + 4, b0 + 6, 1.0, kg[5])
+    hk._blk_add(K, b0 + 6, b0 + 1, 1.0, kg[6])
+    hk._blk_add(K, b0 + 6, b0 + 4, 1.0, kg[7])
+    hk._blk_add(K, b0 + 6, b0 + 6, 1.0, kg[8])
+
+
+PARALLEL_MIN_LINKS = 256  # as for elements: below this, thread start-up costs more than the work
+
+
+def evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                   link_L0, cf, cm, want_tangent):
+    """Residual vectors (nl, 42) and tangents (nl, 42, 42) of all linkers on [element A, element B]
+    DOFs: res = B^T g (B = [H; Itilde] of both spots, g = ``link_gradient``), K = B^T K_l B +
+    d(Itilde^T m)/dtheta, everything analytic (``_link_blocks``, ``_spot_full``); equals
+    ``evaluate_links_reference`` (complex step) to round-off."""
+    kern = _evaluate_links_parallel if link_elem.shape[0] >= PARALLEL_MIN_LINKS else _evaluate_links_serial
+    return kern(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                link_L0, cf, cm, want_tangent)
+
+
+@njit(cache=True)
+def _evaluate_links_serial(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                           link_L0, cf, cm, want_tangent):
+    nl = link_elem.shape[0]
+    res = np.empty((nl, 42))
+    kt = np.empty((nl if want_tangent else 0, 42, 42))  # every entry is set by _evaluate_link
+    for k in range(nl):
+        _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
+                       link_shift, link_L0, cf, cm, want_tangent)
+    return res, kt
+
+
+@njit(cache=True, parallel=True)
+def _evaluate_links_parallel(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
+                             link_shift, link_L0, cf, cm, want_tangent):
+    nl = link_elem.shape[0]
+    res = np.empty((nl, 42))
+    kt = np.empty((nl if want_tangent else 0, 42, 42))
+    for k in prange(nl):
+        _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
+                       link_shift, link_L0, cf, cm, want_tangent)
     return res, kt
 
 
