@@ -5,7 +5,7 @@ The paper's protocol (:289-304), config section ``pull``::
     pull: {directions: [+t, -t, +n1, -n1, +n2, -n2], levels: null, filament: null, s: null,
            shell: 0.5, shell_frame: wrapped, pin: positions, mode: static, ramp_time: 1.0, dt: 0.01,
            tol_res: 1.0e-10, max_iter: 25, max_cuts: 12, relax_steps: 2000,
-           regularization_time: 1.0e4, prune: true}
+           regularization_time: 1.0e4, prune: true, refine_rounds: 3, refine_psi: 1.0}
 
 * **Periodicity removed.**  Positions are stored unwrapped, so every filament is a continuous curve;
   during the pull nothing is wrapped or re-imaged any more and the box does not deform.  The
@@ -44,6 +44,12 @@ The paper's protocol (:289-304), config section ``pull``::
   every recorded level (exact for a static equilibrium; ``pipelines/load_path.py``).  The viscous
   ramp keeps them: their drag loads the network.
 
+* **Adaptive refinement** (``refine_rounds``, ``refine_psi``).  A level that cannot be converged
+  because a filament folds more tightly than its elements can represent (the triad interpolation
+  of an element needs less than pi of rotation between its middle and end nodes) triggers a
+  restart on a network whose offending filaments (|Psi| > ``refine_psi`` rad at the last converged
+  level) have their elements halved; see ``run_adaptive``.
+
 Output ``pull_<direction>.h5``: layout in ``docs/hdf5.md``.
 """
 import sys
@@ -63,6 +69,7 @@ from pipelines.assemble import Progress
 from pipelines.config import ConfigError
 from pipelines.equilibrate import OUTPUT as EQUILIBRATED, load_network
 from pipelines.load_path import carry, load_path
+from pipelines.network.refine import element_rotation_angles, refined
 from pipelines.mechanics import Mechanics
 from pipelines.scene import DIRECTIONS
 
@@ -379,7 +386,7 @@ def _dynamic_levels(setup, mech, f_unit, rec, bar, label=""):
             k += 1
 
 
-def run_pull(setup, direction, out_path, realization=0, progress=True):
+def run_pull(setup, direction, out_path, realization=0, progress=True, refinement=None):
     """One pull experiment from the equilibrated state held by ``setup``; writes ``out_path``."""
     if direction not in DIRECTIONS:
         raise ConfigError(f"direction {direction!r} unknown: choose from {list(DIRECTIONS)} or 'all'")
@@ -399,6 +406,8 @@ def run_pull(setup, direction, out_path, realization=0, progress=True):
              "shell_frame": p["shell_frame"], "pin": p["pin"], "n_pinned_nodes": len(setup.pinned),
              "n_cluster_filaments": int(setup.in_cluster.sum()), "tol_res": p["tol_res"],
              "wall_time_s": _time.perf_counter() - t0,
+             "refinement_rounds": (refinement or {}).get("rounds", 0),
+             "refined_filaments": np.array((refinement or {}).get("filaments", []), np.int64),
              "attribute_units": "load_s: um; force_direction, tangent, normal1, normal2: 1; shell_um: um; "
                                 "wall_time_s: s; tol_res: relative to the force"}
     if p["mode"] == "dynamic":
@@ -432,5 +441,48 @@ def pull(run_dir, directions="all", config=None, progress=True, solver=None, for
         return out
     setup = PullSetup(net, solver)
     for d in todo:
-        run_pull(setup, d, run_dir / output_name(d), r, progress)
+        run_adaptive(setup, d, run_dir / output_name(d), r, progress)
     return out
+
+
+def run_adaptive(setup, direction, out_path, realization=0, progress=True):
+    """``run_pull``, refining filaments that fold too tightly when a level cannot be converged.
+
+    On a ``PullError`` the filaments with an element whose end-to-middle rotation |Psi| exceeds
+    ``pull.refine_psi`` at the last converged level get their elements halved
+    (``pipelines/network/refine.py``), the refined network is re-equilibrated at zero force from
+    the equilibrated state, and the pull restarts from zero force; at most ``pull.refine_rounds``
+    times.  The output records the discretization it was computed with.
+    """
+    p = setup.p
+    refined_filaments = []
+    for k in range(p["refine_rounds"] + 1):
+        try:
+            return run_pull(setup, direction, out_path, realization, progress,
+                            refinement={"rounds": k, "filaments": sorted(refined_filaments)})
+        except PullError as err:
+            angles = element_rotation_angles(setup.model)
+            ef = setup.net.element_filament()
+            bad = sorted(set(np.unique(ef[angles > p["refine_psi"]]).tolist()))
+            if k == p["refine_rounds"] or not bad:
+                raise PullError(f"{err} [after {k} refinement round(s); largest element rotation "
+                                f"|Psi| = {angles.max():.3f} rad]") from None
+            if progress:
+                print(f"\n{direction}: {err}\n  refining filaments {bad} (|Psi| up to {angles.max():.2f} rad) "
+                      f"and restarting", file=sys.stderr)
+            refined_filaments += bad
+            setup = refined_setup(setup, bad)
+
+
+def refined_setup(setup, filaments):
+    """A ``PullSetup`` on the network with ``filaments`` refined, re-equilibrated at zero force."""
+    setup.model.set_state(setup.reference_state)
+    net, _ = refined(setup.net, filaments)
+    e = net.scene.equilibrate
+    mech = Mechanics(net, solver=setup.solver)
+    try:
+        mech.relax(1.0, e["tol"], dt0=e["dt"], growth=e["growth"], h_newton=e["regularization_time"],
+                   max_steps=e["max_steps"], max_halvings=e["max_halvings"], max_iter=e["max_iter"])
+    except NewtonFailure as err:
+        raise PullError(f"the refined network could not be re-equilibrated: {err}") from None
+    return PullSetup(net, setup.solver)

@@ -56,7 +56,8 @@ DEFAULTS = {
     "pull": {"directions": ["+t", "-t", "+n1", "-n1", "+n2", "-n2"], "levels": None, "filament": None, "s": None,
              "shell": 0.5, "shell_frame": "wrapped", "pin": "positions", "mode": "static", "ramp_time": 1.0,
              "dt": 0.01, "tol_res": 1.0e-10, "max_iter": 25, "max_cuts": 12, "relax_steps": 2000,
-             "regularization_time": 1.0e4, "prune": True},
+             "regularization_time": 1.0e4, "prune": True,
+             "refine_rounds": 3, "refine_psi": 1.0},
     "campaign": {"realizations": 2, "jobs": None},
 }
 SECTIONS = set(DEFAULTS) | {"central_filament", "name"}
@@ -234,7 +235,9 @@ def parse_pull(p):
             "max_cuts": integer(p["max_cuts"], "pull.max_cuts", 0),
             "relax_steps": integer(p["relax_steps"], "pull.relax_steps", 1),
             "regularization_time": get(p, "regularization_time", "pull", kind=positive),
-            "prune": _flag(p["prune"], "pull.prune")}
+            "prune": _flag(p["prune"], "pull.prune"),
+            "refine_rounds": integer(p["refine_rounds"], "pull.refine_rounds", 0),
+            "refine_psi": get(p, "refine_psi", "pull", kind=positive)}
 
 
 def parse_campaign(c):

@@ -1,0 +1,111 @@
+"""h-refinement of whole filaments of a network: every element split in two at xi = 0.
+
+Used by ``netforce pull`` when a load level cannot be converged because a filament folds more
+tightly than its elements can represent: the triad interpolation of an HSR element about its
+middle node, ``Lambda(xi) = Lambda_3 exp(L1 Psi_1 + L2 Psi_2)``, needs ``|Psi_i| < pi`` (the log map
+``Psi_i = log(Lambda_3^T Lambda_i)`` is singular there), i.e. less than pi of rotation over half an
+element (0.5 um at the paper's discretization).  Halving the elements of the filaments that come
+close (``|Psi| > psi_refine``) halves their angles.
+
+The refined filament keeps its reference (straight, stress-free) geometry; its current state is
+interpolated from the old elements: a new boundary node at old xi = 0 gets ``r(0)``, the tangent
+DOF ``t = (dr/dxi)(0) * 2 / l`` (so that both halves, of reference length l/2, reproduce the old
+cubic centreline exactly) and the triad ``Lambda(0) = Lambda_3``; the new middle nodes at xi = -1/2,
++1/2 get ``Lambda(-1/2)``, ``Lambda(+1/2)``.  The centreline is reproduced exactly, the triad field
+to the interpolation error of the old element, so the refined network is re-equilibrated before use.
+Crosslinks keep their joints, lengths and shifts; their element coordinates are mapped (xi <= 0 to
+the left half, ``xi' = 2 xi + 1``; else ``xi' = 2 xi - 1``); binding spots are rebuilt (same spots,
+same order), so linker bonds stay valid.
+"""
+import numpy as np
+
+from beamfem import _rotations as rot
+from beamfem.elements import _hsr_kernels as hk
+from beamfem.model import BeamModel
+
+
+def element_rotation_angles(model):
+    """Largest end-to-middle relative rotation |Psi_i| of every element (ne,), rad."""
+    q, n = model.node_q, model.elements.nodes
+    out = np.zeros(len(n))
+    for j in (0, 1):
+        c = np.abs(np.einsum("ij,ij->i", q[n[:, 2]], q[n[:, j]]))
+        out = np.maximum(out, 2.0 * np.arccos(np.clip(c, 0.0, 1.0)))
+    return out
+
+
+def refined(net, filaments):
+    """A new ``Network`` with the elements of ``filaments`` split in two (see the module docstring)."""
+    from pipelines.network.state import Network
+    old = net.model
+    filaments = sorted(set(int(f) for f in filaments))
+    n_el = np.array(net.n_elements, int).copy()
+    n_el[filaments] *= 2
+    polylines = [np.array(e) for e in net.endpoints]
+    new = BeamModel.from_polylines(polylines, n_el, net.scene.stiffness)
+    emap = {}  # old element -> (new left-half element, new right-half element or None)
+    for f, (fo, fn) in enumerate(zip(old.filaments, new.filaments)):
+        if f in filaments:
+            _split_state(old, fo, new, fn)
+            for k, e in enumerate(fo.elements):
+                emap[int(e)] = (int(fn.elements[2 * k]), int(fn.elements[2 * k + 1]))
+        else:
+            _copy_state(old, fo, new, fn)
+            for e, e2 in zip(fo.elements, fn.elements):
+                emap[int(e)] = (int(e2), None)
+    out = Network._assemble_parts(net.scene, new, np.array(net.endpoints), n_el)
+    out.linkers, out.link_of_linker = net.linkers, net.link_of_linker.copy()
+    out.time, out.step = net.time, net.step
+    cl, c2 = net.crosslinks, out.crosslinks
+    elem, xi = cl.elem.copy(), cl.xi.copy()
+    for k in range(cl.n):
+        for j in range(2):
+            elem[k, j], xi[k, j] = map_point(emap, int(cl.elem[k, j]), float(cl.xi[k, j]))
+    c2.elem, c2.xi, c2.Q, c2.shift, c2.L0 = elem, xi, cl.Q.copy(), cl.shift.copy(), cl.L0.copy()
+    if not (np.array_equal(out.spots.filament, net.spots.filament) and np.allclose(out.spots.s, net.spots.s)):
+        raise RuntimeError("refinement changed the binding spots")  # bonds refer to spot ids
+    return out, emap
+
+
+def map_point(emap, e, xi):
+    """(element, xi) of a point of old element e in the refined model."""
+    left, right = emap[e]
+    if right is None:
+        return left, xi
+    return (left, 2.0 * xi + 1.0) if xi <= 0.0 else (right, 2.0 * xi - 1.0)
+
+
+def _nodes_of(model, fil):
+    """Node ids of a filament in order along it: b0, m0, b1, m1, ..., b_ne (from_polylines layout)."""
+    n = model.elements.nodes[fil.elements]
+    order = [int(n[0, 0])]
+    for left, right, mid in n:
+        order += [int(mid), int(right)]
+    return np.array(order)
+
+
+def _copy_state(old, fo, new, fn):
+    a, b = _nodes_of(old, fo), _nodes_of(new, fn)
+    new.node_r[b], new.node_t[b], new.node_q[b] = old.node_r[a], old.node_t[a], old.node_q[a]
+
+
+def _split_state(old, fo, new, fn):
+    a, b = _nodes_of(old, fo), _nodes_of(new, fn)
+    el = old.elements
+    for k, e in enumerate(fo.elements):
+        x, q1, q2, q3 = hk.gather(old.node_r, old.node_t, old.node_q, el.nodes[e])
+        l = el.l[e]
+        # new nodes of old element k: b[4k] (= old left), b[4k+1] (mid of left half), b[4k+2] (old
+        # xi = 0, a boundary node), b[4k+3] (mid of right half), b[4k+4] (= old right)
+        for j, xi in zip(range(5), (-1.0, -0.5, 0.0, 0.5, 1.0)):
+            node = b[4 * k + j]
+            r, drdxi, lam = hk.point_state(x, q1, q2, q3, l, xi, 1.0)
+            if j in (0, 4):
+                src = a[2 * k] if j == 0 else a[2 * k + 2]
+                new.node_r[node], new.node_t[node], new.node_q[node] = old.node_r[src], old.node_t[src], old.node_q[src]
+                continue
+            q = rot.quat_from_rotmat(np.ascontiguousarray(lam))
+            new.node_q[node] = q / np.linalg.norm(q)
+            if j == 2:
+                new.node_r[node] = r
+                new.node_t[node] = drdxi * 2.0 / l

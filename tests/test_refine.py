@@ -1,0 +1,99 @@
+"""h-refinement of filaments (pipelines/network/refine.py) and the adaptive pull (pipelines/pull.py)."""
+import numpy as np
+import pytest
+
+from pipelines import checkpoint
+from pipelines.equilibrate import equilibrate, load_network
+from pipelines.mechanics import Mechanics
+from pipelines.network.refine import element_rotation_angles, map_point, refined
+from pipelines import pull as P
+from tests.test_pull import build_network
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("refine")
+    build_network(d / "assembled.h5")
+    equilibrate(d, progress=False)
+    return d
+
+
+def test_reference_state_refines_exactly(run):
+    """Refining a stress-free (reference) network gives a stress-free network."""
+    net, _, _ = load_network(run / "assembled.h5", "assemble")
+    net.model.set_state(net.model.reference)
+    cl = net.crosslinks
+    cl.elem, cl.xi, cl.Q, cl.shift, cl.L0 = cl.elem[:0], cl.xi[:0], cl.Q[:0], cl.shift[:0], cl.L0[:0]
+    net2, _ = refined(net, [0, 3, 5])
+    assert net2.model.elements.n == net.model.elements.n + 3 * 3
+    res, _ = net2.model.evaluate(False)
+    assert np.abs(res).max() < 1e-9
+
+
+def test_refined_deformed_network_keeps_centreline_spots_and_links(run):
+    net, _, _ = load_network(run / "equilibrated.h5", "equilibrate")
+    fil = [1, 2, 7]
+    p1, g1 = net.spot_states()
+    net2, emap = refined(net, fil)
+    p2, g2 = net2.spot_states()
+    np.testing.assert_allclose(p2, p1, atol=1e-12)  # the cubic centreline is reproduced exactly
+    # the triad field only to interpolation accuracy: spot g1 vectors close, not equal
+    assert 0 < np.abs(g2 - g1).max() < 0.05
+    # every crosslink end sits at the same material point
+    cl, c2 = net.crosslinks, net2.crosslinks
+    for k in range(cl.n):
+        for j in range(2):
+            assert (c2.elem[k, j], c2.xi[k, j]) == map_point(emap, int(cl.elem[k, j]), float(cl.xi[k, j]))
+    s1, s2 = net.crosslink_topology()["s"], net2.crosslink_topology()["s"]
+    np.testing.assert_allclose(s2, s1, atol=1e-12)
+    # re-equilibrated, the refined network's energy is within a few per cent of the original
+    E1 = Mechanics(net).elastic_energy()
+    mech = Mechanics(net2)
+    mech.relax(1.0, 1e-8)
+    assert mech.residual_norms()[0] <= 1e-8
+    assert abs(mech.elastic_energy() - E1) < 0.05 * E1
+
+
+def test_rotation_angles_of_a_rigid_rotation_are_zero(run):
+    net, _, _ = load_network(run / "assembled.h5", "assemble")
+    m = net.model
+    m.set_state(m.reference)
+    assert element_rotation_angles(m).max() < 1e-7
+
+
+def test_adaptive_pull_refines_and_restarts(run, monkeypatch, tmp_path):
+    """A pull whose first attempt fails restarts on a refined network and records it."""
+    import shutil
+    shutil.copy(run / "equilibrated.h5", tmp_path / "equilibrated.h5")
+    calls = []
+    real = P.run_pull
+
+    def flaky(setup, direction, out_path, realization=0, progress=True, refinement=None):
+        calls.append(setup.model.elements.n)
+        if len(calls) == 1:
+            setup.model.set_state(setup.reference_state)
+            raise P.PullError("synthetic failure")
+        return real(setup, direction, out_path, realization, progress, refinement)
+
+    monkeypatch.setattr(P, "run_pull", flaky)
+    monkeypatch.setattr(P, "element_rotation_angles", lambda m: np.where(np.arange(m.elements.n) == 4, 2.0, 0.1))
+    (path,) = P.pull(tmp_path, ["+n1"], {"pull": {"levels": [0.5, 2.0]}}, progress=False)
+    attrs, g = checkpoint.read(path, "pull")
+    assert calls == [48, 51]  # filament of element 4 (3 elements) halved
+    assert attrs["refinement_rounds"] == 1 and list(attrs["refined_filaments"]) == [1]
+    L = g["levels"]
+    F = np.asarray(attrs["force_direction"])[None] * L["force_pN"][:, None]
+    np.testing.assert_allclose(L["reaction_sum"], -F, rtol=1e-8, atol=1e-10)
+    assert len(g["filaments"]["element_nodes"]) == 51
+
+
+def test_adaptive_pull_gives_up_after_the_last_round(run, monkeypatch, tmp_path):
+    import shutil
+    shutil.copy(run / "equilibrated.h5", tmp_path / "equilibrated.h5")
+
+    def failing(setup, *a, **k):
+        raise P.PullError("synthetic failure")
+
+    monkeypatch.setattr(P, "run_pull", failing)
+    with pytest.raises(P.PullError, match="after 0 refinement"):
+        P.pull(tmp_path, ["+t"], {"pull": {"levels": [0.5], "refine_rounds": 0}}, progress=False)
