@@ -6,7 +6,7 @@ seed: 2
 box: [25.0, 6.0, 6.0]
 filaments: {count: 745, length: 4.0, elements: 4}
 central_filament: {length: 20.0, elements: 100, axis: [1, 0, 0]}
-linkers: {count: 9000}
+linkers: {count: 9000, free_binding: sphere}  # as configs/paper.yaml (issue 3: the shell rule gives 57 % fewer crosslinks)
 assemble: {time: 1.5, dt: 0.01, checkpoint_every: 10}
 campaign: {realizations: 10}
 # tension decay: a tensile tangential force at the end (s = 20 um) of the central filament (filament 0)

@@ -8,6 +8,11 @@ filaments: {count: 834, length: 4.0, elements: 4}
 material: {E: 1.0e9, nu: 0.3}
 section: {A: 1.9e-7, I: 2.85e-11, Ip: 5.7e-11}
 fluid: {viscosity: 1.0e-3, temperature: 293.0}
-linkers: {count: 10000, length: 0.1, tolerance: 0.002, k_on: 1.0e5, k_off: 0.0, spot_spacing: 0.1}
+# free_binding: sphere -- a free linker binds to a spot within (L + dL)/2 = 51 nm, not only in the
+# 2 nm shell [49, 51] nm of 4C's rule: with the shell the first bond is rate-limiting and the count
+# is 57 % below the paper's (1308 vs 2998-3097, docs/benchmarks.md, issue 3); with the ball it is
+# within 10 % (docs/model_choices.md).  ``free_binding: shell`` restores 4C's rule.
+linkers: {count: 10000, length: 0.1, tolerance: 0.002, k_on: 1.0e5, k_off: 0.0, spot_spacing: 0.1,
+          free_binding: sphere}
 assemble: {time: 1.5, dt: 0.01, checkpoint_every: 10}
 campaign: {realizations: 10}

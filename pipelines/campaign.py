@@ -46,7 +46,7 @@ QUICK_SCENE = {
     "seed": 11,
     "box": [4.0, 4.0, 4.0],
     "filaments": {"count": 53, "length": 4.0, "elements": 4},
-    "linkers": {"count": 640},
+    "linkers": {"count": 640, "free_binding": "sphere"},  # as configs/paper.yaml
     "assemble": {"time": 1.5, "dt": 0.01, "checkpoint_every": 10},
     "campaign": {"realizations": 2},
 }
