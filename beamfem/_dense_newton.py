@@ -67,7 +67,7 @@ def settings_vector(settings, scale, length, check_tol, band=-1):
                      settings.rt_sweeps, float(settings.rt_fresh_first), band])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
                    f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, factor, fixed):
     """R = f_int - factor f_ext (ndof,), zero at fixed DOFs (pN, pN um).
@@ -99,7 +99,7 @@ def residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0,
     return R
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def tangent_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
                   m_nodes, m_dofs, m_xi, m_mom, factor, fixed):
     """Dense K = K_int - factor dF_ext/du with Dirichlet rows/columns -> max|K_ii| I."""
@@ -233,7 +233,7 @@ def _checked_solve(K, R, check_tol, w):
     return du, np.isfinite(rel) and rel <= check_tol
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def sweeps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs, l, jf, jm,
                  g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, factor,
                  K, R, du, sel, n, w):
@@ -284,7 +284,7 @@ def sweeps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
     return R, total
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def newton_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs, l, jf, jm,
                  g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, sel, factor, sv):
     """Newton at load factor ``factor`` from the current state (updated in place).
