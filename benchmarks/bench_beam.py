@@ -20,7 +20,8 @@ Cases
    `netforce beam configs/beam/elastica_cantilever.yaml` (wall and CPU seconds of the subprocess).
 
 Times are CPU seconds (``time.process_time``) of model build + solve, medians over repeats, in one
-run, after a warm-up solve (compiled kernels cached on disk).
+run, after a warm-up solve (compiled kernels cached on disk); the cantilever's repeats interleave
+ours (compiled), ours (Python path) and OpenSees, so that their ratios compare the same moments.
 """
 import argparse
 import os
@@ -94,17 +95,29 @@ def cantilever_table(repeats, with_opensees):
         ref = exact.cantilever_tip_load(load, 1.0, 1.0, EA=E, GA=G)
         scale = np.linalg.norm(ref.tip_displacement)
         for n in NS:
-            tip, its, sec = median_run(solve_cantilever, repeats, n, load)
-            tip_py, its_py, sec_py = median_run(solve_cantilever, repeats, n, load, compiled=False)
+            # interleaved repeats (ours, Python path, OpenSees, ours, ...): the machine's load
+            # drifts, and the ratios should compare runs made at the same moment
+            fns = {"ours": lambda: solve_cantilever(n, load),
+                   "py": lambda: solve_cantilever(n, load, compiled=False)}
+            if osp is not None:
+                fns["os"] = lambda: osp.solve(n, load)
+            for f in fns.values():
+                f()  # warm-up (kernels, imports)
+            runs = {k: [] for k in fns}
+            for _ in range(repeats):
+                for k, f in fns.items():
+                    runs[k].append(f())
+            (tip, its, _), (tip_py, its_py, _) = runs["ours"][0], runs["py"][0]
+            ms = {k: 1e3 * statistics.median(r[2] for r in runs[k]) for k in ("ours", "py")}
             # same answer; the iteration count may differ by one where round-off (1e-16) flips a
             # convergence test at the residual's round-off floor (seen at n = 32)
             assert abs(its_py - its) <= 1 and np.allclose(tip_py, tip, rtol=0, atol=1e-10), (n, load)
             _, its0, _ = solve_cantilever(n, load, sweeps=0)
             row = {"load": load, "n": n, "err": np.linalg.norm(np.array(tip) - ref.tip) / scale,
-                   "iters": its, "ms": 1e3 * sec, "py_ms": 1e3 * sec_py, "iters0": its0,
+                   "iters": its, "ms": ms["ours"], "py_ms": ms["py"], "iters0": its0,
                    "iters_py": its_py}
             if osp is not None:
-                o = [osp.solve(n, load) for _ in range(repeats)]
+                o = runs["os"]
                 row.update(os_err=np.linalg.norm(np.array(o[0]["tip"]) - ref.tip) / scale,
                            os_iters=o[0].get("iterations"), os_ms=1e3 * statistics.median(r["seconds"] for r in o))
             rows.append(row)
