@@ -159,8 +159,8 @@ def random_link(rng, rot_amp=1.2):
     Qa = rot.quat_from_rotvec(rng.uniform(0.0, rot_amp) * unit(rng))
     Qb = rot.quat_from_rotvec(rng.uniform(0.0, rot_amp) * unit(rng))
     pa = rng.normal(size=3)
-    pb = pa + 0.1 * rng.normal(size=3)
-    shift = rng.normal(size=3) * 0.0
+    shift = rng.normal(size=3)  # a periodic image: d = p_b + shift - p_a stays short
+    pb = pa - shift + 0.1 * rng.normal(size=3)
     L0 = rng.uniform(0.05, 0.2)
     st = default_stiffness()
     return pa, qa, pb, qb, Qa, Qb, shift, L0, st.cf, st.cm
