@@ -26,6 +26,7 @@ from beamfem.assembly import Assembler
 from beamfem.brownian import DragCoefficients, ViscousDrag
 from beamfem.linsolve import make_solver
 from beamfem.newton import NewtonFailure, NewtonSettings, newton
+from pipelines.network.refine import element_rotation_angles
 
 
 class Mechanics:
@@ -52,6 +53,10 @@ class Mechanics:
         # ``pipelines/load_path.py``): None keeps all
         self.element_kept = None if element_kept is None else np.asarray(element_kept, float)
         self.link_kept = None if link_kept is None else np.asarray(link_kept, float)
+        # element rotations |Psi| of the worst Newton iterate (ne,), rad, when watched (pulls: an
+        # iterate near pi means the elements cannot represent the fold; pipelines/pull.py)
+        self.watch_rotations = False
+        self.worst_rotation = np.zeros(0)
 
     def _elements(self, tangent):
         res, kt = self.model.evaluate(tangent)
@@ -93,10 +98,17 @@ class Mechanics:
         big = float(np.abs(du[self.rotation_dofs]).max(initial=0.0))
         return du * (self.max_rotation / big) if big > self.max_rotation else du
 
+    def _apply(self, du):
+        self.model.apply_increment(du)
+        if self.watch_rotations:
+            a = element_rotation_angles(self.model)
+            if a.max() > self.worst_rotation.max(initial=0.0):
+                self.worst_rotation = a
+
     def _newton(self, evaluate, scale, tol_res, max_iter):
         settings = NewtonSettings(tol_res=tol_res, tol_inc=1e-9, max_iter=max_iter)
         try:
-            return newton(evaluate, self.model.apply_increment, self.masks, self.solver, scale, settings,
+            return newton(evaluate, self._apply, self.masks, self.solver, scale, settings,
                           self.length, self._limit)
         except np.linalg.LinAlgError as err:  # LinearSolverError: an ill-conditioned iteration matrix
             raise NewtonFailure(f"linear solve failed: {err}") from None

@@ -202,6 +202,7 @@ class PullSetup:
             raise ConfigError(f"the load point (filament {self.filament}, s = {self.s:g} um) lies on an element "
                               f"whose nodes are all pinned (pull.shell = {p['shell']} um)")
         self.path = None
+        self.last_worst_rotation = np.zeros(0)  # of the last run_pull's Newton iterates (ne,), rad
         if p["mode"] == "static" and p["prune"]:
             cluster_elements = np.concatenate([m.filaments[f].elements for f in np.nonzero(self.in_cluster)[0]])
             self.path = load_path(m, net.crosslinks, cluster_elements, self.element, self.pinned)
@@ -322,11 +323,16 @@ class Recorder:
 
 # --- the solves ---------------------------------------------------------------------------------
 
+FOLD_LIMIT = 2.8  # rad: an iterate this close to the pi limit of the triad interpolation
+
+
 def _static_levels(setup, mech, f_unit, rec, bar, label=""):
     p = setup.p
+    mech.watch_rotations = True
     tol, h = p["tol_res"], p["regularization_time"]
     F_prev = 0.0
     for k, F in enumerate(p["levels"]):
+        mech.worst_rotation = np.zeros(0)  # per level: the failing level's iterates decide
         cur, sub, iters = F_prev, F - F_prev, 0
         min_sub = (F - F_prev) / 2 ** p["max_cuts"]
         while cur < F * (1 - 1e-14):
@@ -340,6 +346,10 @@ def _static_levels(setup, mech, f_unit, rec, bar, label=""):
                 if sub > min_sub:
                     sub *= 0.5
                     continue
+                if mech.worst_rotation.max(initial=0.0) > FOLD_LIMIT:  # relaxation cannot help: refine
+                    raise PullError(f"{label}force level {F:g} pN: no equilibrium at {trial:.6g} pN: Newton "
+                                    f"iterates fold an element to |Psi| = {mech.worst_rotation.max():.3f} rad "
+                                    f"(limit pi) ({err})") from None
                 try:
                     iters += mech.relax(trial, tol, dt0=p["dt"], h_newton=h, max_iter=p["max_iter"],
                                         max_steps=p["relax_steps"])["iterations"]
@@ -398,7 +408,10 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
     bar = Progress(len(p["levels"]), f"pull {direction}", progress)
     t0 = _time.perf_counter()
     label = f"{Path(out_path).parent.name}/{Path(out_path).name}: "
-    (_dynamic_levels if p["mode"] == "dynamic" else _static_levels)(setup, mech, f_unit, rec, bar, label)
+    try:
+        (_dynamic_levels if p["mode"] == "dynamic" else _static_levels)(setup, mech, f_unit, rec, bar, label)
+    finally:
+        setup.last_worst_rotation = mech.worst_rotation
     t_, n1, n2 = frame(setup.tangent)
     attrs = {"realization": realization, "direction": direction, "load_filament": setup.filament,
              "load_s": setup.s, "load_element": setup.element, "load_xi": setup.xi, "force_direction": v,
@@ -462,6 +475,8 @@ def run_adaptive(setup, direction, out_path, realization=0, progress=True):
                             refinement={"rounds": k, "filaments": sorted(refined_filaments)})
         except PullError as err:
             angles = element_rotation_angles(setup.model)
+            if len(setup.last_worst_rotation) == len(angles):  # the failed iterates count too
+                angles = np.maximum(angles, setup.last_worst_rotation)
             ef = setup.net.element_filament()
             bad = sorted(set(np.unique(ef[angles > p["refine_psi"]]).tolist()))
             if k == p["refine_rounds"] or not bad:
