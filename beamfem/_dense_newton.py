@@ -36,7 +36,11 @@ It computes what the Python path computes, in the same order of operations:
   ``max_cuts`` times and doubles back after each success, capped at the nominal increment.
 
 Dead point forces enter as precomputed vectors ``H^T F`` (no load stiffness); moments are
-re-evaluated at the current triads each time.
+re-evaluated at the current triads each time.  The helpers are ``inline="always"`` into
+``step_dense``: numba re-optimizes a caller's module together with every compiled callee, so each
+extra level of calls re-optimized the element kernels once more (cold compile of this module 49 s
+CPU as separate functions, 38 s inlined, measured).  Norms and the backward-error product are
+plain loops, not BLAS.
 """
 import numpy as np
 from numba import njit
@@ -210,12 +214,29 @@ def _solve(K, b, w):
 
 
 @njit(cache=True)
-def _backward_error(K, x, b):
-    """||K x - b||_inf / (||K||_inf ||x||_inf + ||b||_inf), as ``linsolve.CheckedSolver``."""
-    normK = 0.0
-    for i in range(K.shape[0]):
-        normK = max(normK, np.abs(K[i]).sum())
-    res = np.abs(K @ x - b).max()
+def _norm2(v):
+    """||v||_2 by a plain loop: numba's np.dot goes to BLAS, whose worker threads then spin and
+    bill CPU time to this process on a loaded machine."""
+    s = 0.0
+    for i in range(v.shape[0]):
+        s += v[i] * v[i]
+    return np.sqrt(s)
+
+
+@njit(cache=True)
+def _backward_error(K, x, b, w):
+    """||K x - b||_inf / (||K||_inf ||x||_inf + ||b||_inf), as ``linsolve.CheckedSolver``; loops
+    over the band |i - j| <= w only (w < 0: all of K), no BLAS (see ``_norm2``)."""
+    n = K.shape[0]
+    normK, res = 0.0, 0.0
+    for i in range(n):
+        j0, j1 = (max(0, i - w), min(n, i + w + 1)) if w >= 0 else (0, n)
+        row, kx = 0.0, 0.0
+        for j in range(j0, j1):
+            row += abs(K[i, j])
+            kx += K[i, j] * x[j]
+        normK = max(normK, row)
+        res = max(res, abs(kx - b[i]))
     den = normK * np.abs(x).max() + np.abs(b).max()
     return res / den if den > 0 else res
 
@@ -226,10 +247,10 @@ def _checked_solve(K, R, check_tol, w):
     then LAPACK gesv if the band result fails the check)."""
     b = -R
     du = _solve(K, b, w)
-    rel = _backward_error(K, du, b)
+    rel = _backward_error(K, du, b, w)
     if not (np.isfinite(rel) and rel <= check_tol) and 0 <= w and (K.shape[0] <= 64 or 4 * w < K.shape[0]):
         du = np.linalg.solve(K, b)
-        rel = _backward_error(K, du, b)
+        rel = _backward_error(K, du, b, w)
     return du, np.isfinite(rel) and rel <= check_tol
 
 
@@ -253,7 +274,7 @@ def sweeps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
     for i in range(ns):
         for j in range(ns):
             Kss[i, j] = K[sel[i], sel[j]]
-    rn = np.sqrt(np.dot(R, R))
+    rn = _norm2(R)
     step = np.zeros(du.shape[0])
     b = np.empty(ns)
     for _ in range(n):
@@ -269,7 +290,7 @@ def sweeps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
         apply_increment_dense(node_r, node_t, node_q, node_boundary, node_dof, step)
         R2 = residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
                             f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
-        n2 = np.sqrt(np.dot(R2, R2))
+        n2 = _norm2(R2)
         if not n2 < rn:  # no gain (or non-finite): keep the Newton iterate
             node_r[:] = sr
             node_t[:] = st
@@ -308,7 +329,7 @@ def newton_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
     it = 0
     rn = 0.0
     for it in range(max_iter + 1):
-        rn = np.sqrt(np.dot(R, R))
+        rn = _norm2(R)
         if not np.isfinite(rn):
             return NONFINITE_RESIDUAL, it, rn, target, inc
         if rn <= target and (it == 0 or inc <= tol_inc):
@@ -339,7 +360,7 @@ def newton_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
                                  l, jf, jm, g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi,
                                  m_mom, fixed, factor, Ks, R, du, sel, sweeps, band)
         inc = np.abs(du).max()
-        refresh = (not reuse) or np.sqrt(np.dot(R, R)) > sv[S_REFRESH] * rn
+        refresh = (not reuse) or _norm2(R) > sv[S_REFRESH] * rn
     return CONVERGED, it, rn, target, inc
 
 

@@ -1,6 +1,6 @@
 """Work-precision of the HSR beam element: error against CPU time, side by side with OpenSees.
 
-    python benchmarks/bench_beam.py [--repeats 5] [--no-opensees] [--no-cold]
+    python benchmarks/bench_beam.py [--repeats 5] [--no-opensees] [--no-cold] [--goal-only]
 
 Cases
 -----
@@ -124,6 +124,40 @@ def cantilever_table(repeats, with_opensees):
     return rows
 
 
+def goal_table(osp, repeats):
+    """The issue-2 goal measured head to head: OpenSees with 16 elements against ours with the
+    fewest elements that reach its error, repeats interleaved (ours, OpenSees, ours, ...).
+    Returns rows {load, os_err, n, err, ms, os_ms, ratio (of medians), paired (median of the
+    per-repeat ratios)}."""
+    out = []
+    for load in (1.0, 10.0):
+        ref = exact.cantilever_tip_load(load, 1.0, 1.0, EA=E, GA=G)
+        scale = np.linalg.norm(ref.tip_displacement)
+        err = lambda tip: float(np.linalg.norm(np.array(tip) - ref.tip) / scale)  # noqa: E731
+        os_err = err(osp.solve(16, load)["tip"])
+        n = next(k for k in range(1, 17) if err(solve_cantilever(k, load)[0]) <= os_err)
+        ours, theirs = [], []
+        for _ in range(repeats):
+            ours.append(solve_cantilever(n, load)[2])
+            theirs.append(osp.solve(16, load)["seconds"])
+        out.append({"load": load, "os_err": os_err, "n": n, "err": err(solve_cantilever(n, load)[0]),
+                    "ms": 1e3 * statistics.median(ours), "os_ms": 1e3 * statistics.median(theirs),
+                    "ratio": statistics.median(theirs) / statistics.median(ours),
+                    "paired": statistics.median(t / o for t, o in zip(theirs, ours))})
+    return out
+
+
+def print_goal(osp, repeats):
+    print("\nIssue-2 goal, head to head (OpenSees n = 16 vs ours with the fewest elements reaching its error;"
+          f" {repeats} interleaved repeats)\n")
+    print("| PL^2/EI | OpenSees n = 16 error | CPU ms | ours n | error | CPU ms | OpenSees / ours (medians) |"
+          " median of paired ratios |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in goal_table(osp, repeats):
+        print(f"| {r['load']:g} | {r['os_err']:.2e} | {r['os_ms']:.1f} | {r['n']} | {r['err']:.2e} | {r['ms']:.2f} |"
+              f" {r['ratio']:.1f} | {r['paired']:.1f} |")
+
+
 def actin_table(repeats):
     a, P = 1.3, 1e-5
     ei, ga = ACTIN.EI2, ACTIN.GA2
@@ -165,7 +199,15 @@ def main():
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--no-opensees", action="store_true")
     ap.add_argument("--no-cold", action="store_true", help="skip the cold/warm CLI start measurement")
+    ap.add_argument("--goal-only", action="store_true", help="only the head-to-head issue-2 goal table")
     args = ap.parse_args()
+    if args.goal_only:
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+        import opensees_cantilever as osp
+        solve_cantilever(3, 1.0)  # warm-up
+        osp.solve(16, 1.0)
+        print_goal(osp, 5 * args.repeats)
+        return
     rows = cantilever_table(args.repeats, not args.no_opensees)
     print("\n### Cantilever, dead tip load, 10 equal load steps (CPU ms, median of %d)\n" % args.repeats)
     has_os = "os_err" in rows[0]
@@ -181,7 +223,8 @@ def main():
             line += f" {r['os_err']:.2e} | {r['os_iters']} | {r['os_ms']:.1f} |"
         print(line)
     if has_os:
-        print("\nIssue-2 goal: OpenSees's 16-element error at a fifth of its time or less (in-run ratios)\n")
+        print("\nIssue-2 goal: OpenSees's 16-element error at a fifth of its time or less (ratios of rows"
+              " measured at different moments; see the head-to-head table below)\n")
         print("| PL^2/EI | OpenSees n = 16: error, CPU ms | ours: smallest n with error <= it | error | CPU ms |"
               " OpenSees time / ours |")
         print("|---|---|---|---|---|---|")
@@ -190,6 +233,9 @@ def main():
             w = next(r for r in rows if r["load"] == load and r["err"] <= o["os_err"])
             print(f"| {load:g} | {o['os_err']:.2e}, {o['os_ms']:.1f} | {w['n']} | {w['err']:.2e} | {w['ms']:.2f} |"
                   f" {o['os_ms'] / w['ms']:.1f} |")
+    if has_os:
+        import opensees_cantilever as osp
+        print_goal(osp, 5 * args.repeats)
     print("\n### F-actin cantilever (L = 4 um), interior point load at s = 1.3 um, linear regime\n")
     print("| n | error of load-point deflection vs Timoshenko | iterations | CPU ms |")
     print("|---|---|---|---|")
