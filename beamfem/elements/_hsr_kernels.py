@@ -22,10 +22,11 @@ flat local variables ``rho = Lambda_3^T r'``, ``Psi_1``, ``Psi_2``:
 
 The consistent tangent ``tangent`` is that residual's derivative written out by the chain rule
 through the same flat variables (flat 18 x 18 Hessian from 6 x 6 point Hessians, then the linear
-maps above and their derivatives at fixed gradient; see its docstring): ~2.5x the residual's cost.
+maps above and their derivatives at fixed gradient; see its docstring): 3-4x the residual's cost
+(docs/benchmarks_tangent.md).
 ``tangent_complex_step`` is the reference it is tested against: the complex-step derivative of the
 residual (exact to round-off, no step-size error), column k ``Im R(x + i h e_k) / h`` with a
-rotation DOF perturbed multiplicatively, ``q <- quat(exp(i h e_k)) q`` (~60x the residual's cost).
+rotation DOF perturbed multiplicatively, ``q <- quat(exp(i h e_k)) q`` (~70x the residual's cost).
 Both are exactly the derivative a Newton step with multiplicative rotation updates needs (not
 symmetric away from equilibrium).
 """
@@ -324,7 +325,7 @@ def _left_perturb(qc, q, k, hstep):
 @njit(cache=True)
 def tangent_complex_step(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
     """Consistent element tangent (21, 21) by complex-step differentiation of ``residual``: the
-    reference for ``tangent`` (exact to round-off, 21 complex residual evaluations, ~60x the
+    reference for ``tangent`` (exact to round-off, 21 complex residual evaluations, ~70x the
     residual's cost).
 
     Column k is Im R(state + i h e_k)/h; position/tangent columns need only the force terms.
@@ -413,7 +414,7 @@ def _skew_mul(v, A):
 @njit(cache=True)
 def tangent(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
     """Consistent element tangent (21, 21), analytic (same result as ``tangent_complex_step`` to
-    round-off, ~10x cheaper).  Column k = dR/dq_k, rotation DOFs as spatial increments
+    round-off, ~19x cheaper).  Column k = dR/dq_k, rotation DOFs as spatial increments
     ``Lambda_i <- exp(dtheta_i) Lambda_i``.
 
     With the flat variables z = (y_a = Lambda_3^T x_a, Psi_1, Psi_2) the energy is a function
