@@ -419,10 +419,11 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
              "shell_frame": p["shell_frame"], "pin": p["pin"], "n_pinned_nodes": len(setup.pinned),
              "n_cluster_filaments": int(setup.in_cluster.sum()), "tol_res": p["tol_res"],
              "wall_time_s": _time.perf_counter() - t0,
+             "wall_time_total_s": _time.perf_counter() - (refinement or {}).get("t0", t0),
              "refinement_rounds": (refinement or {}).get("rounds", 0),
              "refined_filaments": np.array((refinement or {}).get("filaments", []), np.int64),
              "attribute_units": "load_s: um; force_direction, tangent, normal1, normal2: 1; shell_um: um; "
-                                "wall_time_s: s; tol_res: relative to the force"}
+                                "wall_time_s, wall_time_total_s: s; tol_res: relative to the force"}
     if p["mode"] == "dynamic":
         attrs["ramp_time_s"] = p["ramp_time"]
         net.time += p["ramp_time"]
@@ -469,10 +470,11 @@ def run_adaptive(setup, direction, out_path, realization=0, progress=True):
     """
     p = setup.p
     refined_filaments = []
+    t0 = _time.perf_counter()
     for k in range(p["refine_rounds"] + 1):
         try:
             return run_pull(setup, direction, out_path, realization, progress,
-                            refinement={"rounds": k, "filaments": sorted(refined_filaments)})
+                            refinement={"rounds": k, "filaments": sorted(refined_filaments), "t0": t0})
         except PullError as err:
             angles = element_rotation_angles(setup.model)
             if len(setup.last_worst_rotation) == len(angles):  # the failed iterates count too
