@@ -7,19 +7,22 @@ r = (4 I/pi)^(1/4) and the default spin factor.  Several identical filaments far
 ``BeamModel`` are independent replicas (no interaction terms), which spreads the per-iteration
 overhead; every statistical tolerance below is a stated multiple (4 unless said) of a standard
 error computed *a priori* from the sample size, and the comments give the size of error each
-test can see.  Fixed seeds throughout.  CPU time of the file: ~50 s (SuperLU, numba kernels
-cached).  Bullet 4 of the issue (free linkers) belongs to the linker tests; the stepping tests
-at the end cover the time integrator (retry with the same noise, restore rule, StepError).
+test can see.  Fixed seeds throughout.  CPU time of the file: ~40-50 s (SuperLU, numba kernels
+cached; ~16 s of it the tangent-correlation test).  Bullet 4 of the issue (free linkers) belongs
+to the linker tests; the stepping tests cover the time integrator (retry with the same noise,
+restore rule, StepError).
 """
 import numpy as np
 import pytest
+from scipy.linalg import eigh
 from scipy.optimize import brentq
 
-from beamfem.brownian import SPIN_FACTOR_DEFAULT, DragCoefficients, ThermalNoise, ViscousDrag
+from beamfem.brownian import SPIN_FACTOR_DEFAULT, DragCoefficients, ThermalNoise, ViscousDrag, position_dofmap
 from beamfem.dynamics import BrownianProblem, StepError, StepSettings
 from beamfem.linsolve import SuperLUSolver
 from beamfem.model import BeamModel, Stiffness
 from beamfem.newton import NewtonFailure, NewtonSettings
+from beamfem.post import point_values
 
 KT = 4.0453e-3          # pN um at 293 K
 ETA = 1e-3              # pN s/um^2
@@ -423,3 +426,161 @@ def test_flexible_filament_bending_modes():
           f"relative SE a priori {rel_se}, from replicas {emp_se}")
     assert np.all(np.abs(measured / expected - 1) < tol), (measured / expected, tol)
     assert abs(measured[2] / eq[2] - 1) > tol[2]                              # under-sampling is resolved
+
+
+# --- 3b. flexible free filament: tangent correlation <t(s).t(s+u)> = exp(-u/l_p) (issue 3) ----------
+
+def free_free_slopes(L, s, n_modes):
+    """Wavenumbers beta_m (n_modes,) and slopes Y_m'(s) (n_modes, len(s)) of the free-free bending
+    eigenfunctions normalised as in ``free_free_modes`` (int Y^2 ds = 1; the raw form
+    cosh + cos - sig (sinh + sin) has int Y^2 = L), at arbitrary points and for many modes."""
+    k = np.arange(1, n_modes + 1)
+    bl = (k + 0.5) * np.pi
+    bl[:6] = [brentq(lambda x: np.cos(x) * np.cosh(x) - 1.0, g - 0.3, g + 0.3) for g in bl[:6]]
+    b, bl = (bl / L)[:, None], bl[:, None]
+    den = 0.5 * (1 - np.exp(-2 * bl)) - np.sin(bl) * np.exp(-bl)
+    sig = (0.5 * (1 + np.exp(-2 * bl)) - np.cos(bl) * np.exp(-bl)) / den
+    om = (np.cos(bl) - np.sin(bl) - np.exp(-bl)) / den                # (1 - sig) e^(beta L)
+    ep, em = np.exp(b * s - bl), np.exp(-b * s)
+    Yp = b * (0.5 * (om * ep - (1 + sig) * em) - np.sin(b * s) - sig * np.cos(b * s))
+    return b[:, 0], Yp / np.sqrt(L)
+
+
+def linearized_tangent_modes(m, c):
+    """Elastic eigenmodes of the implicit-Euler dynamics of a one-filament model (along x) linearized
+    at its straight state: K x = lam C_h x on the position/tangent DOFs, K the element tangent
+    stiffness with the rotation DOFs condensed out (the dynamics slaves them: no drag on the bending
+    rotations, the spin is decoupled at the straight state), C_h the drag damping matrix.  Returns the
+    rates lam (1/s) and the transverse (y, z) components of the nodal tangents of the C_h-normalised
+    modes (n_modes, 2, n_nodes); the 5 rigid-body modes (3 translations, 2 rotations) are dropped."""
+    K = assemble(m.ndof, m.elements.dofs, m.evaluate(True)[1])
+    pmap = position_dofmap(m)
+    C = assemble(m.ndof, pmap, ViscousDrag(m, c).damping_matrix_blocks())
+    d = np.zeros(m.ndof, bool)
+    d[np.unique(pmap)] = True
+    Kc = K[np.ix_(d, d)] - K[np.ix_(d, ~d)] @ np.linalg.pinv(K[np.ix_(~d, ~d)]) @ K[np.ix_(~d, d)]
+    lam, phi = eigh(Kc, C[np.ix_(d, d)])
+    k1 = EI * (4.730 / m.filaments[0].length) ** 4 / c.gamma_perp          # slowest EB bending rate
+    assert np.all(np.abs(lam[:5]) < 1e-6 * lam[5]) and 0.9 * k1 < lam[5] < 1.1 * k1
+    full = np.zeros((m.ndof, len(lam)))
+    full[d] = phi
+    tdof = np.array([m.node_field_dofs(n, "t") for n in boundary_nodes(m)[0]])
+    return lam[5:], full[tdof[:, 1:]].transpose(2, 1, 0)[5:]
+
+
+def boundary_nodes(m):
+    """Boundary (r, t) nodes of every filament in arc-length order (n_fil, n_el + 1)."""
+    nodes = np.array([m.elements.nodes[f.elements] for f in m.filaments])
+    return np.concatenate([nodes[:, :, 0], nodes[:, -1:, 1]], axis=1)
+
+
+def pair_form(Y, j):
+    """G with b^T G b = (1/2) mean over node pairs (i, i + j) of |t_perp(i) - t_perp(i + j)|^2 for
+    modal coordinates b; Y = nodal tangent components of the modes (n_modes, n_planes, n_nodes)."""
+    dY = Y[..., :-j] - Y[..., j:]
+    return np.einsum("mkp,nkp->mn", dY, dY) / (2 * dY.shape[-1])
+
+
+def pair_mean(w, Y, js):
+    """sum_m w_m (1/2) mean over node pairs (i, i + j) of |dY_m|^2 for each j in js: D(u = j h) of
+    independent modes with variances w and nodal tangent components Y (n_modes, n_planes, n_nodes)."""
+    n = Y.shape[-1]
+    return np.array([np.einsum("m,mkp->", w, (Y[..., :-j] - Y[..., j:]) ** 2) / (2 * (n - j)) for j in js])
+
+
+def test_flexible_filament_tangent_correlation():
+    """<t(s).t(s+u)> = exp(-u/l_p) on the paper's section, L = 1 um, 8 elements, 16 replicas and the
+    dt (3.9e-5 s) of the bending-mode test.  Unit tangents r'/|r'| at the 9 nodes (the nodal tangent
+    DOFs; equal to ``post.point_values`` at xi = -1, 1, checked), u = j h, h = L/8, j = 1..4 (u <= L/2),
+    averaged over 300 steps, 16 replicas and the 9 - j pairs; the test compares D(u) = 1 - <t.t'>.
+
+    Why nodes: a Hermite cubic is an exact homogeneous Euler-Bernoulli solution, so the condensed
+    nodal stiffness is exact and the nodal slopes have the continuum's equilibrium law (inside an
+    element the interpolant misses the bridge fluctuations): no discretization allowance is needed
+    in the linear regime.  Checked: the model's linearization with GA x 1e4 gives u/l_p at the
+    nodes to 2e-5 (asserted to 1e-3).
+
+    Prediction (small deflections): 1 - t.t' = |dt_perp|^2/2 + O(D^2); implicit Euler samples a mode
+    of rate lam as an AR(1) series, rho = 1/(1 + lam dt), variance kT/lam 2/(2 + lam dt), so
+    D_dt(u) = sum_i kT/lam_i 2/(2 + lam_i dt) |dY_i(u)|^2/2 (pair mean).  Anchor to the closed form:
+    the continuum free-free Euler-Bernoulli sum (kT/(EI beta_m^4), Y_m', both planes, 20000 modes)
+    is u/l_p = the first order of 1 - exp(-u/l_p), to 1e-4 (asserted to 1e-3).  The modes used are the
+    model's own linearization (element stiffness, drag C_h) with the paper's GA = 73 pN, since the
+    HSR element is shear-flexible (EI/GA = 3.9e-4 um^2): shear lowers the rates of modes 3, 4 by
+    3.3 %, 5.2 % and the nodal shear angles add a white-noise offset ~3e-3 (scaling as 1/GA) to the
+    equilibrium D (D_eq/(u/l_p) = 1.17, 1.09, 1.06, 1.04); in the sampled D_dt this is +6.6, +3.0,
+    +1.5, +1.0 % over the continuum EB sum with the same sampling factor -- below this test's
+    resolution, but included.  Sampling: D_dt/(u/l_p) = 0.38, 0.63, 0.76, 0.82 (lam dt = 0.044, 0.33,
+    1.25, 3.4 for modes 1-4, sampled fraction < 5 % from mode 8 on, so the modes the mesh cannot
+    resolve do not matter: an Euler-Bernoulli Hermite mesh and the continuum give D_dt within 0.2 %);
+    the measurement resolves the under-sampling (last assertion: 62 % at u = h).
+    Second order: compared with P = 1 - exp(-D_dt) (exact in equilibrium, the WLC), allowing the whole
+    second-order term, D_dt/2 relative (0.3, 1.1, 2.0, 2.9 %), for the filtered ensemble.
+    Tolerance: 4 a priori SE + D_dt/2 = 9.8, 13.2, 17.9, 23.0 %, SE = 2.4, 3.0, 4.0, 5.0 % from the
+    quadratic form in AR(1) modes below (scatter of the replicas: 2.2, 2.8, 3.6, 4.6 %).
+    Measured D/P - 1 = -3.3, -3.6, -4.1, -4.5 % (scratch runs with other seeds: -1.2..-1.4 % with 16
+    replicas, -1.9..-3.3 % with 32; a common ~-2 % is below the resolution).  Failure check (scratch,
+    not committed): the noise's kT x 1.2 gives +15.4, +14.7, +13.8, +13.1 % and trips j = 1, 2;
+    x 0.8 gives -22.1..-22.6 % and trips j = 1-3; x 1.1 passes (the resolution is ~10 % in kT).
+    """
+    L, n_el, n_rep, burn, n_steps = 1.0, 8, 16, 60, 300
+    dt = 0.01 * (L / 4.0) ** 4
+    h = L / n_el
+    js = np.arange(1, 5)
+    u = js * h
+    c = DragCoefficients.cylinder(ETA, RADIUS, spin_factor=SPIN_FACTOR_DEFAULT)
+    sn = np.linspace(0.0, L, n_el + 1)
+
+    line = [np.array([[0.0, 0.0, 0.0], [L, 0.0, 0.0]])]
+
+    # (i) continuum Euler-Bernoulli mode sum: equilibrium = u/l_p; its sampled version for the record
+    beta, Yp = free_free_slopes(L, sn, 20000)
+    modes, sg, _ = free_free_modes(L, 8)
+    np.testing.assert_allclose(free_free_slopes(L, sg, 8)[1], [y for _, y in modes], rtol=0,
+                               atol=1e-9 * np.abs(modes[-1][1]).max())
+    var_eb, k_eb = KT / (EI * beta ** 4), EI * beta ** 4 / c.gamma_perp
+    Y_eb = np.repeat(Yp[:, None, :], 2, axis=1)                             # two identical planes
+    np.testing.assert_allclose(pair_mean(var_eb, Y_eb, js), u / LP, rtol=1e-3)
+    D_eb_dt = pair_mean(var_eb * 2 / (2 + k_eb * dt), Y_eb, js)
+
+    # (ii) the model's linearization: shear-rigid -> u/l_p at the nodes; paper's GA -> the prediction
+    s0 = stiffness()
+    rigid = Stiffness(s0.EA, 1e4 * s0.GA2, 1e4 * s0.GA3, s0.GIp, s0.EI2, s0.EI3)
+    lam, Y = linearized_tangent_modes(BeamModel.from_polylines(line, n_el, rigid), c)
+    np.testing.assert_allclose(pair_mean(KT / lam, Y, js), u / LP, rtol=1e-3)
+    lam, Y = linearized_tangent_modes(BeamModel.from_polylines(line, n_el, s0), c)
+    G = [pair_form(Y, j) for j in js]
+    v, rho = KT / lam * 2 / (2 + lam * dt), 1 / (1 + lam * dt)
+    D_eq = pair_mean(KT / lam, Y, js)                                       # with the shear offset
+    D_dt = pair_mean(v, Y, js)
+    assert np.all(np.abs(D_eb_dt / D_dt - 1) < 0.1)                          # shear: 6.6 % at j = 1
+    P = 1 - np.exp(-D_dt)
+    # a priori SE: D-hat = mean over n_rep x n_steps of b^T G b with independent AR(1) modes b_i;
+    # Var = 2/(n_rep n_steps) sum_ik G_ik^2 v_i v_k (1 + rho_i rho_k)/(1 - rho_i rho_k)  (checked
+    # against a synthetic AR(1) ensemble to 2 %)
+    rr = np.outer(rho, rho)
+    se = np.array([np.sqrt(2 * np.sum(g ** 2 * np.outer(v, v) * (1 + rr) / (1 - rr)) / (n_rep * n_steps))
+                   for g in G])
+    tol = 4 * se / D_dt + D_dt / 2
+
+    m, c, noise, p = make_problem(n_rep, n_el, L)
+    bn = boundary_nodes(m)
+    rng = np.random.default_rng(13)
+    for _ in range(burn):                    # slowest mode: variance relaxed to 5e-3 from straight
+        p.advance(dt, noise.draw(rng))
+    T = np.empty((n_steps, n_rep, n_el + 1, 3))
+    for i in range(n_steps):
+        p.advance(dt, noise.draw(rng))
+        T[i] = unit(m.node_t[bn])
+    for e in m.filaments[5].elements[[0, 3, 7]]:                            # the same tangents as post
+        i = np.searchsorted(m.filaments[5].elements, e)
+        np.testing.assert_allclose([point_values(m, e, xi)["tangent"] for xi in (-1.0, 1.0)], T[-1, 5, i:i + 2],
+                                   atol=1e-12)
+    tt = [np.einsum("nfpj,nfpj->nf", T[:, :, :-j], T[:, :, j:]) / (n_el + 1 - j) for j in js]
+    measured = np.array([1 - x.mean() for x in tt])
+    emp_se = np.array([x.mean(axis=0).std(ddof=1) / np.sqrt(n_rep) for x in tt])
+    print(f"u = {u} um: D measured {measured}, predicted 1 - exp(-D_dt) {P}; D_dt/(u/l_p) {D_dt / (u / LP)}, "
+          f"D_eq (shear)/(u/l_p) {D_eq / (u / LP)}, EB sampled/D_dt {D_eb_dt / D_dt}; measured/predicted - 1 "
+          f"{measured / P - 1}, tolerance {tol} (rel. SE a priori {se / D_dt}, from replicas {emp_se / D_dt})")
+    assert np.all(np.abs(measured / P - 1) < tol), (measured / P, tol)
+    assert abs(measured[0] / (1 - np.exp(-u[0] / LP)) - 1) > tol[0]         # under-sampling is resolved
