@@ -7,6 +7,8 @@ spatial rotation increments applied multiplicatively, ``q <- exp(theta) q``.
 """
 from dataclasses import dataclass, field
 
+import math
+
 import numpy as np
 from numba import njit
 from scipy.optimize import brentq
@@ -49,13 +51,23 @@ class Filament:
 
 
 def triad_from_tangent(t):
-    """Triad with g1 along t; g2 from the cross product with the global axis least parallel to t."""
-    g1 = np.asarray(t, float) / np.linalg.norm(t)
-    axis = np.eye(3)[np.argmin(np.abs(g1))]
-    g2 = np.cross(axis, g1)
-    g2 /= np.linalg.norm(g2)
-    g3 = np.cross(g1, g2)
-    return np.column_stack([g1, g2, g3])
+    """Triad with g1 along t; g2 from the cross product with the global axis least parallel to t.
+
+    Written out in scalars: it runs once per node when a model is built (np.cross on single
+    vectors made it half of the build time of a small model)."""
+    x, y, z = (float(c) for c in t)
+    n = math.sqrt(x * x + y * y + z * z)
+    x, y, z = x / n, y / n, z / n
+    ax, ay, az = abs(x), abs(y), abs(z)
+    if ax <= ay and ax <= az:    # e_x x g1
+        u = (0.0, -z, y)
+    elif ay <= az:               # e_y x g1
+        u = (z, 0.0, -x)
+    else:                        # e_z x g1
+        u = (-y, x, 0.0)
+    m = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    a, b, c = u[0] / m, u[1] / m, u[2] / m
+    return np.array([[x, a, y * c - z * b], [y, b, z * a - x * c], [z, c, x * b - y * a]])
 
 
 def _resample_polyline(points, n_elements):

@@ -10,6 +10,7 @@ The numerics live in ``_hsr_kernels`` (numba, contiguous arrays of all elements 
 this module declares the DOF layout and builds the reference (stress-free) data.
 """
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -87,9 +88,15 @@ def build(node_r, node_t, node_q, elem_nodes, elem_dofs, cf, cm):
     k0 = np.empty((ne, 3, 3))
     for e, nd in enumerate(elem_nodes):
         x, q1, q2, q3 = kern.gather(node_r, node_t, node_q, nd)
-        l[e] = hermite_length(x)
-        jf[e] = [jacobian(x, l[e], xi) for xi in kern.XF]
-        jm[e] = [jacobian(x, l[e], xi) for xi in kern.XM]
+        chord = x[6:9] - x[0:3]
+        c = math.sqrt(chord @ chord)
+        if c > 0 and max(np.abs(x[3:6] - chord / c).max(), np.abs(x[9:12] - chord / c).max()) <= 1e-14:
+            l[e] = c  # straight, unit tangents along the chord: r(xi) is linear, l and J exact
+            jf[e] = jm[e] = 0.5 * c
+        else:
+            l[e] = hermite_length(x)
+            jf[e] = [jacobian(x, l[e], xi) for xi in kern.XF]
+            jm[e] = [jacobian(x, l[e], xi) for xi in kern.XM]
         g0[e], k0[e] = kern.reference_strains(x, q1, q2, q3, l[e], jf[e], jm[e])
     return HSRElements(np.ascontiguousarray(elem_nodes, dtype=np.int64),
                        np.ascontiguousarray(elem_dofs, dtype=np.int64), l, jf, jm, g0, k0,
