@@ -35,15 +35,28 @@ class StaticProblem:
     extra: list = field(default_factory=list)
 
     def __post_init__(self):
-        maps = [self.model.elements.dofs] + [m for x in self.extra for m in x.dofmaps]
-        self.assembler = Assembler(self.model.ndof, maps + self._load_dofmaps())
-        self.masks = self.assembler.dirichlet_masks(self.fixed)
+        self._assembler = self._masks = None  # built on first use: the compiled path needs neither
         self.solver = self.solver or default_solver()
         f1, _ = external_forces(self.model, self.loads, 1.0)
         f1[self.fixed] = 0.0
         self.scale = float(np.linalg.norm(f1)) or 1.0
         self.length = 1.0 + float(np.abs(self.model.node_r[self.model.node_boundary]).max())
         self.factor = 0.0
+
+    @property
+    def assembler(self):
+        """Fixed-pattern CSR assembler of elements, extras and load stiffness blocks."""
+        if self._assembler is None:
+            maps = [self.model.elements.dofs] + [m for x in self.extra for m in x.dofmaps]
+            self._assembler = Assembler(self.model.ndof, maps + self._load_dofmaps())
+        return self._assembler
+
+    @property
+    def masks(self):
+        """Dirichlet masks of ``fixed`` for ``assembler`` (``Assembler.dirichlet_masks``)."""
+        if self._masks is None:
+            self._masks = self.assembler.dirichlet_masks(self.fixed)
+        return self._masks
 
     def _load_dofmaps(self):
         _, stiff = external_forces(self.model, self.loads, 1.0)
