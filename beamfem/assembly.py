@@ -1,41 +1,170 @@
 """Global sparse assembly with a fixed pattern, and Dirichlet conditions applied in place.
 
-The CSR pattern is built once from the element DOF maps; afterwards each assembly is one
-``np.bincount`` of the element blocks into the CSR data array (no sorting, no COO conversion).
+The CSR pattern is built once per set of DOF maps; every element-block entry gets its position
+in the CSR data array at that time, so each assembly is one pass that adds the blocks straight
+into ``data`` (``data[pos[k]] += block_k``, compiled, in the blocks' memory order): no sorting, no
+COO conversion, no concatenation of the blocks.
+
+Order of summation: entries are added group by group in the order of ``dofmaps`` and, within a
+group, in C order of the ``(ne, nd, nd)`` array -- the order in which the previous implementation
+(``np.bincount`` of the concatenated blocks) summed them, so the results are the same bit for bit.
+
+Measured at paper scale (3336 HSR elements, drag, 3000 crosslinks; 47 538 DOFs, nnz 2.47 M,
+7.1 M block entries; 1 thread, loaded 2-core machine, docs/benchmarks.md issue-3 section):
+building the pattern 668 -> ~60 ms CPU, ``matrix`` 60 -> ~20 ms, ``vector`` 10 -> ~1 ms.
 """
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
+
+
+@njit(cache=True)
+def _count_row_entries(counts, dofmap):
+    """counts[r] += nd for every occurrence of DOF r in an (ne, nd) map (row r gets nd columns)."""
+    ne, nd = dofmap.shape
+    for e in range(ne):
+        for a in range(nd):
+            counts[dofmap[e, a]] += nd
+
+
+@njit(cache=True)
+def _fill_row_entries(cols, fill, dofmap):
+    """Append the columns of every block row of an (ne, nd) map to its CSR row (duplicates kept)."""
+    ne, nd = dofmap.shape
+    for e in range(ne):
+        for a in range(nd):
+            r = dofmap[e, a]
+            k = fill[r]
+            for b in range(nd):
+                cols[k + b] = dofmap[e, b]
+            fill[r] = k + nd
+
+
+@njit(cache=True)
+def _unique_rows(cols, start, indptr):
+    """Sorted unique columns of each row segment ``cols[start[r]:start[r+1]]``, compacted.
+
+    Returns the column array; ``indptr`` (ndof + 1) receives the CSR row pointers.  Duplicates
+    (a DOF shared by several elements: ~3 raw entries per unique one at paper scale) are dropped
+    with a marker array, in raw order; the columns are then sorted by a transposition (a counting
+    sort by column, rows visited in increasing order).  That gives the pattern's transpose with
+    sorted columns, which is the pattern itself because every element block is square over one
+    DOF set (the pattern is symmetric).  O(raw entries + nnz), no comparison sort.
+    """
+    n = start.size - 1
+    raw = np.empty(cols.size, np.int32)
+    mark = np.full(n, -1, np.int64)
+    k = 0
+    rp = np.empty(n + 1, np.int64)
+    rp[0] = 0
+    for r in range(n):
+        for j in range(start[r], start[r + 1]):
+            c = cols[j]
+            if mark[c] != r:
+                mark[c] = r
+                raw[k] = c
+                k += 1
+        rp[r + 1] = k
+    # transpose: column counts, then rows appended in increasing order
+    indptr[:] = 0
+    for j in range(k):
+        indptr[raw[j] + 1] += 1
+    for r in range(n):
+        indptr[r + 1] += indptr[r]
+    fill = indptr[:-1].copy()
+    out = np.empty(k, np.int32)
+    for r in range(n):
+        for j in range(rp[r], rp[r + 1]):
+            c = raw[j]
+            out[fill[c]] = r
+            fill[c] += 1
+    return out
+
+
+@njit(cache=True)
+def _block_positions(pos, dofmap, indptr, indices):
+    """pos[(e*nd + a)*nd + b] = position of entry (dofmap[e,a], dofmap[e,b]) in the CSR data.
+
+    Per block row the row's columns are first written into a dense column -> position table
+    (row length ~50 writes), then the nd entries are looked up: cheaper than a binary search per
+    entry for the 42-wide linker blocks.
+    """
+    ne, nd = dofmap.shape
+    where = np.empty(indptr.size - 1, np.int64)
+    for e in range(ne):
+        for a in range(nd):
+            r = dofmap[e, a]
+            for k in range(indptr[r], indptr[r + 1]):
+                where[indices[k]] = k
+            base = (e * nd + a) * nd
+            for b in range(nd):
+                pos[base + b] = where[dofmap[e, b]]
+
+
+@njit(cache=True)
+def _scatter_add(out, pos, vals):
+    """out[pos[k]] += vals[k] for k in order (vals a flat view of a C-contiguous block array)."""
+    for k in range(pos.size):
+        out[pos[k]] += vals[k]
+
+
+def _flat(a):
+    """A flat float64 view (a copy only if the array is not C-contiguous float64)."""
+    return np.ascontiguousarray(a, dtype=np.float64).reshape(-1)
 
 
 class Assembler:
-    """CSR assembly for element groups given by DOF maps ``(ne, nd)`` (possibly empty)."""
+    """CSR assembly for element groups given by DOF maps ``(ne, nd)`` (possibly empty).
+
+    The pattern holds every entry of every element block plus the whole diagonal; columns are
+    sorted within each row (as scipy's canonical CSR).  ``positions[g]`` (flat, ``ne * nd * nd``)
+    maps group g's block entries to the data array.
+    """
 
     def __init__(self, ndof, dofmaps):
-        self.ndof = int(ndof)
-        self.dofmaps = [np.asarray(d, np.int64) for d in dofmaps]
-        rows = np.concatenate([np.repeat(d, d.shape[1], axis=1).ravel() for d in self.dofmaps] + [np.arange(ndof)])
-        cols = np.concatenate([np.tile(d, (1, d.shape[1])).ravel() for d in self.dofmaps] + [np.arange(ndof)])
-        keys = rows * self.ndof + cols
-        ukeys, self._pos = np.unique(keys, return_inverse=True)
-        self._n_block = len(keys) - ndof  # entries that come from element blocks
-        r = ukeys // self.ndof
-        self.indices = (ukeys % self.ndof).astype(np.int32)
-        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(r, minlength=self.ndof))]).astype(np.int32)
-        self.nnz = len(ukeys)
-        self.row_of_entry = r
-        self.diag_pos = self._pos[self._n_block:]  # every diagonal is in the pattern
+        self.ndof = n = int(ndof)
+        self.dofmaps = [np.ascontiguousarray(d, np.int64) for d in dofmaps]
+        eye = np.arange(n, dtype=np.int64).reshape(-1, 1)  # the diagonal, always in the pattern
+        maps = [d for d in self.dofmaps if d.size] + [eye]
+        counts = np.zeros(n, np.int64)
+        for d in maps:
+            _count_row_entries(counts, d)
+        start = np.zeros(n + 1, np.int64)
+        np.cumsum(counts, out=start[1:])
+        cols = np.empty(int(start[-1]), np.int32)
+        fill = start[:-1].copy()
+        for d in maps:
+            _fill_row_entries(cols, fill, d)
+        indptr = np.empty(n + 1, np.int64)
+        self.indices = _unique_rows(cols, start, indptr)
+        self.nnz = int(indptr[-1])
+        self.indptr = indptr.astype(np.int32)
+        # int32 positions halve the memory traffic of the scatter (the pattern is < 2^31 entries)
+        ptype = np.int32 if self.nnz < 2 ** 31 - 1 else np.int64
+        self.positions = []
+        for d in self.dofmaps:
+            p = np.empty(d.shape[0] * d.shape[1] ** 2, ptype)
+            if p.size:
+                _block_positions(p, d, indptr, self.indices)
+            self.positions.append(p)
+        self.diag_pos = np.empty(n, ptype)
+        _block_positions(self.diag_pos, eye, indptr, self.indices)
+        self.row_of_entry = np.repeat(np.arange(n), np.diff(indptr))
 
     def matrix(self, blocks):
         """CSR matrix from element blocks, one (ne, nd, nd) array per DOF map."""
-        vals = np.concatenate([b.reshape(-1) for b in blocks] + [np.zeros(self.ndof)])
-        data = np.bincount(self._pos, weights=vals, minlength=self.nnz)
-        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.ndof, self.ndof))
+        data = np.zeros(self.nnz)
+        for p, b in zip(self.positions, blocks):
+            if p.size:
+                _scatter_add(data, p, _flat(b))
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.ndof, self.ndof), copy=False)
 
     def vector(self, vecs):
         """Global vector from element vectors, one (ne, nd) array per DOF map."""
         out = np.zeros(self.ndof)
         for d, v in zip(self.dofmaps, vecs):
-            np.add.at(out, d.ravel(), v.ravel())
+            if d.size:
+                _scatter_add(out, d.reshape(-1), _flat(v))
         return out
 
     def dirichlet_masks(self, fixed):

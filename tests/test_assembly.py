@@ -1,0 +1,95 @@
+"""The compiled CSR assembler against the previous NumPy implementation (np.unique + np.bincount)."""
+import numpy as np
+import pytest
+
+from beamfem.assembly import Assembler, apply_dirichlet
+
+
+class ReferenceAssembler:
+    """The implementation before 2026-12-14: concatenated blocks binned with np.bincount."""
+
+    def __init__(self, ndof, dofmaps):
+        self.ndof = int(ndof)
+        self.dofmaps = [np.asarray(d, np.int64) for d in dofmaps]
+        rows = np.concatenate([np.repeat(d, d.shape[1], axis=1).ravel() for d in self.dofmaps] + [np.arange(ndof)])
+        cols = np.concatenate([np.tile(d, (1, d.shape[1])).ravel() for d in self.dofmaps] + [np.arange(ndof)])
+        keys = rows * self.ndof + cols
+        ukeys, self._pos = np.unique(keys, return_inverse=True)
+        r = ukeys // self.ndof
+        self.indices = (ukeys % self.ndof).astype(np.int32)
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(r, minlength=self.ndof))]).astype(np.int32)
+        self.nnz = len(ukeys)
+        self.row_of_entry = r
+        self.diag_pos = self._pos[len(keys) - ndof:]
+
+    def matrix(self, blocks):
+        vals = np.concatenate([b.reshape(-1) for b in blocks] + [np.zeros(self.ndof)])
+        return np.bincount(self._pos, weights=vals, minlength=self.nnz)
+
+    def vector(self, vecs):
+        out = np.zeros(self.ndof)
+        for d, v in zip(self.dofmaps, vecs):
+            np.add.at(out, d.ravel(), v.ravel())
+        return out
+
+
+def _maps(rng, ndof, spec):
+    """DOF maps (ne, nd) with DOFs shared between elements and groups; some rows repeat a DOF."""
+    maps = []
+    for ne, nd in spec:
+        d = np.stack([rng.choice(ndof, nd, replace=False) for _ in range(ne)]) if ne else np.zeros((0, nd), np.int64)
+        if ne > 2:
+            d[1] = d[0]  # a duplicated element: every entry of its block is a duplicate
+        maps.append(d)
+    return maps
+
+
+@pytest.mark.parametrize("spec", [
+    [(40, 6)],
+    [(60, 12), (30, 3), (25, 18)],
+    [(50, 6), (0, 42), (20, 42), (7, 1)],   # an empty group, 1-DOF groups
+])
+def test_same_as_reference(spec):
+    rng = np.random.default_rng(len(spec))
+    ndof = 97  # some DOFs in no element: diagonal-only rows
+    maps = _maps(rng, ndof, spec)
+    new, ref = Assembler(ndof, maps), ReferenceAssembler(ndof, maps)
+    assert new.nnz == ref.nnz
+    np.testing.assert_array_equal(new.indptr, ref.indptr)
+    np.testing.assert_array_equal(new.indices, ref.indices)
+    np.testing.assert_array_equal(new.diag_pos, ref.diag_pos)
+    np.testing.assert_array_equal(new.row_of_entry, ref.row_of_entry)
+    for _ in range(3):
+        blocks = [rng.normal(size=(d.shape[0], d.shape[1], d.shape[1])) * 10.0 ** rng.integers(-6, 7) for d in maps]
+        vecs = [rng.normal(size=d.shape) for d in maps]
+        A = new.matrix(blocks)
+        # same summation order: equal bit for bit (round-off is the stated tolerance; 0 is measured)
+        np.testing.assert_allclose(A.data, ref.matrix(blocks), rtol=1e-15, atol=0)
+        np.testing.assert_allclose(new.vector(vecs), ref.vector(vecs), rtol=1e-15, atol=0)
+        # and the matrix is the plain sum of the blocks
+        dense = np.zeros((ndof, ndof))
+        for d, b in zip(maps, blocks):
+            for e in range(d.shape[0]):
+                dense[np.ix_(d[e], d[e])] += b[e]
+        np.testing.assert_allclose(A.toarray(), dense, rtol=1e-12, atol=1e-12 * np.abs(dense).max())
+        assert A.has_sorted_indices
+
+
+def test_non_contiguous_blocks_and_dirichlet():
+    rng = np.random.default_rng(5)
+    ndof = 30
+    maps = _maps(rng, ndof, [(10, 6), (5, 4)])
+    new, ref = Assembler(ndof, maps), ReferenceAssembler(ndof, maps)
+    big = rng.normal(size=(10, 6, 12))
+    blocks = [big[:, :, ::2], rng.normal(size=(5, 4, 4)).astype(np.float32)]  # strided, float32
+    np.testing.assert_allclose(new.matrix(blocks).data, ref.matrix([np.ascontiguousarray(b, float) for b in blocks]),
+                               rtol=1e-15, atol=0)
+    fixed = np.zeros(ndof, bool)
+    fixed[[0, 7, 29]] = True
+    A = new.matrix([np.ones((10, 6, 6)), np.ones((5, 4, 4))])
+    rhs = np.ones(ndof)
+    apply_dirichlet(A, rhs, new.dirichlet_masks(fixed), scale=3.0)
+    D = A.toarray()
+    for i in np.nonzero(fixed)[0]:
+        assert D[i, i] == 3.0 and np.count_nonzero(D[i]) == 1 and np.count_nonzero(D[:, i]) == 1
+    assert np.all(rhs[fixed] == 0.0)
