@@ -15,6 +15,7 @@ that stays aligned with the base step); below ``dt_min`` a ``StepError`` names t
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 
 from beamfem.assembly import Assembler
 from beamfem.linsolve import make_solver
@@ -30,7 +31,16 @@ class StepSettings:
     max_halvings: int = 10
     restore_after: int = 4
     max_rotation: float = 0.3  # rad per Newton iteration; longer increments are scaled down
-    newton: NewtonSettings = field(default_factory=lambda: NewtonSettings(tol_res=1e-8, tol_inc=1e-9, max_iter=12))
+    # position/tangent sweeps (``BrownianProblem.sweep``) only after an update that turned some
+    # triad by more than this (rad): the stretch they remove is ~EA dtheta^2 / 2
+    sweep_min_rotation: float = 0.01
+    # tol_inc 1e-6 um/rad (was 1e-9): near convergence the Newton increment of these stiff
+    # tangents is set by round-off in R (increments of ~1e-7 um measured at ||R|| below the target),
+    # so 1e-9 cost 1-2 extra iterations per step; the residual test (tol_res) is unchanged and, with
+    # Newton's quadratic convergence, the state changed by <= 1.7e-12 um after 30 steps of a
+    # paper-density sub-box (thermal displacement per step ~0.1 um), same crosslinks over 1.5 s
+    # (docs/benchmarks.md, issue-3 section)
+    newton: NewtonSettings = field(default_factory=lambda: NewtonSettings(tol_res=1e-8, tol_inc=1e-6, max_iter=12))
 
 
 class BrownianProblem:
@@ -48,6 +58,12 @@ class BrownianProblem:
         self.fixed = np.zeros(model.ndof, bool) if fixed is None else fixed
         self.solver = solver or make_solver("auto")
         self.settings = settings or StepSettings()
+        self.sweep_solver = None  # created on the first sweep
+        rt = np.zeros(model.ndof, bool)
+        for i in np.nonzero(model.node_boundary)[0]:
+            rt[model.node_field_dofs(i, "r")] = True
+            rt[model.node_field_dofs(i, "t")] = True
+        self.sweep_dofs = np.nonzero(rt & ~np.asarray(self.fixed, bool))[0]  # free (r, t), sorted
         self.noise_force = np.zeros(model.ndof)
         self.external = np.zeros(model.ndof)
         self.rebuild()
@@ -60,6 +76,7 @@ class BrownianProblem:
         self.assembler = Assembler(self.model.ndof, maps)
         self.rotation_dofs = self.drag.dofmaps[1].ravel()
         self.masks = self.assembler.dirichlet_masks(self.fixed)
+        self._ss = None  # the K_ss gather index of this pattern, built on the first sweep
 
     def _evaluate(self, previous, dt, tangent):
         res, kt = self.model.evaluate(tangent)
@@ -89,8 +106,79 @@ class BrownianProblem:
         scale = max(float(np.linalg.norm(self.noise_force)), float(np.linalg.norm(self.external)),
                     _force_scale(self.model))
         length = 1.0 + float(np.abs(self.model.node_r[self.model.node_boundary]).max())
-        return newton(lambda tangent=True: self._evaluate(previous, dt, tangent), self.model.apply_increment,
-                      self.masks, self.solver, scale, self.settings.newton, length, self._limit)
+        evaluate = lambda tangent=True: self._evaluate(previous, dt, tangent)  # noqa: E731
+        sweep = None
+        if self.settings.newton.rt_sweeps > 0:
+            sweep = lambda K, R, du, n, fresh: self.sweep(evaluate, K, R, du, n)  # noqa: E731
+        return newton(evaluate, self.model.apply_increment, self.masks, self.solver, scale, self.settings.newton,
+                      length, self._limit, sweep=sweep)
+
+    def sweep(self, evaluate, K, R, du, n):
+        """Position/tangent sweeps after a Newton update, per filament (``beamfem.newton`` docstring).
+
+        A Newton update rotates the triads by finite angles but moves positions and tangents
+        linearly, so an element turned by ``dtheta`` is stretched by ``~dtheta^2 / 2`` and the
+        residual jumps by ``~EA dtheta^2 / 2``; in a Brownian step at dt = 0.01 s the first update
+        turns element ends by 0.3-0.8 rad (the fast bending modes re-equilibrate within a step),
+        and full Newton zigzags (the residual grows 5-15x on every other iteration).  At fixed
+        triads the strain ``Lambda^T r' - Gamma_0`` is linear in (r, t), so solving
+        ``K_ss d = -R_s`` on the free (r, t) DOFs removes the stretch.  ``K_ss`` is the (r, t)
+        block of the iteration's tangent K, crosslinks included, gathered from ``K.data`` through
+        an index built with the pattern, and factorized by its own solver (its analysis is reused
+        while the pattern stands).  At paper scale K_ss has 25 020 unknowns and 0.78 M entries
+        (K: 47 538, 2.47 M) and its PARDISO factorization costs ~0.3x that of K.  (Dropping the
+        crosslinks from K_ss -- one dense block per filament, a few ms -- was measured to lose
+        the whole gain as soon as one crosslink exists: the sweep then stretches the linker, the
+        global residual grows, and the sweep is rejected.)  Each sweep is kept only if it
+        lowers ||R||; the sweeps stop when ||R|| falls by less than half.  Returns
+        (R, total increment du + sum d).
+        """
+        sel = self.sweep_dofs
+        if sel.size == 0 or float(np.abs(du[self.rotation_dofs]).max(initial=0.0)) <= self.settings.sweep_min_rotation:
+            return R, du
+        if self._ss is None:  # K_ss pattern and where its entries sit in K.data (once per pattern)
+            insel = np.zeros(self.model.ndof, bool)
+            insel[sel] = True
+            a = self.assembler
+            take = np.nonzero(insel[a.row_of_entry] & insel[a.indices])[0]
+            local = np.full(self.model.ndof, -1, np.int64)
+            local[sel] = np.arange(sel.size)
+            counts = np.bincount(local[a.row_of_entry[take]], minlength=sel.size)
+            self._ss = (take, local[a.indices[take]].astype(np.int32),
+                        np.concatenate([[0], np.cumsum(counts)]).astype(np.int32))
+        take, indices, indptr = self._ss
+        Kss = sp.csr_matrix((K.data[take], indices, indptr), shape=(sel.size, sel.size))
+        if self.sweep_solver is None:
+            self.sweep_solver = make_solver("auto")
+        try:
+            self.sweep_solver.factorize(Kss)
+        except np.linalg.LinAlgError:
+            return R, du
+        fixed = self.masks[2]
+        rn = float(np.linalg.norm(R))
+        total = du.copy()
+        step = np.zeros(self.model.ndof)
+        for _ in range(n):
+            try:
+                d = self.sweep_solver.solve(-R[sel])
+            except np.linalg.LinAlgError:
+                break
+            if not np.all(np.isfinite(d)):
+                break
+            saved = self.model.state()
+            step[sel] = d
+            self.model.apply_increment(step)
+            R2, _ = evaluate(False)
+            R2[fixed] = 0.0
+            n2 = float(np.linalg.norm(R2))
+            if not n2 < rn:  # no gain (or non-finite): keep the Newton iterate
+                self.model.set_state(saved)
+                break
+            total[sel] += d
+            R, stop, rn = R2, n2 > 0.5 * rn, n2
+            if stop:
+                break
+        return R, total
 
     def _limit(self, du):
         """Scale an increment whose largest rotation exceeds ``max_rotation`` (free spin modes)."""

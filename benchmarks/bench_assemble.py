@@ -2,6 +2,13 @@
 
     python benchmarks/bench_assemble.py [--box 5] [--time 1.5] [--variants base,dt005,sphere] [--jobs 2]
     python benchmarks/bench_assemble.py --paper runs/paper/r0 runs/paper/r1 ...   # summarize paper-scale runs
+    python benchmarks/bench_assemble.py --profile [--repeats 9]   # paper-scale assembly/iteration costs
+
+``--profile``: the paper-scale scene of ``bench_tangent.py`` (834 filaments x 4 HSR elements, 3000
+crosslinks, 47 538 DOFs), 1 numba thread: the CSR assembler (pattern build, ``matrix``,
+``vector``) against the previous NumPy implementation (``tests/test_assembly.py``), interleaved,
+and the parts of one Newton iteration including the position/tangent sweep (``BrownianProblem.sweep``).
+Medians of wall and CPU (process) time.
 
 A sub-box at the paper's density (filaments: 834 x 4 um per 1000 um^3; linkers 10 per um^3) is
 assembled for ``--time`` seconds per variant; counts are scaled to the paper's 1000 um^3 for
@@ -76,8 +83,96 @@ def run_variant(box, t_end, variant, seed):
         return {"variant": variant, "seed": seed, "wall_s": wall, **summarize(out)}
 
 
+def _timed(f, repeats):
+    """Median wall and CPU (process) ms of ``f()`` over ``repeats`` calls."""
+    w, c = [], []
+    for _ in range(repeats):
+        w0, c0 = time.perf_counter(), time.process_time()
+        f()
+        w.append(time.perf_counter() - w0)
+        c.append(time.process_time() - c0)
+    return 1e3 * float(np.median(w)), 1e3 * float(np.median(c))
+
+
+def profile(repeats):
+    import os
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    sys.path.insert(0, str(ROOT / "tests"))
+    from bench_tangent import paper_network
+    from test_assembly import ReferenceAssembler
+
+    from beamfem.assembly import Assembler, apply_dirichlet
+    from beamfem.brownian import DragCoefficients, ViscousDrag
+    from beamfem.dynamics import BrownianProblem
+    import scipy.sparse as sp
+    m, cl = paper_network(3000, 0)
+    c = DragCoefficients.cylinder(1e-3, (4 * 2.85e-11 / np.pi) ** 0.25, 1e4)
+    prob = BrownianProblem(m, ViscousDrag(m, c), None, extra=[cl])
+    prev, dt = m.state(), 0.01
+    res_e, kt_e = m.evaluate(True)
+    dv, db = prob.drag.evaluate(prev, dt, True)
+    (lv,), (lb,) = cl.evaluate(True)
+    blocks, vecs = [kt_e] + db + [lb], [res_e] + dv + [lv]
+    maps = [m.elements.dofs] + prob.drag.dofmaps + list(cl.dofmaps)
+    new, old = Assembler(m.ndof, maps), ReferenceAssembler(m.ndof, maps)
+    assert np.array_equal(new.matrix(blocks).data, old.matrix(blocks))
+    rows = {}
+    for name, fo, fn in [("pattern (constructor)", lambda: ReferenceAssembler(m.ndof, maps), lambda: Assembler(m.ndof, maps)),
+                         ("matrix", lambda: old.matrix(blocks), lambda: new.matrix(blocks)),
+                         ("vector", lambda: old.vector(vecs), lambda: new.vector(vecs))]:
+        t = {"old": [], "new": []}
+        for _ in range(repeats):  # interleaved: the load hits both alike
+            t["old"].append(_timed(fo, 1))
+            t["new"].append(_timed(fn, 1))
+        rows[name] = {k: np.median(np.array(v), axis=0) for k, v in t.items()}
+    print(f"\nCSR assembler, {m.ndof} DOFs, nnz {new.nnz}, {sum(b.size for b in blocks)} block entries, "
+          f"1 thread, medians of {repeats} (wall / CPU ms)\n")
+    print("| part | old wall | old CPU | new wall | new CPU | old/new (CPU) |")
+    print("|---|---|---|---|---|---|")
+    for k, r in rows.items():
+        print(f"| {k} | {r['old'][0]:.1f} | {r['old'][1]:.1f} | {r['new'][0]:.1f} | {r['new'][1]:.1f} | "
+              f"{r['old'][1] / max(r['new'][1], 1e-3):.0f} |")
+    # one Newton iteration and one sweep
+    R0, K = prob._evaluate(prev, dt, True)
+    parts = {}
+    parts["tangent: elements, drag, linkers, vector, CSR matrix"] = _timed(lambda: prob._evaluate(prev, dt, True), repeats)
+
+    def fact():
+        A = K.copy()
+        apply_dirichlet(A, R0.copy(), prob.masks, scale=float(np.abs(A.diagonal()).max()))
+        prob.solver.factorize(A)
+    parts["Dirichlet + factorize K"] = _timed(fact, repeats)
+    parts["solve K"] = _timed(lambda: prob.solver.solve(-R0), repeats)
+    parts["residual (_evaluate(False))"] = _timed(lambda: prob._evaluate(prev, dt, False), repeats)
+    sel = prob.sweep_dofs
+    prob.sweep(lambda tangent=False: prob._evaluate(prev, dt, tangent), K.copy(), R0.copy(), np.ones(m.ndof), 0)
+    take, ind, ptr = prob._ss
+    from beamfem.linsolve import make_solver
+    ss = make_solver("auto")
+    gather = lambda: sp.csr_matrix((K.data[take], ind, ptr), shape=(sel.size, sel.size))  # noqa: E731
+    Kss = gather()
+    parts["sweep: gather K_ss"] = _timed(gather, repeats)
+    ss.factorize(Kss)
+    parts["sweep: factorize K_ss"] = _timed(lambda: ss.factorize(Kss), repeats)
+    parts["sweep: solve K_ss"] = _timed(lambda: ss.solve(-R0[sel]), repeats)
+    def rebuild_all():
+        prob.rebuild()
+        prob.sweep(lambda tangent=False: prob._evaluate(prev, dt, tangent), K.copy(), R0.copy(), np.ones(m.ndof), 0)
+    parts["rebuild (pattern, masks) + K_ss index + K_ss analysis"] = _timed(rebuild_all, max(3, repeats // 3))
+    parts["rebuild (pattern, masks) only"] = _timed(prob.rebuild, max(3, repeats // 3))
+    print(f"\nOne Newton iteration at paper scale ({cl.n} crosslinks), solver {prob.solver.name}, K_ss "
+          f"{sel.size} unknowns / nnz {Kss.nnz} (K: {m.ndof} / {K.nnz}), medians of {repeats}\n")
+    print("| part | wall ms | CPU ms |")
+    print("|---|---|---|")
+    for k, (w, cpu) in parts.items():
+        print(f"| {k} | {w:.1f} | {cpu:.1f} |")
+
+
 def main():
     ap = argparse.ArgumentParser()
+    ap.add_argument("--profile", action="store_true", help="paper-scale assembler and iteration costs")
+    ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--box", type=float, default=5.0)
     ap.add_argument("--time", type=float, default=1.5)
     ap.add_argument("--variants", default="base,dt005,sphere")
@@ -85,6 +180,9 @@ def main():
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--paper", nargs="*", help="run dirs of paper-scale assemblies to summarize")
     a = ap.parse_args()
+    if a.profile:
+        profile(a.repeats)
+        return
     if a.paper:
         print("| run | crosslinks | mean segment (um) | singly bound | Newton iterations | sub-steps |")
         print("|---|---|---|---|---|---|")

@@ -43,7 +43,7 @@ def brownian_problem(net, temperature_on=True, solver=None):
     noise = ThermalNoise(net.model, c, s.kT) if (temperature_on and s.kT > 0) else None
     a = s.assemble
     settings = StepSettings(max_halvings=a["max_halvings"], restore_after=a["restore_after"],
-                            newton=NewtonSettings(tol_res=a["tol_res"], tol_inc=1e-9, max_iter=a["max_iter"]))
+                            newton=NewtonSettings(tol_res=a["tol_res"], tol_inc=1e-6, max_iter=a["max_iter"]))
     return BrownianProblem(net.model, ViscousDrag(net.model, c), noise, extra=[net.crosslinks],
                            solver=solver or make_solver("auto"), settings=settings)
 
