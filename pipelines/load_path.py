@@ -36,6 +36,8 @@ import networkx as nx
 import numpy as np
 
 from beamfem import _rotations as rot
+from beamfem.elements import _hsr_kernels as hk
+from beamfem.elements import _link_kernels as lk
 
 GROUND = ("ground",)
 
@@ -44,10 +46,10 @@ GROUND = ("ground",)
 class LoadFreePart:
     """A load-free subtree: its elements, crosslinks, own nodes, image offsets, attachment.
 
-    attachment: ("node", node id) | ("spot", element, xi) | ("ground",) (a part hanging only on
-    the supports: it does not move); offset (3,) um, added to the part's stored coordinates to
-    bring them next to the attachment (elements of one part may sit in different periodic images
-    only through crosslinks with a shift, so the offset is per element: ``element_offset``).
+    attachment: ("spot", element, xi) (the crosslink's spot on the kept element) | ("ground",) (a
+    part hanging only on the supports: it does not move); ``element_offset``: element id -> (3,)
+    um, added to that element's stored coordinates to bring them next to the attachment (elements
+    of one part sit in different periodic images only through crosslinks with a shift).
     """
     attachment: tuple
     elements: np.ndarray
@@ -194,12 +196,7 @@ def _shift_along(links, g, a, b):
 def _attachment_pose(model, links, attachment, state):
     """Position (3,) and rotation matrix (3, 3) of the attachment in ``state`` = (r, t, q)."""
     r, t, q = state
-    if attachment[0] == "node":
-        n = attachment[1]
-        return r[n].copy(), rot.rotmat_from_quat(q[n].copy())
     if attachment[0] == "spot":
-        from beamfem.elements import _hsr_kernels as hk
-        from beamfem.elements import _link_kernels as lk
         e, xi = attachment[1], attachment[2]
         x, q1, q2, q3 = hk.gather(r, t, q, model.elements.nodes[e])
         p, qs = lk.spot_state(x, q1, q2, q3, model.elements.l[e], xi)
