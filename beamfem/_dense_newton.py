@@ -159,16 +159,25 @@ def apply_increment_dense(node_r, node_t, node_q, node_boundary, node_dof, du):
 
 
 @njit(cache=True)
-def band_solve(K, b, w):
-    """x = K^{-1} b for K (n, n) with nonzeros only in |i - j| <= w: Gaussian elimination with
-    partial pivoting inside the band (as LAPACK gbtrf: the pivot row's fill reaches j <= k + 2w).
+def band_factor(A, w):
+    """In-place LU of A (n, n) with nonzeros only in |i - j| <= w, partial pivoting inside the
+    band (as LAPACK gbtrf).  Returns (piv, rend, ok): row k was swapped with row piv[k] at step k;
+    rend[k]: last column of U's row k that may be nonzero.
 
-    Returns x; a zero pivot gives NaNs (the caller's check rejects them).
+    The pivot row's fill can reach column k + 2w, but on a chain of element blocks most rows end
+    well before: ``rend`` tracks each row's last possibly nonzero column (swapped with the rows,
+    merged into a row when it is eliminated), and the updates run to it only.  Only products with
+    exact zeros are skipped, so the factors equal those of the full-band loop bit for bit.
+    ok False: a zero pivot (singular; numba would raise).
     """
-    n = K.shape[0]
-    A = K.copy()
-    x = b.copy()
-    ub = 2 * w
+    n = A.shape[0]
+    piv = np.empty(n, np.int64)
+    rend = np.empty(n, np.int64)
+    for i in range(n):
+        j = min(n - 1, i + w)
+        while j > i and A[i, j] == 0.0:
+            j -= 1
+        rend[i] = j
     for k in range(n):
         iend = min(n - 1, k + w)
         p = k
@@ -177,38 +186,80 @@ def band_solve(K, b, w):
             if abs(A[i, k]) > big:
                 big = abs(A[i, k])
                 p = i
-        jend = min(n - 1, k + ub)
+        piv[k] = p
         if p != k:
-            for j in range(k, jend + 1):
+            je = max(rend[k], rend[p])
+            for j in range(k, je + 1):
                 t = A[k, j]
                 A[k, j] = A[p, j]
                 A[p, j] = t
+            t2 = rend[k]
+            rend[k] = rend[p]
+            rend[p] = t2
+        pk = A[k, k]
+        if pk == 0.0:
+            return piv, rend, False
+        jend = rend[k]
+        for i in range(k + 1, iend + 1):
+            if A[i, k] != 0.0:
+                f = A[i, k] / pk
+                A[i, k] = f
+                for j in range(k + 1, jend + 1):
+                    A[i, j] -= f * A[k, j]
+                if jend > rend[i]:
+                    rend[i] = jend
+    return piv, rend, True
+
+
+@njit(cache=True)
+def band_lu_solve(A, piv, rend, b, w):
+    """x = K^{-1} b from ``band_factor``'s (A, piv, rend) (multipliers in A's strict lower band)."""
+    n = A.shape[0]
+    x = b.copy()
+    for k in range(n):
+        p = piv[k]
+        if p != k:
             t = x[k]
             x[k] = x[p]
             x[p] = t
-        piv = A[k, k]
-        if piv == 0.0:  # singular: report through non-finite numbers (numba would raise)
-            return np.full(n, np.nan)
-        for i in range(k + 1, iend + 1):
-            f = A[i, k] / piv
-            if f != 0.0:
-                for j in range(k + 1, jend + 1):
-                    A[i, j] -= f * A[k, j]
-                x[i] -= f * x[k]
+        xk = x[k]
+        if xk != 0.0:
+            for i in range(k + 1, min(n - 1, k + w) + 1):
+                x[i] -= A[i, k] * xk
     for k in range(n - 1, -1, -1):
         s = x[k]
-        for j in range(k + 1, min(n - 1, k + ub) + 1):
+        for j in range(k + 1, rend[k] + 1):
             s -= A[k, j] * x[j]
         x[k] = s / A[k, k]
     return x
 
 
 @njit(cache=True)
+def band_solve(K, b, w):
+    """x = K^{-1} b for K (n, n) with nonzeros only in |i - j| <= w (``band_factor``); a zero pivot
+    gives NaNs (the caller's check rejects them)."""
+    A = K.copy()
+    piv, rend, ok = band_factor(A, w)
+    if not ok:
+        return np.full(K.shape[0], np.nan)
+    return band_lu_solve(A, piv, rend, b, w)
+
+
+@njit(cache=True)
+def _use_band(n, w):
+    """Banded LU rather than LAPACK gesv for K (n, n) of half-bandwidth w (w < 0: not banded):
+    for w <= 24 (one HSR filament's DOFs span w = 20) or 5 w <= n.  Measured (CPU us per solve,
+    cantilever tangents, w = 20, n = 33 ... 477): band 4.3 / 7.2 / 16.4 / 29.5 / 94 / 261 vs gesv
+    7.8 / 12.6 / 33.6 / 79 / 559 / 2953 at n = 33 / 45 / 69 / 105 / 249 / 477; on dense random
+    bands gesv's blocked kernels win from w ~ n / 5 (n = 150, w = 40: 214 vs 166 us).  (Until
+    2026-12 the rule was n <= 64 or 4 w < n, which sent the 5-element cantilever, n = 69, to gesv.)"""
+    return 0 <= w and (w <= 24 or 5 * w <= n)
+
+
+@njit(cache=True)
 def _solve(K, b, w):
-    """Banded LU for small or narrow-band K (n <= 64 or 4 w < n; measured faster than gesv there:
-    9 vs 19 us at n = 45), else LAPACK gesv."""
-    n = K.shape[0]
-    if 0 <= w and (n <= 64 or 4 * w < n):
+    """``band_solve`` where ``_use_band``, else LAPACK gesv."""
+    if _use_band(K.shape[0], w):
         return band_solve(K, b, w)
     return np.linalg.solve(K, b)
 
@@ -248,7 +299,7 @@ def _checked_solve(K, R, check_tol, w):
     b = -R
     du = _solve(K, b, w)
     rel = _backward_error(K, du, b, w)
-    if not (np.isfinite(rel) and rel <= check_tol) and 0 <= w and (K.shape[0] <= 64 or 4 * w < K.shape[0]):
+    if not (np.isfinite(rel) and rel <= check_tol) and _use_band(K.shape[0], w):
         du = np.linalg.solve(K, b)
         rel = _backward_error(K, du, b, w)
     return du, np.isfinite(rel) and rel <= check_tol

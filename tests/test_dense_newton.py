@@ -201,3 +201,20 @@ def test_netforce_beam_cli_elastica(tmp_path):
     assert len(steps) == 10
     tip = steps[-1]["probes"][0]["position"]
     np.testing.assert_allclose(tip[:2], [0.445004, 0.810609], atol=1e-4)
+
+
+@pytest.mark.parametrize("n, w", [(1, 0), (7, 2), (45, 20), (69, 20), (120, 9)])
+def test_band_solve_matches_gesv_with_pivoting(n, w):
+    """band_solve (row-extent-tracking banded LU, partial pivoting) against LAPACK gesv on random
+    banded matrices whose small diagonal forces row swaps, and ``_use_band`` keeps every
+    single-filament HSR tangent (w = 20) on the banded LU."""
+    from beamfem import _dense_newton as dn
+    rng = np.random.default_rng(n)
+    i, j = np.indices((n, n))
+    K = rng.standard_normal((n, n)) * (np.abs(i - j) <= w) * (rng.random((n, n)) < 0.7)
+    K[i == j] = 1e-3 * rng.standard_normal(n)
+    b = rng.standard_normal(n)
+    x = dn.band_solve(K, b, w)
+    np.testing.assert_allclose(x, np.linalg.solve(K, b), rtol=1e-8, atol=1e-10 * np.abs(x).max())
+    assert dn._use_band(n, 20) and dn._use_band(597, 20) and not dn._use_band(100, 40)
+    assert np.all(np.isnan(dn.band_solve(np.zeros((3, 3)), np.ones(3), 1)))  # singular: NaNs
