@@ -3,6 +3,8 @@
     python benchmarks/bench_assemble.py [--box 5] [--time 1.5] [--variants base,dt005,sphere] [--jobs 2]
     python benchmarks/bench_assemble.py --paper runs/paper/r0 runs/paper/r1 ...   # summarize paper-scale runs
     python benchmarks/bench_assemble.py --profile [--repeats 9]   # paper-scale assembly/iteration costs
+    python benchmarks/bench_assemble.py --history --time 0.3 [--tol-inc 1e-9] [--rt-sweeps 2] [--reuse]
+           [--refresh-ratio 0.5] [--max-rotation 0.3] [--old-assembler]   # Newton history, one sub-box run
 
 ``--profile``: the paper-scale scene of ``bench_tangent.py`` (834 filaments x 4 HSR elements, 3000
 crosslinks, 47 538 DOFs), 1 numba thread: the CSR assembler (pattern build, ``matrix``,
@@ -81,6 +83,75 @@ def run_variant(box, t_end, variant, seed):
         out = assemble(scene(box, t_end, variant, seed), d, 0, progress=False)
         wall = time.perf_counter() - t0
         return {"variant": variant, "seed": seed, "wall_s": wall, **summarize(out)}
+
+
+def history(a):
+    """One sub-box assembly (``--box``, ``--time``, variant sphere, seed 1) with modified Newton
+    settings; records ||R|| and ||du||_inf after every update of every step (sweeps included)."""
+    import os
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    import beamfem.dynamics as dyn
+    import pipelines.assemble as pa
+    if a.old_assembler:  # the NumPy assembler before 2026-12-14
+        import scipy.sparse as sp
+        sys.path.insert(0, str(ROOT / "tests"))
+        from test_assembly import ReferenceAssembler
+
+        class OldAssembler(ReferenceAssembler):
+            def matrix(self, blocks):
+                return sp.csr_matrix((ReferenceAssembler.matrix(self, blocks), self.indices, self.indptr),
+                                     shape=(self.ndof, self.ndof))
+
+            def dirichlet_masks(self, fixed):
+                fixed = np.asarray(fixed, bool)
+                return fixed[self.row_of_entry] | fixed[self.indices], self.diag_pos[fixed], np.nonzero(fixed)[0]
+        dyn.Assembler = OldAssembler
+    hist, orig = [], pa.brownian_problem
+
+    def problem(net, temperature_on=True, solver=None):
+        p = orig(net, temperature_on, solver)
+        ns = p.settings.newton
+        if a.tol_inc is not None:
+            ns.tol_inc = a.tol_inc
+        ns.rt_sweeps, ns.reuse_tangent, ns.refresh_ratio = a.rt_sweeps, a.reuse, a.refresh_ratio
+        p.settings.max_rotation = a.max_rotation
+        ev0, ap0, step0 = p._evaluate, p.model.apply_increment, p.step
+
+        def step(dt):
+            rec = {"dt": dt, "R": [], "inc": [], "tangents": 0, "crosslinks": p.extra[0].n}
+
+            def ev(previous, dt_, tangent):
+                R, K = ev0(previous, dt_, tangent)
+                rec["tangents"] += bool(tangent)
+                if not tangent:
+                    rec["R"].append(float(np.linalg.norm(R)))
+                return R, K
+
+            def ap(du):
+                rec["inc"].append(float(np.abs(du).max()))
+                return ap0(du)
+            p._evaluate, p.model.apply_increment = ev, ap
+            try:
+                return step0(dt)
+            finally:
+                p._evaluate, p.model.apply_increment = ev0, ap0
+                rec["target"] = ns.tol_res * max(float(np.linalg.norm(p.noise_force)), dyn._force_scale(p.model))
+                hist.append(rec)
+        p.step = step
+        return p
+    pa.brownian_problem = problem
+    with tempfile.TemporaryDirectory() as d:
+        w0, c0 = time.perf_counter(), time.process_time()
+        out = pa.assemble(scene(a.box, a.time, "sphere", 1), d, 0, progress=False)
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+        s = summarize(out)
+    h = hist[0]
+    print("first step: ||R|| / target after each update: " + " ".join(f"{x / h['target']:.1e}" for x in h["R"]))
+    print("            ||du||_inf of each update:         " + " ".join(f"{x:.1e}" for x in h["inc"]))
+    print(f"\n| Newton its | updates | tries | sub-steps | crosslinks | mean segment um | singly bound | CPU s | wall s |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    print(f"| {s['newton_iterations']} | {sum(len(r['inc']) for r in hist)} | {len(hist)} | {s['substeps']} | "
+          f"{s['crosslinks']} | {s['mean_segment_um']:.3f} | {s['singly_bound']} | {cpu:.0f} | {wall:.0f} |")
 
 
 def _timed(f, repeats):
@@ -173,6 +244,13 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--profile", action="store_true", help="paper-scale assembler and iteration costs")
     ap.add_argument("--repeats", type=int, default=9)
+    ap.add_argument("--history", action="store_true", help="Newton history of one sub-box run (variant sphere)")
+    ap.add_argument("--tol-inc", type=float, default=None)
+    ap.add_argument("--rt-sweeps", type=int, default=0)
+    ap.add_argument("--reuse", action="store_true")
+    ap.add_argument("--refresh-ratio", type=float, default=0.5)
+    ap.add_argument("--max-rotation", type=float, default=0.3)
+    ap.add_argument("--old-assembler", action="store_true")
     ap.add_argument("--box", type=float, default=5.0)
     ap.add_argument("--time", type=float, default=1.5)
     ap.add_argument("--variants", default="base,dt005,sphere")
@@ -182,6 +260,9 @@ def main():
     a = ap.parse_args()
     if a.profile:
         profile(a.repeats)
+        return
+    if a.history:
+        history(a)
         return
     if a.paper:
         print("| run | crosslinks | mean segment (um) | singly bound | Newton iterations | sub-steps |")
