@@ -189,10 +189,11 @@ def band_factor(A, w):
         piv[k] = p
         if p != k:
             je = max(rend[k], rend[p])
+            ak, ap = A[k], A[p]
             for j in range(k, je + 1):
-                t = A[k, j]
-                A[k, j] = A[p, j]
-                A[p, j] = t
+                t = ak[j]
+                ak[j] = ap[j]
+                ap[j] = t
             t2 = rend[k]
             rend[k] = rend[p]
             rend[p] = t2
@@ -200,12 +201,15 @@ def band_factor(A, w):
         if pk == 0.0:
             return piv, rend, False
         jend = rend[k]
+        m = jend - k
+        ak = A[k, k + 1:jend + 1]  # 1D views: numba vectorizes these loops (2D indexing: 1.8x slower)
         for i in range(k + 1, iend + 1):
             if A[i, k] != 0.0:
                 f = A[i, k] / pk
                 A[i, k] = f
-                for j in range(k + 1, jend + 1):
-                    A[i, j] -= f * A[k, j]
+                ai = A[i, k + 1:jend + 1]
+                for j in range(m):
+                    ai[j] -= f * ak[j]
                 if jend > rend[i]:
                     rend[i] = jend
     return piv, rend, True
@@ -325,17 +329,29 @@ def sweeps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
     for i in range(ns):
         for j in range(ns):
             Kss[i, j] = K[sel[i], sel[j]]
+    # K_ss is factored once per call (not once per sweep): the sweeps differ in the right side only
+    use_band = _use_band(ns, w)
+    piv, rend = np.empty(0, np.int64), np.empty(0, np.int64)
+    if use_band:
+        piv, rend, ok = band_factor(Kss, w)
+        if not ok:
+            return R, total
     rn = _norm2(R)
     step = np.zeros(du.shape[0])
     b = np.empty(ns)
+    sr, st, sq = np.empty_like(node_r), np.empty_like(node_t), np.empty_like(node_q)
     for _ in range(n):
         for i in range(ns):
             b[i] = -R[sel[i]]
-        d = _solve(Kss, b, w)
+        if use_band:
+            d = band_lu_solve(Kss, piv, rend, b, w)
+        else:
+            d = np.linalg.solve(Kss, b)
         if not np.all(np.isfinite(d)):
             break
-        sr, st = node_r.copy(), node_t.copy()
-        sq = node_q.copy()
+        sr[:] = node_r
+        st[:] = node_t
+        sq[:] = node_q
         for i in range(ns):
             step[sel[i]] = d[i]
         apply_increment_dense(node_r, node_t, node_q, node_boundary, node_dof, step)
