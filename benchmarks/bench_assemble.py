@@ -148,7 +148,7 @@ def history(a):
     h = hist[0]
     print("first step: ||R|| / target after each update: " + " ".join(f"{x / h['target']:.1e}" for x in h["R"]))
     print("            ||du||_inf of each update:         " + " ".join(f"{x:.1e}" for x in h["inc"]))
-    print(f"\n| Newton its | updates | tries | sub-steps | crosslinks | mean segment um | singly bound | CPU s | wall s |")
+    print("\n| Newton its | updates | tries | sub-steps | crosslinks | mean segment um | singly bound | CPU s | wall s |")
     print("|---|---|---|---|---|---|---|---|---|")
     print(f"| {s['newton_iterations']} | {sum(len(r['inc']) for r in hist)} | {len(hist)} | {s['substeps']} | "
           f"{s['crosslinks']} | {s['mean_segment_um']:.3f} | {s['singly_bound']} | {cpu:.0f} | {wall:.0f} |")
