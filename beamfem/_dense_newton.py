@@ -479,11 +479,20 @@ def step_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dof
 
 # ------------------------------------------------------------------ Python side: packing, messages
 
+def sweep_dofs(node_dof, node_boundary, fixed):
+    """``StaticProblem.sweep_dofs`` for the DOF layout of ``apply_increment_dense`` (boundary
+    node: r, theta, t at node_dof + 0..2, 3..5, 6..8): free r and t DOFs, sorted (int64)."""
+    d = node_dof[node_boundary][:, None] + np.array([0, 1, 2, 6, 7, 8])
+    d = d.ravel()
+    return np.ascontiguousarray(np.sort(d[~fixed[d]]), np.int64)
+
+
 class DenseArrays:
     """The arrays ``step_dense`` needs, built once per problem (views of the model's state)."""
 
     def __init__(self, problem):
         from beamfem.loads import _position_dofs, _rotation_dofs, shape_matrix
+        from beamfem.static import _default_check_tol
         m = problem.model
         el = m.elements
         f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom = [], [], [], [], [], []
@@ -504,10 +513,12 @@ class DenseArrays:
         self.fixed = np.ascontiguousarray(problem.fixed, bool)
         self.node_boundary = np.ascontiguousarray(m.node_boundary, bool)
         self.node_dof = np.ascontiguousarray(m.node_dof, i64)
-        self.sel = np.ascontiguousarray(problem.sweep_dofs(), np.int64)
+        self.sel = sweep_dofs(m.node_dof, m.node_boundary, self.fixed)
         # half-bandwidth: an element (and a moment load inside it) couples its own DOFs only
-        band = int(max((d.max() - d.min() for d in el.dofs), default=0))
-        self.sv = settings_vector(problem.settings, problem.scale, problem.length, problem.solver.check_tol, band)
+        band = int((el.dofs.max(axis=1) - el.dofs.min(axis=1)).max()) if len(el.dofs) else 0
+        solver = problem._solver
+        check_tol = _default_check_tol() if solver is None else solver.check_tol
+        self.sv = settings_vector(problem.settings, problem.scale, problem.length, check_tol, band)
 
     def step(self, model, lam, target, nominal, max_cuts):
         """``step_dense`` on the model's state arrays (updated in place); returns its info."""

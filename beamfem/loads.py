@@ -37,7 +37,10 @@ def shape_matrix(model, e, xi):
     """H (3, 12): r(xi) = H [r1, t1, r2, t2] (the matrix that spreads a point force)."""
     n = kern.hermite(xi)
     h = 0.5 * model.elements.l[e]
-    return np.hstack([n[0] * np.eye(3), h * n[1] * np.eye(3), n[2] * np.eye(3), h * n[3] * np.eye(3)])
+    H = np.zeros((3, 12))
+    for k, c in enumerate((n[0], h * n[1], n[2], h * n[3])):
+        H[0, 3 * k], H[1, 3 * k + 1], H[2, 3 * k + 2] = c, c, c
+    return H
 
 
 def _position_dofs(model, e):
@@ -56,22 +59,24 @@ def _element_quats(model, e):
     return model.node_q[n[0]], model.node_q[n[1]], model.node_q[n[2]]
 
 
-def external_forces(model, loads, factor=1.0):
+def external_forces(model, loads, factor=1.0, stiffness=True):
     """External force vector (ndof,) and the load stiffness blocks [(dofs (9,), K (9, 9))].
 
-    The stiffness is d f_ext / d u (to be subtracted from the internal tangent).
+    The stiffness is d f_ext / d u (to be subtracted from the internal tangent); stiffness=False
+    skips it (returns []).  An element's DOFs are distinct, so ``f[dofs] += v`` accumulates as
+    ``np.add.at`` would (loads on the same element add up, one load after the other).
     """
     f = np.zeros(model.ndof)
     stiff = []
     for ld in loads:
         if np.any(ld.force):
-            np.add.at(f, _position_dofs(model, ld.element), factor * shape_matrix(model, ld.element, ld.xi).T @ ld.force)
+            f[_position_dofs(model, ld.element)] += factor * shape_matrix(model, ld.element, ld.xi).T @ ld.force
         if np.any(ld.moment):
             q1, q2, q3 = _element_quats(model, ld.element)
             m = factor * ld.moment
             rd = _rotation_dofs(model, ld.element)
-            np.add.at(f, rd, kern.moment_load(q1, q2, q3, ld.xi, m))
-            if abs(abs(ld.xi) - 1.0) > 1e-14:
+            f[rd] += kern.moment_load(q1, q2, q3, ld.xi, m)
+            if stiffness and abs(abs(ld.xi) - 1.0) > 1e-14:
                 stiff.append((rd, kern.moment_load_tangent(q1, q2, q3, ld.xi, m)))
     return f, stiff
 

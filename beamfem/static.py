@@ -5,6 +5,7 @@ Residual ``R(u; lambda) = f_int(u) - lambda f_ext(u)``, tangent ``K = K_int - la
 goes 0 -> 1 in ``steps`` equal increments; a failed increment is halved (state restored) up to
 ``max_cuts`` times and grows back after each success; results are reported at the nominal steps.
 """
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,6 +24,15 @@ def default_solver():
     return make_solver("auto")
 
 
+@functools.lru_cache(maxsize=None)
+def _default_check_tol():
+    """check_tol of ``default_solver()`` (``make_solver``'s default), without building it."""
+    import inspect
+
+    from beamfem.linsolve import make_solver
+    return inspect.signature(make_solver).parameters["check_tol"].default
+
+
 @dataclass
 class StaticProblem:
     """A model, its dead loads (``PointLoad`` list), fixed DOFs (bool mask) and extra force terms
@@ -36,8 +46,7 @@ class StaticProblem:
 
     def __post_init__(self):
         self._assembler = self._masks = None  # built on first use: the compiled path needs neither
-        self.solver = self.solver or default_solver()
-        f1, _ = external_forces(self.model, self.loads, 1.0)
+        f1, _ = external_forces(self.model, self.loads, 1.0, stiffness=False)
         f1[self.fixed] = 0.0
         self.scale = float(np.linalg.norm(f1)) or 1.0
         self.length = 1.0 + float(np.abs(self.model.node_r[self.model.node_boundary]).max())
@@ -156,6 +165,21 @@ class StaticProblem:
         return R, total
 
 
+
+def _get_solver(self):
+    """The linear solver; None at construction means ``default_solver()``, built on first use
+    (the compiled dense path never factorizes through it: 40 us of set-up saved per problem)."""
+    if self._solver is None:
+        self._solver = default_solver()
+    return self._solver
+
+
+def _set_solver(self, solver):
+    self._solver = solver
+
+
+StaticProblem.solver = property(_get_solver, _set_solver)  # the dataclass field, made lazy
+
 def compiled_path_reason(problem, predictor="none"):
     """Why ``problem`` cannot take the compiled dense path (``beamfem._dense_newton``), or None.
 
@@ -167,7 +191,7 @@ def compiled_path_reason(problem, predictor="none"):
     from beamfem.linsolve import SMALL_N, CheckedSolver
     from beamfem.loads import PointLoad
     from beamfem.model import BeamModel
-    model, solver = problem.model, problem.solver
+    model, solver = problem.model, problem._solver
     if predictor != "none":
         return f"predictor {predictor!r}"
     if problem.extra:
@@ -184,6 +208,8 @@ def compiled_path_reason(problem, predictor="none"):
         return "loads other than PointLoad"
     if type(problem.settings) is not NewtonSettings:
         return "custom Newton settings class"
+    if solver is None:  # the default, not built yet: make_solver("auto"), a dense LU below SMALL_N
+        return None
     if not isinstance(solver, CheckedSolver) or solver.symmetric:
         return "linear solver is not a non-symmetric CheckedSolver"
     chain = solver.small_chain if solver.small_chain is not None else solver.chain

@@ -39,7 +39,6 @@ sys.path.insert(0, str(ROOT))
 
 from beamfem import exact  # noqa: E402
 from beamfem import post  # noqa: E402
-from beamfem.linsolve import make_solver  # noqa: E402
 from beamfem.loads import PointLoad, support_mask  # noqa: E402
 from beamfem.model import BeamModel, Stiffness  # noqa: E402
 from beamfem.newton import NewtonSettings  # noqa: E402
@@ -57,7 +56,7 @@ def solve_cantilever(n, load, steps=10, compiled="auto", sweeps=RT_SWEEPS):
     t0 = time.process_time()
     m = BeamModel.from_polylines([np.array([[0.0, 0, 0], [1.0, 0, 0]])], n, CANTILEVER)
     p = StaticProblem(m, [PointLoad.at(m, 0, 1.0, force=[0, load, 0])],
-                      support_mask(m, [(0, 0.0, "clamped")]), solver=make_solver(),
+                      support_mask(m, [(0, 0.0, "clamped")]),
                       settings=NewtonSettings(rt_sweeps=sweeps, rt_fresh_first=RT_FRESH_FIRST))
     res = solve_static(p, steps, compiled=compiled)
     tip = post.point_values(m, m.filaments[0].elements[-1], 1.0)["position"]
@@ -68,7 +67,7 @@ def solve_actin_interior(n, a=1.3, load=1e-5):
     t0 = time.process_time()
     m = BeamModel.from_polylines([np.array([[0.0, 0, 0], [4.0, 0, 0]])], n, ACTIN)
     p = StaticProblem(m, [PointLoad.at(m, 0, a, force=[0, load, 0])],
-                      support_mask(m, [(0, 0.0, "clamped")]), solver=make_solver(),
+                      support_mask(m, [(0, 0.0, "clamped")]),
                       settings=NewtonSettings(rt_sweeps=RT_SWEEPS, rt_fresh_first=RT_FRESH_FIRST))
     res = solve_static(p, 1)
     e, xi = m.locate(0, a)

@@ -172,8 +172,8 @@ def solve_config(cfg, progress=None):
     """Solve a beam config dict; returns ``{"steps": [...]}`` as in the CLI's JSON contract."""
     from beamfem.linsolve import make_solver
     model, loads, supports, steps, probes, settings, solver_kind = build_problem(cfg)
-    try:
-        solver = make_solver(solver_kind)
+    try:  # "auto" is StaticProblem's default, built only if the Python path needs it
+        solver = None if solver_kind == "auto" else make_solver(solver_kind)
     except (ValueError, ImportError) as err:
         raise ConfigError(f"key 'solver': {err}") from None
     fixed = support_mask(model, supports)

@@ -218,3 +218,18 @@ def test_band_solve_matches_gesv_with_pivoting(n, w):
     np.testing.assert_allclose(x, np.linalg.solve(K, b), rtol=1e-8, atol=1e-10 * np.abs(x).max())
     assert dn._use_band(n, 20) and dn._use_band(597, 20) and not dn._use_band(100, 40)
     assert np.all(np.isnan(dn.band_solve(np.zeros((3, 3)), np.ones(3), 1)))  # singular: NaNs
+
+
+def test_dense_sweep_dofs_and_lazy_default_solver():
+    """DenseArrays' vectorized sweep DOFs equal ``StaticProblem.sweep_dofs``; the default solver
+    (None) is built only when asked for and takes the compiled path like make_solver("auto")."""
+    from beamfem import _dense_newton as dn
+    m = BeamModel.from_polylines([np.array([[0.0, 0, 0], [1.0, 0, 0]])], 4, SECTION)
+    p = StaticProblem(m, [PointLoad.at(m, 0, 1.0, force=[0, 1.0, 0])],
+                      support_mask(m, [(0, 0.0, "clamped"), (0, 0.5, "pinned")]))
+    assert p._solver is None and compiled_path_reason(p) is None
+    np.testing.assert_array_equal(dn.DenseArrays(p).sel, p.sweep_dofs())
+    assert dn.DenseArrays(p).sv[dn.S_CHECK] == make_solver().check_tol
+    solve_static(p, 2)
+    assert p._solver is None  # the compiled path never needed it
+    assert p.solver.chain == make_solver().chain and p._solver is not None
