@@ -114,7 +114,12 @@ class BrownianProblem:
                       length, self._limit, sweep=sweep)
 
     def sweep(self, evaluate, K, R, du, n):
-        """Position/tangent sweeps after a Newton update, per filament (``beamfem.newton`` docstring).
+        """Position/tangent sweeps after a Newton update (``beamfem.newton`` docstring); optional.
+
+        Off by default (``NewtonSettings.rt_sweeps`` = 0): on a paper-density sub-box two sweeps per
+        iteration cut the factorizations of K by 20-30 % but cost more CPU in total (K_ss
+        factorization + one residual per sweep), and one or three sweeps made Newton cycle and
+        halve steps (docs/benchmarks.md, issue-3 section).
 
         A Newton update rotates the triads by finite angles but moves positions and tangents
         linearly, so an element turned by ``dtheta`` is stretched by ``~dtheta^2 / 2`` and the
