@@ -114,8 +114,9 @@ def tangent_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, 
         ke = kern.tangent(x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])
         d = el_dofs[e]
         for i in range(kern.NDOF):
+            Ki, kei = K[d[i]], ke[i]  # row views (cheaper indexing than K[d[i], d[j]])
             for j in range(kern.NDOF):
-                K[d[i], d[j]] += ke[i, j]
+                Ki[d[j]] += kei[j]
     for k in range(m_dofs.shape[0]):
         if abs(abs(m_xi[k]) - 1.0) > 1e-14:  # at a node the moment has no load stiffness
             nd = m_nodes[k]
@@ -477,6 +478,29 @@ def step_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dof
     return info
 
 
+@njit(cache=True)
+def steps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs, l, jf, jm,
+                g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, sel, sv,
+                steps, max_cuts):
+    """All nominal load steps k = 1 ... steps (targets k / steps, the last 1.0) in one call, as
+    ``static.solve_static`` runs them one ``step_dense`` call at a time (saves ~10 us of Python
+    and dispatch per step).  Returns info (steps, 11): row k - 1 is ``step_dense``'s info of step
+    k; rows after the first non-converged step stay zero (status 0 with lambda 0: not run)."""
+    out = np.zeros((steps, 11))
+    nominal = 1.0 / steps
+    lam = 0.0
+    for k in range(1, steps + 1):
+        target = k * nominal if k < steps else 1.0
+        info = step_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs, l, jf,
+                          jm, g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, sel,
+                          sv, lam, target, nominal, max_cuts)
+        out[k - 1] = info
+        if info[0] != CONVERGED:
+            break
+        lam = info[1]
+    return out
+
+
 # ------------------------------------------------------------------ Python side: packing, messages
 
 def sweep_dofs(node_dof, node_boundary, fixed):
@@ -519,6 +543,12 @@ class DenseArrays:
         solver = problem._solver
         check_tol = _default_check_tol() if solver is None else solver.check_tol
         self.sv = settings_vector(problem.settings, problem.scale, problem.length, check_tol, band)
+
+    def steps(self, model, steps, max_cuts):
+        """``steps_dense`` on the model's state arrays (updated in place); returns its info rows."""
+        return steps_dense(model.node_r, model.node_t, model.node_q, self.node_boundary, self.node_dof,
+                           *self.elements, *self.loads, self.fixed, self.sel, self.sv,
+                           int(steps), int(max_cuts))
 
     def step(self, model, lam, target, nominal, max_cuts):
         """``step_dense`` on the model's state arrays (updated in place); returns its info."""

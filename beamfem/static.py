@@ -255,10 +255,15 @@ def solve_static(problem, steps=10, max_cuts=10, on_step=None, predictor="none",
     out = []
     lam = 0.0
     history = []  # [(load factor, state)] of the last two converged solutions
+    batch = _compiled_all_steps(problem, dense, steps, max_cuts) if dense is not None and on_step is None else None
     for k in range(1, steps + 1):
         target = k * nominal if k < steps else 1.0
         iters, sub = 0, 0
-        if dense is not None:
+        if batch is not None:  # all steps already ran in one compiled call: read step k's record
+            lam, iters, sub, ok = _compiled_record(problem, batch[k - 1], k, steps, target, max_cuts)
+            if not ok:
+                batch = dense = None
+        elif dense is not None:
             lam, iters, sub, ok = _compiled_step(problem, dense, k, steps, lam, target, nominal, max_cuts)
             if not ok:  # a dense solve failed its check: this and later steps in Python
                 dense = None
@@ -272,9 +277,20 @@ def solve_static(problem, steps=10, max_cuts=10, on_step=None, predictor="none",
     return out
 
 
+def _compiled_all_steps(problem, dense, steps, max_cuts):
+    """All nominal steps in one ``_dense_newton.steps_dense`` call (no ``on_step`` to call in
+    between): its info rows, or None (state restored) if an exactly singular dense matrix raised,
+    and then the steps run one call at a time."""
+    saved = problem.model.state()
+    try:
+        return dense.steps(problem.model, steps, max_cuts)
+    except np.linalg.LinAlgError:
+        problem.model.set_state(saved)
+        return None
+
+
 def _compiled_step(problem, dense, k, steps, lam, target, nominal, max_cuts):
     """One nominal step in ``_dense_newton.step_dense``: (lambda, iterations, substeps, ok)."""
-    from beamfem import _dense_newton as dn
     model = problem.model
     saved = model.state()
     try:
@@ -282,6 +298,13 @@ def _compiled_step(problem, dense, k, steps, lam, target, nominal, max_cuts):
     except np.linalg.LinAlgError:  # exactly singular dense matrix: let the Python path decide
         model.set_state(saved)
         return lam, 0, 0, False
+    return _compiled_record(problem, info, k, steps, target, max_cuts)
+
+
+def _compiled_record(problem, info, k, steps, target, max_cuts):
+    """(lambda, iterations, substeps, ok) from a ``step_dense`` info; raises ConvergenceError
+    for STEP_FAILED."""
+    from beamfem import _dense_newton as dn
     status, lam_new = int(info[0]), float(info[1])
     if status == dn.STEP_FAILED:
         problem.factor = float(info[5])

@@ -176,11 +176,35 @@ def test_failed_dense_check_redoes_step_in_python(monkeypatch):
         seen.append(lam)
         return orig(self, model, lam, target, nominal, max_cuts)
     monkeypatch.setattr(dn.DenseArrays, "step", step)
-    out = solve_static(p, 3)
+    out = solve_static(p, 3, on_step=lambda *a: None)  # on_step: one compiled call per step
     assert len(seen) == 2  # step 2 fell back, step 3 never tried the compiled path
     assert [r["iterations"] for r in out][1:] == [r["iterations"] for r in ref][1:]
     np.testing.assert_allclose(p.model.node_r[p.model.node_boundary], p_ref.model.node_r[p_ref.model.node_boundary],
                                atol=1e-12)
+
+
+def test_all_steps_in_one_call_match_per_step_calls_and_fall_back(monkeypatch):
+    """Without on_step all steps run in one ``steps_dense`` call: same records and state as one
+    ``step_dense`` call per step; a failed check in that call hands the rest to Python."""
+    ps = [_cantilever(3) for _ in range(3)]
+    a = solve_static(ps[0], 4)
+    b = solve_static(ps[1], 4, on_step=lambda *x: None)
+    assert a == b
+    np.testing.assert_array_equal(ps[0].model.node_r, ps[1].model.node_r)
+    np.testing.assert_array_equal(ps[0].model.node_q, ps[1].model.node_q)
+    from beamfem import _dense_newton as dn
+    orig = dn.DenseArrays.steps
+    seen = []
+
+    def steps(self, model, n, max_cuts):
+        self.sv[dn.S_CHECK] = -1.0  # every dense solve fails its check
+        seen.append(n)
+        return orig(self, model, n, max_cuts)
+    monkeypatch.setattr(dn.DenseArrays, "steps", steps)
+    c = solve_static(ps[2], 4)
+    assert seen == [4]
+    ref = solve_static(_cantilever(3), 4, compiled=False)
+    assert c == ref
 
 
 def test_convergence_error_message_from_compiled_path():
