@@ -324,6 +324,7 @@ class Recorder:
 # --- the solves ---------------------------------------------------------------------------------
 
 FOLD_LIMIT = 2.8  # rad: an iterate this close to the pi limit of the triad interpolation
+FOLD_CUTS = 3  # step cuts at a level before folded iterates send the pull to refinement
 
 
 def _static_levels(setup, mech, f_unit, rec, bar, label=""):
@@ -333,7 +334,7 @@ def _static_levels(setup, mech, f_unit, rec, bar, label=""):
     F_prev = 0.0
     for k, F in enumerate(p["levels"]):
         mech.worst_rotation = np.zeros(0)  # per level: the failing level's iterates decide
-        cur, sub, iters = F_prev, F - F_prev, 0
+        cur, sub, iters, cuts = F_prev, F - F_prev, 0, 0
         min_sub = (F - F_prev) / 2 ** p["max_cuts"]
         while cur < F * (1 - 1e-14):
             trial = min(cur + sub, F) if cur + 1.5 * sub < F else F
@@ -343,10 +344,12 @@ def _static_levels(setup, mech, f_unit, rec, bar, label=""):
                 iters += mech.newton_static(h, trial, tol, p["max_iter"])
             except NewtonFailure as err:
                 setup.model.set_state(saved)
-                if sub > min_sub:
+                cuts += 1
+                folded = mech.worst_rotation.max(initial=0.0) > FOLD_LIMIT
+                if sub > min_sub and not (folded and cuts >= FOLD_CUTS):
                     sub *= 0.5
                     continue
-                if mech.worst_rotation.max(initial=0.0) > FOLD_LIMIT:  # relaxation cannot help: refine
+                if folded:  # neither smaller steps nor relaxation can help: refine
                     raise PullError(f"{label}force level {F:g} pN: no equilibrium at {trial:.6g} pN: Newton "
                                     f"iterates fold an element to |Psi| = {mech.worst_rotation.max():.3f} rad "
                                     f"(limit pi) ({err})") from None
