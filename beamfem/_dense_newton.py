@@ -4,7 +4,8 @@ Why: for a 4-element cantilever (57 DOFs) one Newton iteration of the Python pat
 (``static.StaticProblem`` + ``newton.newton``) spends most of its time outside the element
 kernels: load-vector rebuilds, CSR assembly, Dirichlet masks, the checked scipy LU, the
 increment update (``docs/benchmarks.md``, issue 2).  Here one nominal load step (its Newton
-iterations and step cuts) runs in one compiled call.
+iterations and step cuts) runs in one compiled call (``step_dense``), or all of them
+(``steps_dense``, when ``solve_static`` has no ``on_step`` callback).
 
 It computes what the Python path computes, in the same order of operations:
 
@@ -14,9 +15,10 @@ It computes what the Python path computes, in the same order of operations:
   ``_hsr_kernels.tangent``, the load stiffness of a dead moment inside an element from
   ``_hsr_kernels.moment_load_tangent``; Dirichlet rows and columns replaced by
   ``max_i |K_ii|`` times the identity (``assembly.apply_dirichlet``);
-* ``du = K^{-1} (-R)`` by a banded LU with partial pivoting (``band_solve``: the DOFs of a
-  filament are numbered along it, so K has half-bandwidth w = 20, and the LU costs n w (2 w)
-  instead of n^3 / 3 flops: 14 vs 25 us at n = 57, 79 vs 370 us at n = 201, measured), or by
+* ``du = K^{-1} (-R)`` by a banded LU with partial pivoting (``band_factor``: the DOFs of a
+  filament are numbered along it, so K has half-bandwidth w = 20, and the LU costs ~n w (2 w)
+  instead of n^3 / 3 flops: 16 vs 34 us at n = 69, 94 vs 559 us at n = 249, measured; see
+  ``_use_band``), or by
   LAPACK gesv (``np.linalg.solve``) when the band is not narrow.  The two differ by ~cond(K) eps
   (1e-9 relative on the EA/EI = 1e8 cantilever), so the Python path (scipy getrf) and this one
   converge to the same state to round-off but may differ by one iteration where round-off decides
