@@ -18,6 +18,7 @@ from beamfem.elements.linker import Crosslinks, default_stiffness
 from beamfem.linsolve import make_solver
 from beamfem.loads import PointLoad, support_mask
 from beamfem.model import BeamModel, Stiffness
+from beamfem.newton import NewtonSettings
 from beamfem.static import StaticProblem, compiled_path_reason, solve_static
 from pipelines.beam_problem import build_problem
 from pipelines.config import load_yaml
@@ -257,3 +258,18 @@ def test_dense_sweep_dofs_and_lazy_default_solver():
     solve_static(p, 2)
     assert p._solver is None  # the compiled path never needed it
     assert p.solver.chain == make_solver().chain and p._solver is not None
+
+
+@pytest.mark.parametrize("n", [4, 16])
+@pytest.mark.parametrize("load", ["rollup", "elastica10"])
+def test_ten_equal_load_steps_need_no_cuts_with_the_beam_defaults(n, load):
+    """Issue 2's target: Newton converges in each of 10 equal load steps (no internal halving) for
+    the full-circle roll-up and the PL^2/EI = 10 elastica, with ``netforce beam``'s defaults."""
+    from pipelines.beam_problem import RT_FRESH_FIRST, RT_SWEEPS
+    stiff = Stiffness.from_material(E=1e8, G=1e8 / 2.6, A=1.0, I2=1e-8, I3=1e-8, Ip=2e-8)
+    m = BeamModel.from_polylines([np.array([[0.0, 0, 0], [1.0, 0, 0]])], n, stiff)
+    ld = {"moment": [0, 0, 2 * np.pi]} if load == "rollup" else {"force": [0, 10.0, 0]}
+    p = StaticProblem(m, [PointLoad.at(m, 0, 1.0, **ld)], support_mask(m, [(0, 0.0, "clamped")]),
+                      settings=NewtonSettings(rt_sweeps=RT_SWEEPS, rt_fresh_first=RT_FRESH_FIRST))
+    res = solve_static(p, 10)
+    assert [r["substeps"] for r in res] == [1] * 10
