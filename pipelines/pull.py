@@ -5,7 +5,8 @@ The paper's protocol (:289-304), config section ``pull``::
     pull: {directions: [+t, -t, +n1, -n1, +n2, -n2], levels: null, filament: null, s: null,
            shell: 0.5, shell_frame: wrapped, pin: positions, mode: static, ramp_time: 1.0, dt: 0.01,
            tol_res: 1.0e-10, max_iter: 25, max_cuts: 12, relax_steps: 2000,
-           regularization_time: 1.0e4, prune: true, refine_rounds: 3, refine_psi: 1.0}
+           regularization_time: 1.0e4, prune: true, refine_rounds: 3, refine_psi: 1.0,
+           relax_after_cuts: 4}
 
 * **Periodicity removed.**  Positions are stored unwrapped, so every filament is a continuous curve;
   during the pull nothing is wrapped or re-imaged any more and the box does not deform.  The
@@ -30,7 +31,8 @@ The paper's protocol (:289-304), config section ``pull``::
   15, 20, 30, ..., 100).  ``mode: static`` (default): load continuation through the levels, each
   level a regularized Newton solve (iteration matrix ``K + C/regularization_time``, exact static
   residual; ``pipelines/mechanics.py``) from the previous level, the increment halved on failure
-  (``max_cuts`` times) and a pseudo-time relaxation as last resort; converged when the static
+  (``relax_after_cuts`` = 4 times, at most ``max_cuts``), then a pseudo-time relaxation (past a
+  limit point smaller load steps cannot help); converged when the static
   residual's 2-norm is below ``tol_res * F``.  ``mode: dynamic``: the paper's ramp, the force rising
   linearly to the last level over ``ramp_time`` with the filament drag (implicit Euler, step ``dt``
   and the level times).
@@ -335,7 +337,9 @@ def _static_levels(setup, mech, f_unit, rec, bar, label=""):
     for k, F in enumerate(p["levels"]):
         mech.worst_rotation = np.zeros(0)  # per level: the failing level's iterates decide
         cur, sub, iters, cuts = F_prev, F - F_prev, 0, 0
-        min_sub = (F - F_prev) / 2 ** p["max_cuts"]
+        # a level that still fails after a few halvings is usually past a limit point (snap-through),
+        # where smaller load steps cannot help but the pseudo-time relaxation can
+        min_sub = (F - F_prev) / 2 ** min(p["max_cuts"], p["relax_after_cuts"])
         while cur < F * (1 - 1e-14):
             trial = min(cur + sub, F) if cur + 1.5 * sub < F else F
             mech.external = trial * f_unit
