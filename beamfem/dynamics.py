@@ -19,7 +19,7 @@ import scipy.sparse as sp
 
 from beamfem.assembly import Assembler
 from beamfem.linsolve import make_solver
-from beamfem.newton import NewtonFailure, NewtonSettings, newton
+from beamfem.newton import NewtonFailure, NewtonSettings, newton, sweep_increments
 
 
 class StepError(RuntimeError):
@@ -159,31 +159,7 @@ class BrownianProblem:
             self.sweep_solver.factorize(Kss)
         except np.linalg.LinAlgError:
             return R, du
-        fixed = self.masks[2]
-        rn = float(np.linalg.norm(R))
-        total = du.copy()
-        step = np.zeros(self.model.ndof)
-        for _ in range(n):
-            try:
-                d = self.sweep_solver.solve(-R[sel])
-            except np.linalg.LinAlgError:
-                break
-            if not np.all(np.isfinite(d)):
-                break
-            saved = self.model.state()
-            step[sel] = d
-            self.model.apply_increment(step)
-            R2, _ = evaluate(False)
-            R2[fixed] = 0.0
-            n2 = float(np.linalg.norm(R2))
-            if not n2 < rn:  # no gain (or non-finite): keep the Newton iterate
-                self.model.set_state(saved)
-                break
-            total[sel] += d
-            R, stop, rn = R2, n2 > 0.5 * rn, n2
-            if stop:
-                break
-        return R, total
+        return sweep_increments(self.model, evaluate, self.sweep_solver.solve, R, du, sel, self.masks[2], n)
 
     def _limit(self, du):
         """Scale an increment whose largest rotation exceeds ``max_rotation`` (free spin modes)."""

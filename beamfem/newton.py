@@ -113,3 +113,34 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
         counters["iterations"] = counters.get("iterations", 0) + it
         counters["tangents"] = counters.get("tangents", 0) + tangents
     return it
+
+
+def sweep_increments(model, evaluate, solve, R, du, sel, fixed, n):
+    """Up to ``n`` extra solves on the DOF subset ``sel`` after a Newton update (the position/tangent
+    sweeps of ``StaticProblem.sweep`` and ``BrownianProblem.sweep``): ``d = solve(-R[sel])``, kept
+    only while ||R|| drops, stopping when it drops by less than half.  ``solve`` may raise
+    ``LinAlgError`` (the sweep stops).  Returns (R, du + sum of the kept d)."""
+    rn = float(np.linalg.norm(R))
+    total = du.copy()
+    step = np.zeros(model.ndof)
+    for _ in range(n):
+        try:
+            d = solve(-R[sel])
+        except np.linalg.LinAlgError:
+            break
+        if not np.all(np.isfinite(d)):
+            break
+        saved = model.state()
+        step[sel] = d
+        model.apply_increment(step)
+        R2, _ = evaluate(False)
+        R2[fixed] = 0.0
+        n2 = float(np.linalg.norm(R2))
+        if not n2 < rn:  # no gain (or non-finite): keep the Newton iterate
+            model.set_state(saved)
+            break
+        total[sel] += d
+        R, stop, rn = R2, n2 > 0.5 * rn, n2
+        if stop:
+            break
+    return R, total

@@ -12,7 +12,7 @@ import numpy as np
 
 from beamfem.assembly import Assembler, apply_dirichlet
 from beamfem.loads import external_forces
-from beamfem.newton import NewtonFailure, NewtonSettings, newton
+from beamfem.newton import NewtonFailure, NewtonSettings, newton, sweep_increments
 
 
 class ConvergenceError(RuntimeError):
@@ -141,28 +141,7 @@ class StaticProblem:
             solve = lambda b: lu_solve(lu, b, check_finite=False)  # noqa: E731
         else:
             solve = splu(Kss.tocsc()).solve
-        rn = float(np.linalg.norm(R))
-        total = du.copy()
-        step = np.zeros(self.model.ndof)
-        fixed = self.masks[2]
-        for _ in range(n):
-            d = solve(-R[sel])
-            if not np.all(np.isfinite(d)):
-                break
-            saved = self.model.state()
-            step[sel] = d
-            self.model.apply_increment(step)
-            R2, _ = self.evaluate(False)
-            R2[fixed] = 0.0
-            n2 = float(np.linalg.norm(R2))
-            if not n2 < rn:  # no gain (or non-finite): keep the Newton iterate
-                self.model.set_state(saved)
-                break
-            total[sel] += d
-            R, stop, rn = R2, n2 > 0.5 * rn, n2
-            if stop:
-                break
-        return R, total
+        return sweep_increments(self.model, self.evaluate, solve, R, du, sel, self.masks[2], n)
 
 
 
