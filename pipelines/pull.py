@@ -71,7 +71,7 @@ from pipelines.assemble import Progress
 from pipelines.config import ConfigError
 from pipelines.equilibrate import OUTPUT as EQUILIBRATED, load_network
 from pipelines.load_path import carry, load_path
-from pipelines.network.refine import element_rotation_angles, refined
+from pipelines.network.refine import element_rotation_angles, refined, refined_state
 from pipelines.mechanics import Mechanics
 from pipelines.scene import DIRECTIONS
 
@@ -215,6 +215,21 @@ class PullSetup:
         self.solver = solver
         self.reference_state = m.state()
 
+    def constrained(self, state):
+        """``state`` with every held or pinned field (position r, rotation, tangent t of a node)
+        reset to the equilibrated one: a guess from elsewhere must keep the Dirichlet values."""
+        m, fixed = self.model, self.fixed
+        b, d = m.node_boundary, m.node_dof
+
+        def held(off):  # (nn,) all three DOFs at node_dof + off fixed (clipped: masked below)
+            return fixed[np.minimum(d[:, None] + off + np.arange(3), m.ndof - 1)].all(axis=1)
+
+        masks = (b & held(0), b & held(6), np.where(b, held(3), held(0)))  # r, t, q
+        out = tuple(a.copy() for a in state)
+        for a, ref, mask in zip(out, self.reference_state, masks):
+            a[mask] = ref[mask]
+        return out
+
     def mechanics(self):
         """The ``Mechanics`` of a pull: the load-free parts (if pruned) left out of the solve."""
         kept = (None, None) if self.path is None else (self.path.element_kept, self.path.link_kept)
@@ -276,6 +291,7 @@ class Recorder:
             "elastic_energy": (self.E0, "aJ", "filaments + crosslinks, equilibrated state"),
         }
         self.t0 = _time.perf_counter()
+        self.states = []  # model state at every recorded level (warm starts after a refinement)
 
     def _link_forces(self):
         links = self.mech.links
@@ -298,6 +314,7 @@ class Recorder:
         row["element_energy"].append(m.element_energies())
         row["crosslink_force"].append(self._link_forces())
         row["wall_time_s"].append(_time.perf_counter() - self.t0)
+        self.states.append(m.state())
 
     def groups(self):
         r = {k: np.array(v) for k, v in self.rows.items()}
@@ -329,45 +346,66 @@ FOLD_LIMIT = 2.8  # rad: an iterate this close to the pi limit of the triad inte
 FOLD_CUTS = 3  # step cuts at a level before folded iterates send the pull to refinement
 
 
-def _static_levels(setup, mech, f_unit, rec, bar, label=""):
-    p = setup.p
+def _static_levels(setup, mech, f_unit, rec, bar, label="", warm=()):
+    """Load continuation through the recorded levels; ``warm[k]``: a guess of level k's state."""
     mech.watch_rotations = True
-    tol, h = p["tol_res"], p["regularization_time"]
     F_prev = 0.0
-    for k, F in enumerate(p["levels"]):
+    for k, F in enumerate(setup.p["levels"]):
         mech.worst_rotation = np.zeros(0)  # per level: the failing level's iterates decide
-        cur, sub, iters, cuts = F_prev, F - F_prev, 0, 0
-        # a level that still fails after a few halvings is usually past a limit point (snap-through),
-        # where smaller load steps cannot help but the pseudo-time relaxation can
-        min_sub = (F - F_prev) / 2 ** min(p["max_cuts"], p["relax_after_cuts"])
-        while cur < F * (1 - 1e-14):
-            trial = min(cur + sub, F) if cur + 1.5 * sub < F else F
-            mech.external = trial * f_unit
-            saved = setup.model.state()
-            try:
-                iters += mech.newton_static(h, trial, tol, p["max_iter"])
-            except NewtonFailure as err:
-                setup.model.set_state(saved)
-                cuts += 1
-                folded = mech.worst_rotation.max(initial=0.0) > FOLD_LIMIT
-                if sub > min_sub and not (folded and cuts >= FOLD_CUTS):
-                    sub *= 0.5
-                    continue
-                if folded:  # neither smaller steps nor relaxation can help: refine
-                    raise PullError(f"{label}force level {F:g} pN: no equilibrium at {trial:.6g} pN: Newton "
-                                    f"iterates fold an element to |Psi| = {mech.worst_rotation.max():.3f} rad "
-                                    f"(limit pi) ({err})") from None
-                try:
-                    iters += mech.relax(trial, tol, dt0=p["dt"], h_newton=h, max_iter=p["max_iter"],
-                                        max_steps=p["relax_steps"])["iterations"]
-                except NewtonFailure as err2:
-                    raise PullError(f"{label}force level {F:g} pN: no equilibrium at {trial:.6g} pN "
-                                    f"(Newton: {err}; relaxation: {err2})") from None
-            cur = trial
-            sub = min(2 * sub, F - F_prev)
+        iters = _warm_level(setup, mech, f_unit, F, warm[k]) if k < len(warm) else None
+        if iters is None:
+            iters = _reach_level(setup, mech, f_unit, F_prev, F, label)
         F_prev = F
         rec.record(F, iters)
         bar.update(k + 1, 0, F=f"{F:g}pN", newton=iters)
+
+
+def _warm_level(setup, mech, f_unit, F, guess):
+    """Newton iterations of a solve at force F started from ``guess``, or None if it fails."""
+    p, saved = setup.p, setup.model.state()
+    setup.model.set_state(setup.constrained(guess))
+    mech.external = F * f_unit
+    try:
+        return mech.newton_static(p["regularization_time"], F, p["tol_res"], p["max_iter"])
+    except NewtonFailure:
+        setup.model.set_state(saved)
+        return None
+
+
+def _reach_level(setup, mech, f_unit, F_prev, F, label):
+    """Continue from the equilibrium at F_prev to F (pN); Newton iterations used."""
+    p = setup.p
+    tol, h = p["tol_res"], p["regularization_time"]
+    cur, sub, iters, cuts = F_prev, F - F_prev, 0, 0
+    # a level that still fails after a few halvings is usually past a limit point (snap-through),
+    # where smaller load steps cannot help but the pseudo-time relaxation can
+    min_sub = (F - F_prev) / 2 ** min(p["max_cuts"], p["relax_after_cuts"])
+    while cur < F * (1 - 1e-14):
+        trial = min(cur + sub, F) if cur + 1.5 * sub < F else F
+        mech.external = trial * f_unit
+        saved = setup.model.state()
+        try:
+            iters += mech.newton_static(h, trial, tol, p["max_iter"])
+        except NewtonFailure as err:
+            setup.model.set_state(saved)
+            cuts += 1
+            folded = mech.worst_rotation.max(initial=0.0) > FOLD_LIMIT
+            if sub > min_sub and not (folded and cuts >= FOLD_CUTS):
+                sub *= 0.5
+                continue
+            if folded:  # neither smaller steps nor relaxation can help: refine
+                raise PullError(f"{label}force level {F:g} pN: no equilibrium at {trial:.6g} pN: Newton "
+                                f"iterates fold an element to |Psi| = {mech.worst_rotation.max():.3f} rad "
+                                f"(limit pi) ({err})") from None
+            try:
+                iters += mech.relax(trial, tol, dt0=p["dt"], h_newton=h, max_iter=p["max_iter"],
+                                    max_steps=p["relax_steps"])["iterations"]
+            except NewtonFailure as err2:
+                raise PullError(f"{label}force level {F:g} pN: no equilibrium at {trial:.6g} pN "
+                                f"(Newton: {err}; relaxation: {err2})") from None
+        cur = trial
+        sub = min(2 * sub, F - F_prev)
+    return iters
 
 
 def _dynamic_levels(setup, mech, f_unit, rec, bar, label=""):
@@ -403,8 +441,13 @@ def _dynamic_levels(setup, mech, f_unit, rec, bar, label=""):
             k += 1
 
 
-def run_pull(setup, direction, out_path, realization=0, progress=True, refinement=None):
-    """One pull experiment from the equilibrated state held by ``setup``; writes ``out_path``."""
+def run_pull(setup, direction, out_path, realization=0, progress=True, refinement=None, warm=()):
+    """One pull experiment from the equilibrated state held by ``setup``; writes ``out_path``.
+
+    ``warm``: states (``BeamModel.state()``) to start the static solves of the first levels from
+    (a refinement restart's mapped solutions).  A ``PullError`` carries the states of the levels
+    that were reached (``err.states``).
+    """
     if direction not in DIRECTIONS:
         raise ConfigError(f"direction {direction!r} unknown: choose from {list(DIRECTIONS)} or 'all'")
     net, m, p = setup.net, setup.model, setup.p
@@ -416,7 +459,13 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
     t0 = _time.perf_counter()
     label = f"{Path(out_path).parent.name}/{Path(out_path).name}: "
     try:
-        (_dynamic_levels if p["mode"] == "dynamic" else _static_levels)(setup, mech, f_unit, rec, bar, label)
+        if p["mode"] == "dynamic":
+            _dynamic_levels(setup, mech, f_unit, rec, bar, label)
+        else:
+            _static_levels(setup, mech, f_unit, rec, bar, label, warm)
+    except PullError as err:
+        err.states = rec.states
+        raise
     finally:
         setup.last_worst_rotation = mech.worst_rotation
     t_, n1, n2 = frame(setup.tangent)
@@ -470,18 +519,22 @@ def run_adaptive(setup, direction, out_path, realization=0, progress=True):
     """``run_pull``, refining filaments that fold too tightly when a level cannot be converged.
 
     On a ``PullError`` the filaments with an element whose end-to-middle rotation |Psi| exceeds
-    ``pull.refine_psi`` at the last converged level get their elements halved
-    (``pipelines/network/refine.py``), the refined network is re-equilibrated at zero force from
-    the equilibrated state, and the pull restarts from zero force; at most ``pull.refine_rounds``
-    times.  The output records the discretization it was computed with.
+    ``pull.refine_psi`` at the last converged level (or in the failed iterates) get their elements
+    halved (``pipelines/network/refine.py``), the refined network is re-equilibrated at zero force
+    from the equilibrated state, and the pull runs again on it; at most ``pull.refine_rounds``
+    times.  It does not start from scratch: the solutions reached so far, mapped onto the refined
+    elements (exact centreline), are the Newton guesses of their levels, so the levels already
+    passed (snap-throughs included) cost a few iterations each; a level whose warm start fails is
+    reached by continuation as usual.  Every recorded level is solved on the final discretization,
+    which the output records.
     """
     p = setup.p
-    refined_filaments = []
+    refined_filaments, warm = [], ()
     t0 = _time.perf_counter()
     for k in range(p["refine_rounds"] + 1):
         try:
             return run_pull(setup, direction, out_path, realization, progress,
-                            refinement={"rounds": k, "filaments": sorted(refined_filaments), "t0": t0})
+                            refinement={"rounds": k, "filaments": sorted(refined_filaments), "t0": t0}, warm=warm)
         except PullError as err:
             angles = element_rotation_angles(setup.model)
             if len(setup.last_worst_rotation) == len(angles):  # the failed iterates count too
@@ -492,10 +545,46 @@ def run_adaptive(setup, direction, out_path, realization=0, progress=True):
                 raise PullError(f"{err} [after {k} refinement round(s); largest element rotation "
                                 f"|Psi| = {angles.max():.3f} rad]") from None
             if progress:
-                print(f"\n{direction}: {err}\n  refining filaments {bad} (|Psi| up to {angles.max():.2f} rad) "
-                      f"and restarting", file=sys.stderr)
+                print(f"\n{direction}: {err}\n  refining filaments {bad} (|Psi| up to {angles.max():.2f} rad); "
+                      f"{len(err.states)} level(s) reached are the warm starts", file=sys.stderr)
             refined_filaments += bad
-            setup = refined_setup(setup, bad)
+            new = refined_setup(setup, bad)
+            warm = mapped_states(setup, new, bad, getattr(err, "states", []))
+            setup = new
+
+
+def mapped_states(old_setup, new_setup, filaments, states):
+    """Guesses on ``new_setup``'s model (``filaments`` refined) from ``states`` of ``old_setup``'s.
+
+    The coarse solution's displacement from its equilibrated state, both mapped onto the refined
+    elements, is added to the refined network's own equilibrated state (rotations composed:
+    ``q = q_k q_eq^-1 q_ref``), so that pinned and held fields keep their reference values.
+    """
+    old, new = old_setup.model, new_setup.model
+    saved = old.state()
+
+    def mapped(st):
+        old.set_state(st)
+        return refined_state(old, new, filaments)
+
+    r_eq, t_eq, q_eq = mapped(old_setup.reference_state)
+    r_ref, t_ref, q_ref = new_setup.reference_state
+    out = []
+    for st in states:
+        r, t, q = mapped(st)
+        q_new = _quat_mul(_quat_mul(q, q_eq * np.array([1.0, -1.0, -1.0, -1.0])), q_ref)
+        out.append((r_ref + (r - r_eq), t_ref + (t - t_eq), q_new / np.linalg.norm(q_new, axis=1)[:, None]))
+    old.set_state(saved)
+    new.set_state(new_setup.reference_state)
+    return out
+
+
+def _quat_mul(p, q):
+    """Hamilton products of unit quaternions (n, 4) = (w, x, y, z), row by row."""
+    pw, px, py, pz = p.T
+    qw, qx, qy, qz = q.T
+    return np.stack([pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
+                     pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw], axis=1)
 
 
 def refined_setup(setup, filaments):

@@ -68,12 +68,12 @@ def test_adaptive_pull_refines_and_restarts(run, monkeypatch, tmp_path):
     calls = []
     real = P.run_pull
 
-    def flaky(setup, direction, out_path, realization=0, progress=True, refinement=None):
+    def flaky(setup, direction, out_path, realization=0, progress=True, refinement=None, warm=()):
         calls.append(setup.model.elements.n)
         if len(calls) == 1:
             setup.model.set_state(setup.reference_state)
             raise P.PullError("synthetic failure")
-        return real(setup, direction, out_path, realization, progress, refinement)
+        return real(setup, direction, out_path, realization, progress, refinement, warm)
 
     monkeypatch.setattr(P, "run_pull", flaky)
     monkeypatch.setattr(P, "element_rotation_angles", lambda m: np.where(np.arange(m.elements.n) == 4, 2.0, 0.1))
@@ -97,3 +97,39 @@ def test_adaptive_pull_gives_up_after_the_last_round(run, monkeypatch, tmp_path)
     monkeypatch.setattr(P, "run_pull", failing)
     with pytest.raises(P.PullError, match="after 0 refinement"):
         P.pull(tmp_path, ["+t"], {"pull": {"levels": [0.5], "refine_rounds": 0}}, progress=False)
+
+
+def test_refinement_restart_starts_from_the_levels_reached(run, monkeypatch, tmp_path):
+    """After a refinement the levels already reached are re-solved from their mapped solutions:
+    the same equilibria as a pull on the refined network from zero force (both converged to
+    tol_res = 1e-10 of the force: agreement to 1e-7 um allows for the conditioning of the
+    displacement), in fewer Newton iterations (the guess is a converged coarse solution)."""
+    import shutil
+    shutil.copy(run / "equilibrated.h5", tmp_path / "equilibrated.h5")
+    levels = [0.5, 2.0, 5.0, 10.0]
+    net, _, _ = load_network(tmp_path / "equilibrated.h5", "equilibrate", {"pull": {"levels": levels}})
+    setup = P.PullSetup(net)
+    real_record, calls = P.Recorder.record, []
+
+    def failing_third(self, F, iterations):  # the first attempt fails at the third level
+        calls.append(F)
+        if len(calls) == 3:
+            raise P.PullError("synthetic failure at the third level")
+        return real_record(self, F, iterations)
+
+    monkeypatch.setattr(P.Recorder, "record", failing_third)
+    monkeypatch.setattr(P, "element_rotation_angles", lambda m: np.where(np.arange(m.elements.n) == 4, 2.0, 0.1))
+    warm_path = P.run_adaptive(setup, "+n1", tmp_path / "warm.h5", progress=False)
+    monkeypatch.setattr(P.Recorder, "record", real_record)
+    attrs, g = checkpoint.read(warm_path, "pull")
+    assert attrs["refinement_rounds"] == 1 and len(g["filaments"]["element_nodes"]) == 51
+    cold_setup = P.refined_setup(P.PullSetup(net), [1])
+    cold_path = P.run_pull(cold_setup, "+n1", tmp_path / "cold.h5", progress=False)
+    _, gc = checkpoint.read(cold_path, "pull")
+    W, C = g["levels"], gc["levels"]
+    np.testing.assert_array_equal(W["force_pN"], levels)
+    np.testing.assert_allclose(W["load_point_displacement"], C["load_point_displacement"], atol=1e-7)
+    np.testing.assert_allclose(W["node_displacement"], C["node_displacement"], atol=1e-7)
+    F = np.asarray(attrs["force_direction"])[None] * W["force_pN"][:, None]
+    np.testing.assert_allclose(W["reaction_sum"], -F, rtol=1e-8, atol=1e-10)
+    assert W["iterations"][:2].sum() < C["iterations"][:2].sum(), (W["iterations"], C["iterations"])

@@ -43,14 +43,13 @@ def refined(net, filaments):
     n_el[filaments] *= 2
     polylines = [np.array(e) for e in net.endpoints]
     new = BeamModel.from_polylines(polylines, n_el, net.scene.stiffness)
+    refined_state(old, new, filaments)
     emap = {}  # old element -> (new left-half element, new right-half element or None)
     for f, (fo, fn) in enumerate(zip(old.filaments, new.filaments)):
         if f in filaments:
-            _split_state(old, fo, new, fn)
             for k, e in enumerate(fo.elements):
                 emap[int(e)] = (int(fn.elements[2 * k]), int(fn.elements[2 * k + 1]))
         else:
-            _copy_state(old, fo, new, fn)
             for e, e2 in zip(fo.elements, fn.elements):
                 emap[int(e)] = (int(e2), None)
     out = Network._assemble_parts(net.scene, new, np.array(net.endpoints), n_el)
@@ -65,6 +64,16 @@ def refined(net, filaments):
     if not (np.array_equal(out.spots.filament, net.spots.filament) and np.allclose(out.spots.s, net.spots.s)):
         raise RuntimeError("refinement changed the binding spots")  # bonds refer to spot ids
     return out, emap
+
+
+def refined_state(old, new, filaments):
+    """Write the current state of model ``old`` into ``new``, its refinement of ``filaments``
+    (``refined``), and return it (``BeamModel.state()``): copied on the other filaments, split as
+    in the module docstring on these."""
+    filaments = set(int(f) for f in filaments)
+    for f, (fo, fn) in enumerate(zip(old.filaments, new.filaments)):
+        (_split_state if f in filaments else _copy_state)(old, fo, new, fn)
+    return new.state()
 
 
 def map_point(emap, e, xi):
