@@ -49,8 +49,9 @@ The paper's protocol (:289-304), config section ``pull``::
 * **Adaptive refinement** (``refine_rounds``, ``refine_psi``).  A level that cannot be converged
   because a filament folds more tightly than its elements can represent (the triad interpolation
   of an element needs less than pi of rotation between its middle and end nodes) triggers a
-  restart on a network whose offending filaments (|Psi| > ``refine_psi`` rad at the last converged
-  level) have their elements halved; see ``run_adaptive``.
+  rerun on a network whose offending filaments (|Psi| > ``refine_psi`` rad at the last converged
+  level) have their elements halved; the levels already reached are re-solved from their coarse
+  solutions mapped onto the new elements (a few Newton iterations each); see ``run_adaptive``.
 
 Output ``pull_<direction>.h5``: layout in ``docs/hdf5.md``.
 """
