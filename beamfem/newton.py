@@ -67,7 +67,7 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
     updates the state; masks: Dirichlet masks of the fixed DOFs (``Assembler.dirichlet_masks``);
     length: a length scale of the problem (um) for the round-off test; limit(du) -> du may shorten
     an increment (a trust region on nearly free spin modes); counters: dict accumulating
-    ``iterations`` and ``tangents``; sweep(K, R, du, n, fresh) -> (R, du): at most n position/tangent
+    ``iterations`` and ``tangents``, of failed solves too; sweep(K, R, du, n, fresh) -> (R, du): at most n position/tangent
     sweeps after an update (see the module docstring), with a tangent re-evaluated at the updated
     state if ``fresh``, returning the new residual (fixed DOFs zeroed) and the iteration's total
     increment; used when ``settings.rt_sweeps`` > 0.
@@ -78,40 +78,43 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
     R, _ = evaluate(False)
     R[fixed] = 0.0
     tangents, inc, r0, refresh = 0, np.inf, None, True
-    for it in range(settings.max_iter + 1):
-        rn = float(np.linalg.norm(R))
-        if not np.isfinite(rn):
-            raise NewtonFailure(f"non-finite residual at iteration {it}")
-        if rn <= target and (it == 0 or inc <= settings.tol_inc):
-            break
-        if inc <= settings.tol_stall * length and rn <= settings.stall_factor * target:
-            break
-        r0 = rn if r0 is None else r0
-        if rn > settings.diverge_factor * max(r0, target):
-            raise NewtonFailure(f"residual diverged to {rn:.3g} at iteration {it}")
-        if it == settings.max_iter:
-            raise NewtonFailure(f"no convergence in {settings.max_iter} iterations (residual {rn:.3e}, "
-                                f"tolerance {target:.3e}, last increment {inc:.3e})")
-        if refresh:  # a tangent at the current iterate (its residual is the same R)
-            _, K = evaluate(True)
-            tangents += 1
-            apply_dirichlet(K, R.copy(), masks, scale=float(np.abs(K.diagonal()).max() or 1.0))
-            solver.factorize(K)
-        du = solver.solve(-R)
-        if not np.all(np.isfinite(du)):
-            raise NewtonFailure(f"linear solve gave non-finite increment at iteration {it}")
-        if limit is not None:
-            du = limit(du)
-        apply_increment(du)
-        R, _ = evaluate(False)
-        R[fixed] = 0.0
-        if sweep is not None and settings.rt_sweeps > 0:
-            R, du = sweep(K, R, du, settings.rt_sweeps, settings.rt_fresh_first and it == 0)
-        inc = float(np.abs(du).max())
-        refresh = not settings.reuse_tangent or np.linalg.norm(R) > settings.refresh_ratio * rn
-    if counters is not None:
-        counters["iterations"] = counters.get("iterations", 0) + it
-        counters["tangents"] = counters.get("tangents", 0) + tangents
+    it = 0
+    try:
+        for it in range(settings.max_iter + 1):
+            rn = float(np.linalg.norm(R))
+            if not np.isfinite(rn):
+                raise NewtonFailure(f"non-finite residual at iteration {it}")
+            if rn <= target and (it == 0 or inc <= settings.tol_inc):
+                break
+            if inc <= settings.tol_stall * length and rn <= settings.stall_factor * target:
+                break
+            r0 = rn if r0 is None else r0
+            if rn > settings.diverge_factor * max(r0, target):
+                raise NewtonFailure(f"residual diverged to {rn:.3g} at iteration {it}")
+            if it == settings.max_iter:
+                raise NewtonFailure(f"no convergence in {settings.max_iter} iterations (residual {rn:.3e}, "
+                                    f"tolerance {target:.3e}, last increment {inc:.3e})")
+            if refresh:  # a tangent at the current iterate (its residual is the same R)
+                _, K = evaluate(True)
+                tangents += 1
+                apply_dirichlet(K, R.copy(), masks, scale=float(np.abs(K.diagonal()).max() or 1.0))
+                solver.factorize(K)
+            du = solver.solve(-R)
+            if not np.all(np.isfinite(du)):
+                raise NewtonFailure(f"linear solve gave non-finite increment at iteration {it}")
+            if limit is not None:
+                du = limit(du)
+            apply_increment(du)
+            R, _ = evaluate(False)
+            R[fixed] = 0.0
+            if sweep is not None and settings.rt_sweeps > 0:
+                R, du = sweep(K, R, du, settings.rt_sweeps, settings.rt_fresh_first and it == 0)
+            inc = float(np.abs(du).max())
+            refresh = not settings.reuse_tangent or np.linalg.norm(R) > settings.refresh_ratio * rn
+    finally:  # failed attempts count too: they cost as much
+        if counters is not None:
+            counters["iterations"] = counters.get("iterations", 0) + it
+            counters["tangents"] = counters.get("tangents", 0) + tangents
     return it
 
 

@@ -17,7 +17,9 @@ assembled for ``--time`` seconds per variant; counts are scaled to the paper's 1
 comparison with 2998-3097 (the count is extensive).  Variants:
 
 * ``base``: the defaults (dt = 0.01 s);  ``dt005`` / ``dt0025``: dt = 0.005 / 0.0025 s;
-* ``sphere``: a free linker binds anywhere within (L + dL)/2 of a spot (not only in the 2 nm shell).
+* ``sphere``: a free linker binds anywhere within (L + dL)/2 of a spot (not only in the 2 nm shell);
+* ``sphere_dt02`` / ``sphere_dt005`` / ``sphere_dt0025`` / ``sphere_dt001``: that rule (the paper
+  scenes') at dt = 0.02 / 0.005 / 0.0025 / 0.001 s.
 """
 import argparse
 import json
@@ -38,6 +40,8 @@ VARIANTS = {
     "dt0025": {"assemble": {"dt": 0.0025}},
     "sphere": {"linkers": {"free_binding": "sphere"}},
 }
+for _dt in ("02", "005", "0025", "001"):  # the paper scenes' rule at other time steps
+    VARIANTS[f"sphere_dt{_dt}"] = {"linkers": {"free_binding": "sphere"}, "assemble": {"dt": float("0." + _dt)}}
 
 
 def scene(box, t_end, variant, seed):

@@ -28,6 +28,7 @@ def main(argv=None):
     ap.add_argument("--direction", default="+t")
     ap.add_argument("--mode", default="static")
     ap.add_argument("--out", type=Path, default=None, help="markdown report (default: stdout only)")
+    ap.add_argument("--keep", action="store_true", help="also store the pull file in RUN_DIR (if it has none)")
     args = ap.parse_args(argv)
 
     from pipelines import checkpoint
@@ -50,6 +51,9 @@ def main(argv=None):
         t_pull = time.perf_counter() - t1
         s = summarize(p)
         attrs, g = checkpoint.read(p, "pull")
+        if args.keep and not checkpoint.is_complete(run / p.name, "pull"):
+            shutil.copy(p, run / (p.name + ".tmp"))
+            (run / (p.name + ".tmp")).rename(run / p.name)  # atomic: never a partial pull file
     L = g["levels"]
     F = L["force_pN"]
     v = np.asarray(attrs["force_direction"])
@@ -77,7 +81,10 @@ def main(argv=None):
         f"({int(ea['iterations'])} Newton iterations, {int(ea['steps'])} pseudo-time steps){'' if fresh else ' (from the file)'} |",
         f"| equilibrated residual (2-norm) | {float(ea['residual_norm']):.3e} pN |",
         f"| pull {args.direction} ({args.mode}) wall time, 21 levels to 100 pN | {t_pull:.1f} s |",
-        f"| Newton iterations (total) | {int(L['iterations'].sum())} |",
+        f"| Newton iterations (total, final discretization) | {int(L['iterations'].sum())} |",
+        f"| refinement rounds / refined filaments | {int(attrs['refinement_rounds'])} / "
+        f"{list(np.asarray(attrs['refined_filaments']).tolist())} |",
+        f"| wall time of the final attempt | {float(attrs['wall_time_s']):.1f} s |",
         f"| solved cluster | {int(attrs['n_cluster_filaments'])} filaments, {int(attrs['n_pinned_nodes'])} pinned nodes |",
         f"| force balance max |sum R + F|/F | {s['force_balance']:.2e} |",
         f"| work (trapezoid, 21 levels) vs stored energy at 100 pN | {work:.5g} vs {float(L['elastic_energy'][-1]):.5g} aJ |",

@@ -57,6 +57,7 @@ class Mechanics:
         # iterate near pi means the elements cannot represent the fold; pipelines/pull.py)
         self.watch_rotations = False
         self.worst_rotation = np.zeros(0)
+        self.counters = {}  # Newton iterations and tangents of every solve, failed ones included
 
     def _elements(self, tangent):
         res, kt = self.model.evaluate(tangent)
@@ -109,7 +110,7 @@ class Mechanics:
         settings = NewtonSettings(tol_res=tol_res, tol_inc=1e-9, max_iter=max_iter)
         try:
             return newton(evaluate, self._apply, self.masks, self.solver, scale, settings,
-                          self.length, self._limit)
+                          self.length, self._limit, counters=self.counters)
         except np.linalg.LinAlgError as err:  # LinearSolverError: an ill-conditioned iteration matrix
             raise NewtonFailure(f"linear solve failed: {err}") from None
 

@@ -279,7 +279,8 @@ class Recorder:
         m = setup.model
         self.r0 = m.node_r.copy()
         self.E0 = mech.elastic_energy()
-        self.rows = {k: [] for k in ("force_pN", "load_point_displacement", "iterations", "reaction_sum",
+        self.rows = {k: [] for k in ("force_pN", "load_point_displacement", "iterations", "iterations_attempted",
+                                     "reaction_sum",
                                      "elastic_energy", "residual_norm", "node_displacement",
                                      "element_axial_force", "element_energy", "crosslink_force", "wall_time_s")}
         self.reference = {
@@ -293,6 +294,7 @@ class Recorder:
         }
         self.t0 = _time.perf_counter()
         self.states = []  # model state at every recorded level (warm starts after a refinement)
+        self.attempted = mech.counters.get("iterations", 0)
 
     def _link_forces(self):
         links = self.mech.links
@@ -307,6 +309,9 @@ class Recorder:
         row["force_pN"].append(F)
         row["load_point_displacement"].append(pos - s.load_point0)
         row["iterations"].append(iterations)
+        done = mech.counters.get("iterations", 0)
+        row["iterations_attempted"].append(done - self.attempted)
+        self.attempted = done
         row["reaction_sum"].append(R[s.pinned_r].reshape(-1, 3).sum(axis=0))
         row["elastic_energy"].append(mech.elastic_energy() - self.E0)
         row["residual_norm"].append(float(np.linalg.norm(R[mech.free])))
@@ -326,6 +331,8 @@ class Recorder:
             "force_pN": (r["force_pN"], "pN", "force magnitude at the recorded levels"),
             "load_point_displacement": (r["load_point_displacement"], "um", "from the equilibrated state"),
             "iterations": (r["iterations"], "1", "Newton iterations since the previous level"),
+            "iterations_attempted": (r["iterations_attempted"], "1",
+                                     "Newton iterations since the previous level, failed solves included"),
             "reaction_sum": (r["reaction_sum"], "pN", "sum of the reaction forces on the pinned shell"),
             "elastic_energy": (r["elastic_energy"], "aJ", "total elastic energy minus the equilibrated one"),
             "residual_norm": (r["residual_norm"], "pN", "2-norm of the static residual at the free DOFs"),

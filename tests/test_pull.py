@@ -230,7 +230,7 @@ def test_output_layout(pulls):
         nl, nn, ne = 3, f["filaments/node_position"].shape[0], f["filaments/element_nodes"].shape[0]
         ncl = f["crosslinks/reference_length"].shape[0]
         L = f["levels"]
-        shapes = {"force_pN": (nl,), "load_point_displacement": (nl, 3), "iterations": (nl,),
+        shapes = {"force_pN": (nl,), "load_point_displacement": (nl, 3), "iterations": (nl,), "iterations_attempted": (nl,),
                   "reaction_sum": (nl, 3), "elastic_energy": (nl,), "node_displacement": (nl, nn, 3),
                   "element_axial_force": (nl, ne), "element_energy": (nl, ne, 4), "crosslink_force": (nl, ncl, 3)}
         for k, s in shapes.items():
@@ -300,3 +300,13 @@ def test_vectorized_axial_force_matches_beamfem_post(pulls):
     ref = post.element_centre_axial_force(net.model)
     assert np.abs(ref).max() > 1.0
     np.testing.assert_allclose(element_axial_forces(net.model), ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+def test_failed_newton_solves_are_counted_as_attempted(run, tmp_path):
+    """A level reached only after step cuts records the iterations of the failed solves too."""
+    import shutil
+    shutil.copy(run / "equilibrated.h5", tmp_path / "equilibrated.h5")
+    (path,) = pull(tmp_path, ["-n1"], {"pull": {"levels": [0.5, 60.0], "max_iter": 5}}, progress=False)
+    _, L = levels(path)
+    assert np.all(L["iterations_attempted"] >= L["iterations"])
+    assert L["iterations_attempted"][1] > L["iterations"][1]  # 0.5 -> 60 pN in one step needs cuts
