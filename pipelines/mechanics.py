@@ -128,7 +128,7 @@ class Mechanics:
                             scale, tol_res, max_iter)
 
     def relax(self, scale, tol_res, dt0=0.01, growth=4.0, h_newton=1.0e4, max_steps=400, max_halvings=12,
-              max_iter=25, on_step=None):
+              max_iter=25, on_step=None, step_tol_res=None, step_max_iter=None):
         """Pseudo-time relaxation to static equilibrium (||R_static|| <= tol_res * scale).
 
         Implicit Euler steps starting at dt0, multiplied by ``growth`` after every converged step
@@ -136,7 +136,15 @@ class Mechanics:
         most; after a failure dt is kept for 3 converged steps before it grows again); once dt reaches ``h_newton`` a regularized
         Newton solve is tried after each step.  Returns a dict of statistics; raises
         ``NewtonFailure`` when ``max_steps`` or ``max_halvings`` are exhausted.
+
+        ``step_tol_res`` / ``step_max_iter`` (default ``tol_res`` / ``max_iter``): Newton tolerance
+        and iteration cap of the pseudo-time steps.  Only the end state must be an equilibrium: a
+        step is a path towards it, so it may be solved loosely, and a step that needs many
+        iterations is too long and better halved early; the final static residual is still
+        checked against ``tol_res``.
         """
+        step_tol = tol_res if step_tol_res is None else max(step_tol_res, tol_res)
+        step_iter = max_iter if step_max_iter is None else step_max_iter
         target = tol_res * scale
         stats = {"steps": 0, "iterations": 0, "halvings": 0, "pseudo_time": 0.0, "newton_finish": False}
         rn, _ = self.residual_norms()
@@ -146,7 +154,7 @@ class Mechanics:
         while stats["steps"] < max_steps:
             saved = self.model.state()
             try:
-                stats["iterations"] += self.step(dt, scale, tol_res, max_iter)
+                stats["iterations"] += self.step(dt, scale, step_tol, step_iter)
             except NewtonFailure:
                 self.model.set_state(saved)
                 fails += 1
