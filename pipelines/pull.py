@@ -360,9 +360,7 @@ def _static_levels(setup, mech, f_unit, rec, bar, label="", warm=()):
     F_prev = 0.0
     for k, F in enumerate(setup.p["levels"]):
         mech.worst_rotation = np.zeros(0)  # per level: the failing level's iterates decide
-        iters = _warm_level(setup, mech, f_unit, F, warm[k]) if k < len(warm) else None
-        if iters is None:
-            iters = _reach_level(setup, mech, f_unit, F_prev, F, label)
+        iters = _reach_level(setup, mech, f_unit, F_prev, F, label, warm[k] if k < len(warm) else None)
         F_prev = F
         rec.record(F, iters)
         bar.update(k + 1, 0, F=f"{F:g}pN", newton=iters)
@@ -370,18 +368,24 @@ def _static_levels(setup, mech, f_unit, rec, bar, label="", warm=()):
 
 def _warm_level(setup, mech, f_unit, F, guess):
     """Newton iterations of a solve at force F started from ``guess``, or None if it fails."""
-    p, saved = setup.p, setup.model.state()
+    p, saved, worst = setup.p, setup.model.state(), mech.worst_rotation
     setup.model.set_state(setup.constrained(guess))
     mech.external = F * f_unit
     try:
         return mech.newton_static(p["regularization_time"], F, p["tol_res"], p["max_iter"])
-    except NewtonFailure:
+    except NewtonFailure:  # the guess was on another branch: as if it had not been tried
         setup.model.set_state(saved)
+        mech.worst_rotation = worst
         return None
 
 
-def _reach_level(setup, mech, f_unit, F_prev, F, label):
-    """Continue from the equilibrium at F_prev to F (pN); Newton iterations used."""
+def _reach_level(setup, mech, f_unit, F_prev, F, label, guess=None):
+    """Continue from the equilibrium at F_prev to F (pN); Newton iterations used.
+
+    ``guess``: a state near an equilibrium at F (a coarser discretization's), tried once when the
+    first continuation step fails: continuation comes first because it follows the path (the
+    guess may lie on another branch), the guess then saves the cuts and the relaxation of a limit
+    point that the coarse pull has already passed."""
     p = setup.p
     tol, h = p["tol_res"], p["regularization_time"]
     cur, sub, iters, cuts = F_prev, F - F_prev, 0, 0
@@ -396,6 +400,12 @@ def _reach_level(setup, mech, f_unit, F_prev, F, label):
             iters += mech.newton_static(h, trial, tol, p["max_iter"])
         except NewtonFailure as err:
             setup.model.set_state(saved)
+            if guess is not None:
+                got = _warm_level(setup, mech, f_unit, F, guess)
+                guess = None
+                if got is not None:
+                    return iters + got
+                mech.external = trial * f_unit
             cuts += 1
             folded = mech.worst_rotation.max(initial=0.0) > FOLD_LIMIT
             if sub > min_sub and not (folded and cuts >= FOLD_CUTS):
@@ -596,14 +606,24 @@ def _quat_mul(p, q):
 
 
 def refined_setup(setup, filaments):
-    """A ``PullSetup`` on the network with ``filaments`` refined, re-equilibrated at zero force."""
+    """A ``PullSetup`` on the network with ``filaments`` refined, re-equilibrated at zero force.
+
+    The refined state (the old equilibrium up to the triad interpolation error) is corrected by a
+    regularized Newton solve first: it finds the equilibrium nearest to the old one, so that the
+    old pull's displacements stay valid guesses (``mapped_states``); damped relaxation, which can
+    drift along the soft modes of a floppy network, only if Newton fails."""
     setup.model.set_state(setup.reference_state)
     net, _ = refined(setup.net, filaments)
     e = net.scene.equilibrate
     mech = Mechanics(net, solver=setup.solver)
+    saved = net.model.state()
     try:
-        mech.relax(1.0, e["tol"], dt0=e["dt"], growth=e["growth"], h_newton=e["regularization_time"],
-                   max_steps=e["max_steps"], max_halvings=e["max_halvings"], max_iter=e["max_iter"])
-    except NewtonFailure as err:
-        raise PullError(f"the refined network could not be re-equilibrated: {err}") from None
+        mech.newton_static(e["regularization_time"], 1.0, e["tol"], e["max_iter"])
+    except NewtonFailure:
+        net.model.set_state(saved)
+        try:
+            mech.relax(1.0, e["tol"], dt0=e["dt"], growth=e["growth"], h_newton=e["regularization_time"],
+                       max_steps=e["max_steps"], max_halvings=e["max_halvings"], max_iter=e["max_iter"])
+        except NewtonFailure as err:
+            raise PullError(f"the refined network could not be re-equilibrated: {err}") from None
     return PullSetup(net, setup.solver)

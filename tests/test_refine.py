@@ -99,11 +99,11 @@ def test_adaptive_pull_gives_up_after_the_last_round(run, monkeypatch, tmp_path)
         P.pull(tmp_path, ["+t"], {"pull": {"levels": [0.5], "refine_rounds": 0}}, progress=False)
 
 
-def test_refinement_restart_starts_from_the_levels_reached(run, monkeypatch, tmp_path):
-    """After a refinement the levels already reached are re-solved from their mapped solutions:
-    the same equilibria as a pull on the refined network from zero force (both converged to
-    tol_res = 1e-10 of the force: agreement to 1e-7 um allows for the conditioning of the
-    displacement), in fewer Newton iterations (the guess is a converged coarse solution)."""
+def test_refinement_rerun_gives_the_refined_networks_equilibria(run, monkeypatch, tmp_path):
+    """A pull that fails at its third level and reruns on the refined network (the levels reached
+    offered as guesses) records the same equilibria as a pull on that refined network from zero
+    force (both converged to tol_res = 1e-10 of the force: agreement to 1e-7 um allows for the
+    conditioning of the displacement), with the force balance at every level."""
     import shutil
     shutil.copy(run / "equilibrated.h5", tmp_path / "equilibrated.h5")
     levels = [0.5, 2.0, 5.0, 10.0]
@@ -122,8 +122,9 @@ def test_refinement_restart_starts_from_the_levels_reached(run, monkeypatch, tmp
     warm_path = P.run_adaptive(setup, "+n1", tmp_path / "warm.h5", progress=False)
     monkeypatch.setattr(P.Recorder, "record", real_record)
     attrs, g = checkpoint.read(warm_path, "pull")
-    assert attrs["refinement_rounds"] == 1 and len(g["filaments"]["element_nodes"]) == 51
-    cold_setup = P.refined_setup(P.PullSetup(net), [1])
+    refined_filaments = list(attrs["refined_filaments"])
+    assert attrs["refinement_rounds"] == 1 and 1 in refined_filaments
+    cold_setup = P.refined_setup(P.PullSetup(net), refined_filaments)
     cold_path = P.run_pull(cold_setup, "+n1", tmp_path / "cold.h5", progress=False)
     _, gc = checkpoint.read(cold_path, "pull")
     W, C = g["levels"], gc["levels"]
@@ -131,5 +132,39 @@ def test_refinement_restart_starts_from_the_levels_reached(run, monkeypatch, tmp
     np.testing.assert_allclose(W["load_point_displacement"], C["load_point_displacement"], atol=1e-7)
     np.testing.assert_allclose(W["node_displacement"], C["node_displacement"], atol=1e-7)
     F = np.asarray(attrs["force_direction"])[None] * W["force_pN"][:, None]
-    np.testing.assert_allclose(W["reaction_sum"], -F, rtol=1e-8, atol=1e-10)
-    assert W["iterations"][:2].sum() < C["iterations"][:2].sum(), (W["iterations"], C["iterations"])
+    assert np.all(np.linalg.norm(W["reaction_sum"] + F, axis=1) <= 1e-8 * W["force_pN"])
+
+
+def test_mapped_coarse_solution_is_tried_when_the_direct_step_fails(run, monkeypatch):
+    """``_reach_level`` with a guess: the direct continuation step comes first; when it fails, the
+    coarse equilibrium mapped onto the refined elements (``mapped_states``) is solved from, without
+    step cuts, and converges to the refined network's equilibrium.  (Not in fewer iterations in
+    general: here the refined filaments' solution is 0.03 um and 0.28 rad away from the coarse
+    one, the discretization error that refinement removes; the guess pays where it carries the
+    pull past a limit point the coarse pull had to relax through.)"""
+    net, _, _ = load_network(run / "equilibrated.h5", "equilibrate")
+    coarse = P.PullSetup(net)
+    mech = coarse.mechanics()
+    _, f = coarse.unit_force_vector("+n1")
+    P._reach_level(coarse, mech, f, 0.0, 5.0, "")
+    states = [coarse.model.state()]
+    fine = P.refined_setup(coarse, [1, 2])
+    (guess,) = P.mapped_states(coarse, fine, [1, 2], states)
+    mf = fine.mechanics()
+    _, ff = fine.unit_force_vector("+n1")
+    its_cold = P._reach_level(fine, mf, ff, 0.0, 5.0, "")
+    r_cold = fine.model.node_r.copy()
+    fine.model.set_state(fine.reference_state)
+    real, calls = mf.newton_static, []
+
+    def direct_step_fails(*a, **k):
+        calls.append(1)
+        if len(calls) == 1:
+            raise P.NewtonFailure("synthetic failure of the direct step")
+        return real(*a, **k)
+
+    monkeypatch.setattr(mf, "newton_static", direct_step_fails)
+    its_warm = P._reach_level(fine, mf, ff, 0.0, 5.0, "", guess)
+    assert len(calls) == 2  # the failed direct step, then the guess (no cuts)
+    assert 0 < its_warm <= fine.p["max_iter"] and its_cold > 0
+    np.testing.assert_allclose(fine.model.node_r, r_cold, atol=1e-7)
