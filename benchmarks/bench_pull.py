@@ -29,6 +29,7 @@ def main(argv=None):
     ap.add_argument("--mode", default="static")
     ap.add_argument("--out", type=Path, default=None, help="markdown report (default: stdout only)")
     ap.add_argument("--keep", action="store_true", help="also store the pull file in RUN_DIR (if it has none)")
+    ap.add_argument("--prerefine", type=int, default=0, help="pull.prerefine: halve every element N times first")
     args = ap.parse_args(argv)
 
     from pipelines import checkpoint
@@ -47,7 +48,7 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         shutil.copy(eq, Path(tmp) / "equilibrated.h5")
         t1 = time.perf_counter()
-        (p,) = pull(tmp, [args.direction], {"pull": {"mode": args.mode}}, progress=True, force=True)
+        (p,) = pull(tmp, [args.direction], {"pull": {"mode": args.mode, "prerefine": args.prerefine}}, progress=True, force=True)
         t_pull = time.perf_counter() - t1
         s = summarize(p)
         attrs, g = checkpoint.read(p, "pull")
@@ -82,6 +83,8 @@ def main(argv=None):
         f"| equilibrated residual (2-norm) | {float(ea['residual_norm']):.3e} pN |",
         f"| pull {args.direction} ({args.mode}) wall time, 21 levels to 100 pN | {t_pull:.1f} s |",
         f"| Newton iterations (total, final discretization) | {int(L['iterations'].sum())} |",
+        f"| elements halved before the pull (prerefine) | {int(attrs['prerefine'])} time(s): "
+        f"{len(g['filaments']['element_nodes'])} elements |",
         f"| refinement rounds / refined filaments | {int(attrs['refinement_rounds'])} / "
         f"{list(np.asarray(attrs['refined_filaments']).tolist())} |",
         f"| wall time of the final attempt | {float(attrs['wall_time_s']):.1f} s |",

@@ -6,7 +6,7 @@ The paper's protocol (:289-304), config section ``pull``::
            shell: 0.5, shell_frame: wrapped, pin: positions, mode: static, ramp_time: 1.0, dt: 0.01,
            tol_res: 1.0e-10, max_iter: 25, max_cuts: 12, relax_steps: 2000,
            regularization_time: 1.0e4, prune: true, refine_rounds: 3, refine_psi: 1.0,
-           relax_after_cuts: 4}
+           relax_after_cuts: 4, prerefine: 0}
 
 * **Periodicity removed.**  Positions are stored unwrapped, so every filament is a continuous curve;
   during the pull nothing is wrapped or re-imaged any more and the box does not deform.  The
@@ -46,6 +46,9 @@ The paper's protocol (:289-304), config section ``pull``::
   every recorded level (exact for a static equilibrium; ``pipelines/load_path.py``).  The viscous
   ramp keeps them: their drag loads the network.
 
+* **Uniform refinement** (``prerefine``: n).  Every element of every filament is halved n times
+  (``pipelines/network/refine.py``) and the network re-equilibrated at zero force before the
+  pulls: the assembled network is the same, its filaments are discretized finer for the pull.
 * **Adaptive refinement** (``refine_rounds``, ``refine_psi``).  A level that cannot be converged
   because a filament folds more tightly than its elements can represent (the triad interpolation
   of an element needs less than pi of rotation between its middle and end nodes) triggers a
@@ -494,7 +497,7 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
              "n_cluster_filaments": int(setup.in_cluster.sum()), "tol_res": p["tol_res"],
              "wall_time_s": _time.perf_counter() - t0,
              "wall_time_total_s": _time.perf_counter() - (refinement or {}).get("t0", t0),
-             "refinement_rounds": (refinement or {}).get("rounds", 0),
+             "refinement_rounds": (refinement or {}).get("rounds", 0), "prerefine": p["prerefine"],
              "refined_filaments": np.array((refinement or {}).get("filaments", []), np.int64),
              "attribute_units": "load_s: um; force_direction, tangent, normal1, normal2: 1; shell_um: um; "
                                 "wall_time_s, wall_time_total_s: s; tol_res: relative to the force"}
@@ -528,6 +531,8 @@ def pull(run_dir, directions="all", config=None, progress=True, solver=None, for
     if not todo:
         return out
     setup = PullSetup(net, solver)
+    for _ in range(setup.p["prerefine"]):  # every element halved, re-equilibrated (refined_setup)
+        setup = refined_setup(setup, range(len(net.model.filaments)))
     for d in todo:
         run_adaptive(setup, d, run_dir / output_name(d), r, progress)
     return out

@@ -57,7 +57,7 @@ DEFAULTS = {
              "shell": 0.5, "shell_frame": "wrapped", "pin": "positions", "mode": "static", "ramp_time": 1.0,
              "dt": 0.01, "tol_res": 1.0e-10, "max_iter": 25, "max_cuts": 12, "relax_steps": 2000,
              "regularization_time": 1.0e4, "prune": True,
-             "refine_rounds": 3, "refine_psi": 1.0, "relax_after_cuts": 4},
+             "refine_rounds": 3, "refine_psi": 1.0, "relax_after_cuts": 4, "prerefine": 0},
     "campaign": {"realizations": 2, "jobs": None},
 }
 SECTIONS = set(DEFAULTS) | {"central_filament", "name"}
@@ -238,7 +238,8 @@ def parse_pull(p):
             "prune": _flag(p["prune"], "pull.prune"),
             "refine_rounds": integer(p["refine_rounds"], "pull.refine_rounds", 0),
             "refine_psi": get(p, "refine_psi", "pull", kind=positive),
-            "relax_after_cuts": integer(p["relax_after_cuts"], "pull.relax_after_cuts", 0)}
+            "relax_after_cuts": integer(p["relax_after_cuts"], "pull.relax_after_cuts", 0),
+            "prerefine": integer(p["prerefine"], "pull.prerefine", 0)}
 
 
 def parse_campaign(c):

@@ -168,3 +168,15 @@ def test_mapped_coarse_solution_is_tried_when_the_direct_step_fails(run, monkeyp
     assert len(calls) == 2  # the failed direct step, then the guess (no cuts)
     assert 0 < its_warm <= fine.p["max_iter"] and its_cold > 0
     np.testing.assert_allclose(fine.model.node_r, r_cold, atol=1e-7)
+
+
+def test_prerefine_halves_every_element_before_the_pull(run, tmp_path):
+    import shutil
+    shutil.copy(run / "equilibrated.h5", tmp_path / "equilibrated.h5")
+    (path,) = P.pull(tmp_path, ["+t"], {"pull": {"levels": [0.5, 2.0], "prerefine": 1}}, progress=False)
+    attrs, g = checkpoint.read(path, "pull")
+    assert attrs["prerefine"] == 1 and attrs["refinement_rounds"] == 0
+    assert len(g["filaments"]["element_nodes"]) == 2 * 48
+    L = g["levels"]
+    F = np.asarray(attrs["force_direction"])[None] * L["force_pN"][:, None]
+    assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= 1e-8 * L["force_pN"])
