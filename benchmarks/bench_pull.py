@@ -30,7 +30,11 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=None, help="markdown report (default: stdout only)")
     ap.add_argument("--keep", action="store_true", help="also store the pull file in RUN_DIR (if it has none)")
     ap.add_argument("--prerefine", type=int, default=0, help="pull.prerefine: halve every element N times first")
+    ap.add_argument("--table", action="store_true",
+                    help="only tabulate the finished pull files of RUN_DIR (wall times, refinement, answers)")
     args = ap.parse_args(argv)
+    if args.table:
+        return table(args.run_dir)
 
     from pipelines import checkpoint
     from pipelines.equilibrate import equilibrate
@@ -102,6 +106,29 @@ def main(argv=None):
         args.out.write_text(report)
     print(json.dumps({"pull_wall_s": t_pull, "equilibrate_wall_s": float(ea["wall_time_s"]),
                       "this_call_s": t_eq_here}), file=sys.stderr)
+
+
+def table(run):
+    """Markdown table of every complete ``pull_*.h5`` in ``run``."""
+    import h5py
+    from pipelines import checkpoint
+    print("| direction | elements | prerefine / refinement rounds (filaments) | wall s, total (final attempt) | "
+          "Newton its (attempted) | u.f at 0.5 pN, um | u.f at 100 pN, um | max \\|sum R + F\\| / F |")
+    print("|---|---|---|---|---|---|---|---|")
+    for path in sorted(run.glob("pull_*.h5")):
+        if not checkpoint.is_complete(path, "pull"):
+            continue
+        with h5py.File(path, "r") as f:
+            a, L = f.attrs, f["levels"]
+            F, v = L["force_pN"][()], np.asarray(a["force_direction"])
+            u = L["load_point_displacement"][()] @ v
+            bal = np.linalg.norm(L["reaction_sum"][()] + F[:, None] * v[None], axis=1) / F
+            att = int(L["iterations_attempted"][()].sum()) if "iterations_attempted" in L else None
+            print(f"| {a['direction']} | {f['filaments/element_nodes'].shape[0]} | {int(a.get('prerefine', 0))} / "
+                  f"{int(a['refinement_rounds'])} ({len(a['refined_filaments'])}) | "
+                  f"{float(a['wall_time_total_s']):.0f} ({float(a['wall_time_s']):.0f}) | "
+                  f"{int(L['iterations'][()].sum())} ({att if att is not None else '-'}) | {u[0]:.4f} | "
+                  f"{u[-1]:.4f} | {bal.max():.1e} |")
 
 
 if __name__ == "__main__":
