@@ -8,6 +8,12 @@ filaments: {count: 745, length: 4.0, elements: 4}
 central_filament: {length: 20.0, elements: 100, axis: [1, 0, 0]}
 linkers: {count: 9000, free_binding: sphere}  # as configs/paper.yaml (issue 3: the shell rule gives 57 % fewer crosslinks)
 assemble: {time: 1.5, dt: 0.01, checkpoint_every: 10}
+# the network is equilibrated (and pulled) with every element halved (0.5 um for the 4 um
+# filaments, shorter than the 0.55 um mean segment between crosslinks): the assembly's 1 um
+# elements fold under load and give spurious limit points; at paper scale this made the +t pull
+# 5.8x faster (437 s vs 2519 s) and moved u.f by 10 % at 0.5 pN, 0.9 % at 100 pN
+# (docs/benchmarks_pull.md)
+equilibrate: {refine: 1}
 campaign: {realizations: 10}
 # tension decay: a tensile tangential force at the end (s = 20 um) of the central filament (filament 0)
 pull: {filament: 0, s: end, directions: ["+t"]}

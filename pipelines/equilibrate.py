@@ -4,7 +4,7 @@ Temperature and the binding/unbinding rates are off (paper :286-288): no noise, 
 the crosslink set is frozen.  Two methods (config section ``equilibrate``)::
 
     equilibrate: {method: static, time: 1.0, dt: 0.01, tol: 1.0e-8, growth: 4.0, max_steps: 400,
-                  max_halvings: 12, max_iter: 25, regularization_time: 1.0e4}
+                  max_halvings: 12, max_iter: 25, regularization_time: 1.0e4, refine: 0}
 
 * ``damped`` -- the paper's protocol: ``time`` (1 s) of implicit Euler dynamics with the filament
   drag at step ``dt`` (halved on Newton failure).  The static residual reached is stored; it is
@@ -15,6 +15,13 @@ the crosslink set is frozen.  Two methods (config section ``equilibrate``)::
   residual; ``pipelines/mechanics.py``), until the static residual is below ``tol``.  This is the
   default because it is the one that reaches a true equilibrium, and fastest (measured in
   ``docs/benchmarks_pull.md``).
+
+``refine`` (n): every element of every filament is halved n times before the relaxation
+(``pipelines/network/refine.py``: centreline exact, triads interpolated, crosslinks and spots
+kept), so the equilibrated network, and every pull from it, has 2^n times the assembly's
+elements.  The assembly's 1 um elements are longer than the mean segment between crosslinks
+(0.55 um): under load they fold and produce spurious limit points; one halving made the
+paper-scale pull 5.8x faster and moved its answers by up to 10 % (docs/benchmarks_pull.md).
 
 ``tol`` is absolute: the 2-norm of the static residual over all DOFs, pN (forces) and pN um
 (moments and tangent-work conjugates).  Output ``equilibrated.h5`` (layout in ``docs/hdf5.md``):
@@ -33,6 +40,7 @@ from pipelines import checkpoint
 from pipelines.assemble import OUTPUT as ASSEMBLED, Progress
 from pipelines.config import ConfigError, loads_yaml
 from pipelines.mechanics import Mechanics
+from pipelines.network.refine import refined
 from pipelines.network.state import Network
 from pipelines.scene import parse_scene
 
@@ -73,6 +81,8 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
         override["equilibrate"] = {**(override.get("equilibrate") or {}), "method": method}
     net, attrs, _ = load_network(src, "assemble", override)
     e = net.scene.equilibrate
+    for _ in range(e["refine"]):
+        net, _ = refined(net, range(len(net.model.filaments)))
     mech = Mechanics(net, solver=solver)
     e0 = mech.elastic_energy()
     t0 = _time.perf_counter()
@@ -87,7 +97,8 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
                  "residual_norm": rn, "max_residual": rmax, "tolerance": e["tol"], "converged": bool(rn <= e["tol"]),
                  "iterations": stats["iterations"], "steps": stats["steps"], "halvings": stats["halvings"],
                  "relaxation_time_s": stats["pseudo_time"], "wall_time_s": _time.perf_counter() - t0,
-                 "elastic_energy_aJ": mech.elastic_energy(), "assembled_elastic_energy_aJ": e0}
+                 "elastic_energy_aJ": mech.elastic_energy(), "assembled_elastic_energy_aJ": e0,
+                 "refine": e["refine"]}
     net.save(out, "equilibrate", out_attrs)
     return out
 

@@ -180,3 +180,22 @@ def test_prerefine_halves_every_element_before_the_pull(run, tmp_path):
     L = g["levels"]
     F = np.asarray(attrs["force_direction"])[None] * L["force_pN"][:, None]
     assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= 1e-8 * L["force_pN"])
+
+
+def test_equilibrate_refine_gives_a_refined_equilibrium_that_pulls(run, tmp_path):
+    """``equilibrate.refine: 1``: twice the elements, spots and crosslinks kept, a static residual
+    below the tolerance, and a pull from it with force balance."""
+    import shutil
+    shutil.copy(run / "assembled.h5", tmp_path / "assembled.h5")
+    out = equilibrate(tmp_path, {"equilibrate": {"refine": 1}}, progress=False)
+    attrs, g = checkpoint.read(out, "equilibrate")
+    _, g0 = checkpoint.read(run / "equilibrated.h5", "equilibrate")
+    assert attrs["refine"] == 1 and attrs["converged"] and attrs["residual_norm"] <= attrs["tolerance"]
+    assert len(g["filaments"]["element_nodes"]) == 2 * len(g0["filaments"]["element_nodes"])
+    assert g["crosslinks"]["reference_length"].shape == g0["crosslinks"]["reference_length"].shape
+    (path,) = P.pull(tmp_path, ["-n2"], {"pull": {"levels": [0.5, 5.0]}}, progress=False)
+    pa, pg = checkpoint.read(path, "pull")
+    L = pg["levels"]
+    F = np.asarray(pa["force_direction"])[None] * L["force_pN"][:, None]
+    assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= 1e-8 * L["force_pN"])
+    assert len(pg["filaments"]["element_nodes"]) == len(g["filaments"]["element_nodes"])
