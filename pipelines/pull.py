@@ -355,6 +355,7 @@ class Recorder:
 
 FOLD_LIMIT = 2.8  # rad: an iterate this close to the pi limit of the triad interpolation
 FOLD_CUTS = 3  # step cuts at a level before folded iterates send the pull to refinement
+NEAREST_ITER = 8  # Newton iterations allowed for the nearest equilibrium of a refined network
 
 
 def _static_levels(setup, mech, f_unit, rec, bar, label="", warm=()):
@@ -622,8 +623,8 @@ def refined_setup(setup, filaments):
     e = net.scene.equilibrate
     mech = Mechanics(net, solver=setup.solver)
     saved = net.model.state()
-    try:
-        mech.newton_static(e["regularization_time"], 1.0, e["tol"], e["max_iter"])
+    try:  # a few iterations: from a good guess Newton converges fast, or it is not worth it
+        mech.newton_static(e["regularization_time"], 1.0, e["tol"], min(e["max_iter"], NEAREST_ITER))
     except NewtonFailure:
         net.model.set_state(saved)
         try:
