@@ -204,9 +204,14 @@ class PullSetup:
             for fld in fields:
                 fixed[m.node_field_dofs(n, fld)] = True
         load_nodes = m.elements.nodes[self.element, :2]
-        if all(n in set(self.pinned.tolist()) for n in load_nodes):
+        pinned = set(self.pinned.tolist())
+        if all(n in pinned for n in load_nodes):
             raise ConfigError(f"the load point (filament {self.filament}, s = {self.s:g} um) lies on an element "
                               f"whose nodes are all pinned (pull.shell = {p['shell']} um)")
+        on_node = {-1.0: load_nodes[0], 1.0: load_nodes[1]}.get(float(np.round(self.xi, 12)))
+        if on_node is not None and on_node in pinned:
+            raise ConfigError(f"the load point (filament {self.filament}, s = {self.s:g} um) is node {on_node}, "
+                              f"which is pinned (pull.shell = {p['shell']} um): it could not move")
         self.path = None
         self.last_worst_rotation = np.zeros(0)  # of the last run_pull's Newton iterates (ne,), rad
         if p["mode"] == "static" and p["prune"]:

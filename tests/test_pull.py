@@ -310,3 +310,20 @@ def test_failed_newton_solves_are_counted_as_attempted(run, tmp_path):
     _, L = levels(path)
     assert np.all(L["iterations_attempted"] >= L["iterations"])
     assert L["iterations_attempted"][1] > L["iterations"][1]  # 0.5 -> 60 pN in one step needs cuts
+
+
+def test_a_load_point_on_a_pinned_node_is_refused(run):
+    """A load point on a pinned node cannot move: refused, even if the element's other node is free."""
+    from pipelines.config import ConfigError
+    from pipelines.pull import shell_nodes
+    net, _, _ = load_network(run / "equilibrated.h5", "equilibrate")
+    shell = set(shell_nodes(net, net.scene.pull).tolist())
+    m = net.model
+    found = [(f, k) for f, fil in enumerate(m.filaments) for k, e in enumerate(fil.elements)
+             if int(m.elements.nodes[e, 1]) in shell and int(m.elements.nodes[e, 0]) not in shell]
+    assert found, "the test network has no element ending in the shell"
+    f, k = found[0]
+    fil = m.filaments[f]
+    s_node = fil.length * (k + 1) / len(fil.elements)  # a point on a node belongs to the left element
+    with pytest.raises(ConfigError, match="is node .* which is pinned"):
+        setup_for(run, filament=f, s=s_node)
