@@ -471,9 +471,9 @@ def _dynamic_levels(setup, mech, f_unit, rec, bar, label=""):
 def run_pull(setup, direction, out_path, realization=0, progress=True, refinement=None, warm=()):
     """One pull experiment from the equilibrated state held by ``setup``; writes ``out_path``.
 
-    ``warm``: states (``BeamModel.state()``) to start the static solves of the first levels from
-    (a refinement restart's mapped solutions).  A ``PullError`` carries the states of the levels
-    that were reached (``err.states``).
+    ``warm``: states (``BeamModel.state()``) near the equilibria of the first levels (a refinement
+    rerun's mapped solutions), tried where direct continuation fails.  A ``PullError`` carries the
+    states of the levels that were reached (``err.states``).
     """
     if direction not in DIRECTIONS:
         raise ConfigError(f"direction {direction!r} unknown: choose from {list(DIRECTIONS)} or 'all'")
@@ -551,11 +551,12 @@ def run_adaptive(setup, direction, out_path, realization=0, progress=True):
     ``pull.refine_psi`` at the last converged level (or in the failed iterates) get their elements
     halved (``pipelines/network/refine.py``), the refined network is re-equilibrated at zero force
     from the equilibrated state, and the pull runs again on it; at most ``pull.refine_rounds``
-    times.  It does not start from scratch: the solutions reached so far, mapped onto the refined
-    elements (exact centreline), are the Newton guesses of their levels, so the levels already
-    passed (snap-throughs included) cost a few iterations each; a level whose warm start fails is
-    reached by continuation as usual.  Every recorded level is solved on the final discretization,
-    which the output records.
+    times.  The rerun keeps what the failed attempt learned: the solutions it reached, mapped onto
+    the refined elements (exact centreline, ``mapped_states``), are offered as guesses; a level
+    whose direct continuation step fails is solved from its guess before any step cut or
+    relaxation (``_reach_level``).  (Tried first as the start of every level, the guesses were on
+    another branch at paper scale and cost 25 failed iterations a level.)  Every recorded level is
+    solved on the final discretization, which the output records.
     """
     p = setup.p
     refined_filaments, warm = [], ()
@@ -575,7 +576,7 @@ def run_adaptive(setup, direction, out_path, realization=0, progress=True):
                                 f"|Psi| = {angles.max():.3f} rad]") from None
             if progress:
                 print(f"\n{direction}: {err}\n  refining filaments {bad} (|Psi| up to {angles.max():.2f} rad); "
-                      f"{len(err.states)} level(s) reached are the warm starts", file=sys.stderr)
+                      f"the {len(getattr(err, 'states', []))} level(s) reached are offered as guesses", file=sys.stderr)
             refined_filaments += bad
             new = refined_setup(setup, bad)
             warm = mapped_states(setup, new, bad, getattr(err, "states", []))
