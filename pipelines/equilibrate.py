@@ -21,7 +21,8 @@ the crosslink set is frozen.  Two methods (config section ``equilibrate``)::
 kept), so the equilibrated network, and every pull from it, has 2^n times the assembly's
 elements.  The assembly's 1 um elements are longer than the mean segment between crosslinks
 (0.55 um): under load they fold and produce spurious limit points; one halving made the
-paper-scale pull 5.8x faster and moved its answers by up to 10 % (docs/benchmarks_pull.md).
+paper-scale pull 5.8x faster and moved its answers by up to 10 %; the low-force compliance is
+within 3.6 % of its extrapolated limit at ``refine: 2`` (docs/benchmarks_pull.md).
 
 ``tol`` is absolute: the 2-norm of the static residual over all DOFs, pN (forces) and pN um
 (moments and tangent-work conjugates).  Output ``equilibrated.h5`` (layout in ``docs/hdf5.md``):
