@@ -4,7 +4,8 @@ Temperature and the binding/unbinding rates are off (paper :286-288): no noise, 
 the crosslink set is frozen.  Two methods (config section ``equilibrate``)::
 
     equilibrate: {method: static, time: 1.0, dt: 0.01, tol: 1.0e-8, growth: 4.0, max_steps: 400,
-                  max_halvings: 12, max_iter: 25, regularization_time: 1.0e4, refine: 0}
+                  max_halvings: 12, max_iter: 25, regularization_time: 1.0e4, refine: 0,
+                  refine_at: start}
 
 * ``damped`` -- the paper's protocol: ``time`` (1 s) of implicit Euler dynamics with the filament
   drag at step ``dt`` (halved on Newton failure).  The static residual reached is stored; it is
@@ -23,6 +24,14 @@ elements.  The assembly's 1 um elements are longer than the mean segment between
 (0.55 um): under load they fold and produce spurious limit points; one halving made the
 paper-scale pull 5.8x faster and moved its answers by up to 10 %; the low-force compliance is
 within 3.6 % of its extrapolated limit at ``refine: 2`` (docs/benchmarks_pull.md).
+
+``refine_at``: ``start`` (default) refines the assembled (thermal) state and relaxes the refined
+network; ``end`` relaxes at the assembly's discretization first and then, once per halving,
+refines and finds the nearest equilibrium (``refined_equilibrium``: a few regularized Newton
+iterations from the refined equilibrium, relaxation only if they fail; static method only).  The
+two end in different (equally valid) equilibria of the refined network; ``end`` is cheaper because
+the costly relaxation of the assembly's prestress runs on the coarse elements (measured in
+``docs/benchmarks_pull.md``).
 
 ``tol`` is absolute: the 2-norm of the static residual over all DOFs, pN (forces) and pN um
 (moments and tangent-work conjugates).  Output ``equilibrated.h5`` (layout in ``docs/hdf5.md``):
@@ -82,13 +91,20 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
         override["equilibrate"] = {**(override.get("equilibrate") or {}), "method": method}
     net, attrs, _ = load_network(src, "assemble", override)
     e = net.scene.equilibrate
-    for _ in range(e["refine"]):
+    if e["refine_at"] == "end" and e["method"] != "static" and e["refine"]:
+        raise ConfigError(f"equilibrate.refine_at = 'end' needs equilibrate.method = 'static', not {e['method']!r}")
+    at_start = e["refine"] if e["refine_at"] == "start" else 0
+    for _ in range(at_start):
         net, _ = refined(net, range(len(net.model.filaments)))
     mech = Mechanics(net, solver=solver)
     e0 = mech.elastic_energy()
     t0 = _time.perf_counter()
     try:
         stats = _damped(mech, e, progress) if e["method"] == "damped" else _static(mech, e, progress)
+        for _ in range(e["refine"] - at_start):
+            net, mech, more = refined_equilibrium(net, range(len(net.model.filaments)), solver)
+            for k in ("steps", "iterations", "halvings"):
+                stats[k] += more[k]
     except NewtonFailure as err:
         raise EquilibrationError(f"equilibration ({e['method']}) failed: {err}") from None
     rn, rmax = mech.residual_norms()
@@ -99,9 +115,39 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
                  "iterations": stats["iterations"], "steps": stats["steps"], "halvings": stats["halvings"],
                  "relaxation_time_s": stats["pseudo_time"], "wall_time_s": _time.perf_counter() - t0,
                  "elastic_energy_aJ": mech.elastic_energy(), "assembled_elastic_energy_aJ": e0,
-                 "refine": e["refine"]}
+                 "refine": e["refine"], "refine_at": e["refine_at"]}
     net.save(out, "equilibrate", out_attrs)
     return out
+
+
+NEAREST_ITER = 8  # Newton iterations allowed for the nearest equilibrium of a refined network
+
+
+def refined_equilibrium(net, filaments, solver=None):
+    """``net`` with ``filaments`` refined (``refined``), brought back to static equilibrium.
+
+    The refined state (the old equilibrium up to the triad interpolation error) is corrected by a
+    regularized Newton solve of at most ``NEAREST_ITER`` iterations first: from this good guess it
+    converges fast and finds the equilibrium nearest to the old one; the pseudo-time relaxation
+    (which can drift along the soft modes of a floppy network) only if Newton fails.  Returns
+    (refined network, its ``Mechanics``, statistics ``steps``, ``iterations``, ``halvings``,
+    ``newton``); raises ``NewtonFailure`` when the relaxation fails too.
+    """
+    net, _ = refined(net, filaments)
+    e = net.scene.equilibrate
+    mech = Mechanics(net, solver=solver)
+    saved = net.model.state()
+    before = mech.counters.get("iterations", 0)
+    try:
+        mech.newton_static(e["regularization_time"], 1.0, e["tol"], min(e["max_iter"], NEAREST_ITER))
+        return net, mech, {"steps": 0, "iterations": mech.counters["iterations"] - before, "halvings": 0,
+                           "newton": True}
+    except NewtonFailure:
+        net.model.set_state(saved)
+    st = mech.relax(1.0, e["tol"], dt0=e["dt"], growth=e["growth"], h_newton=e["regularization_time"],
+                    max_steps=e["max_steps"], max_halvings=e["max_halvings"], max_iter=e["max_iter"])
+    st["iterations"] = mech.counters["iterations"] - before  # the failed Newton attempt counts too
+    return net, mech, {**st, "newton": False}
 
 
 def _static(mech, e, progress):

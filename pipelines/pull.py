@@ -73,9 +73,9 @@ from beamfem.static import ConvergenceError  # the CLI maps it to exit code 1
 from pipelines import checkpoint
 from pipelines.assemble import Progress
 from pipelines.config import ConfigError
-from pipelines.equilibrate import OUTPUT as EQUILIBRATED, load_network
+from pipelines.equilibrate import OUTPUT as EQUILIBRATED, load_network, refined_equilibrium
 from pipelines.load_path import carry, load_path
-from pipelines.network.refine import element_rotation_angles, refined, refined_state
+from pipelines.network.refine import element_rotation_angles, refined_state
 from pipelines.mechanics import Mechanics
 from pipelines.scene import DIRECTIONS
 
@@ -360,7 +360,6 @@ class Recorder:
 
 FOLD_LIMIT = 2.8  # rad: an iterate this close to the pi limit of the triad interpolation
 FOLD_CUTS = 3  # step cuts at a level before folded iterates send the pull to refinement
-NEAREST_ITER = 8  # Newton iterations allowed for the nearest equilibrium of a refined network
 
 
 def _static_levels(setup, mech, f_unit, rec, bar, label="", warm=()):
@@ -625,17 +624,8 @@ def refined_setup(setup, filaments):
     old pull's displacements stay valid guesses (``mapped_states``); damped relaxation, which can
     drift along the soft modes of a floppy network, only if Newton fails."""
     setup.model.set_state(setup.reference_state)
-    net, _ = refined(setup.net, filaments)
-    e = net.scene.equilibrate
-    mech = Mechanics(net, solver=setup.solver)
-    saved = net.model.state()
-    try:  # a few iterations: from a good guess Newton converges fast, or it is not worth it
-        mech.newton_static(e["regularization_time"], 1.0, e["tol"], min(e["max_iter"], NEAREST_ITER))
-    except NewtonFailure:
-        net.model.set_state(saved)
-        try:
-            mech.relax(1.0, e["tol"], dt0=e["dt"], growth=e["growth"], h_newton=e["regularization_time"],
-                       max_steps=e["max_steps"], max_halvings=e["max_halvings"], max_iter=e["max_iter"])
-        except NewtonFailure as err:
-            raise PullError(f"the refined network could not be re-equilibrated: {err}") from None
+    try:
+        net, _, _ = refined_equilibrium(setup.net, filaments, setup.solver)
+    except NewtonFailure as err:
+        raise PullError(f"the refined network could not be re-equilibrated: {err}") from None
     return PullSetup(net, setup.solver)

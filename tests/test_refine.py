@@ -182,16 +182,21 @@ def test_prerefine_halves_every_element_before_the_pull(run, tmp_path):
     assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= 1e-8 * L["force_pN"])
 
 
-def test_equilibrate_refine_gives_a_refined_equilibrium_that_pulls(run, tmp_path):
-    """``equilibrate.refine: 1``: twice the elements, spots and crosslinks kept, a static residual
-    below the tolerance, and a pull from it with force balance."""
+@pytest.mark.parametrize("refine_at,refine", [("start", 1), ("end", 1), ("end", 2)])
+def test_equilibrate_refine_gives_a_refined_equilibrium_that_pulls(run, tmp_path, refine_at, refine):
+    """``equilibrate.refine: n`` (refined before or after the coarse relaxation): 2^n times the
+    elements, spots and crosslinks kept, a static residual below the tolerance (recomputed here),
+    and a pull from it with force balance."""
     import shutil
     shutil.copy(run / "assembled.h5", tmp_path / "assembled.h5")
-    out = equilibrate(tmp_path, {"equilibrate": {"refine": 1}}, progress=False)
+    out = equilibrate(tmp_path, {"equilibrate": {"refine": refine, "refine_at": refine_at}}, progress=False)
     attrs, g = checkpoint.read(out, "equilibrate")
     _, g0 = checkpoint.read(run / "equilibrated.h5", "equilibrate")
-    assert attrs["refine"] == 1 and attrs["converged"] and attrs["residual_norm"] <= attrs["tolerance"]
-    assert len(g["filaments"]["element_nodes"]) == 2 * len(g0["filaments"]["element_nodes"])
+    assert attrs["refine"] == refine and attrs["refine_at"] == refine_at
+    assert attrs["converged"] and attrs["residual_norm"] <= attrs["tolerance"]
+    net, _, _ = load_network(out, "equilibrate")
+    assert Mechanics(net).residual_norms()[0] <= attrs["tolerance"]
+    assert len(g["filaments"]["element_nodes"]) == 2 ** refine * len(g0["filaments"]["element_nodes"])
     assert g["crosslinks"]["reference_length"].shape == g0["crosslinks"]["reference_length"].shape
     (path,) = P.pull(tmp_path, ["-n2"], {"pull": {"levels": [0.5, 5.0]}}, progress=False)
     pa, pg = checkpoint.read(path, "pull")
@@ -199,3 +204,14 @@ def test_equilibrate_refine_gives_a_refined_equilibrium_that_pulls(run, tmp_path
     F = np.asarray(pa["force_direction"])[None] * L["force_pN"][:, None]
     assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= 1e-8 * L["force_pN"])
     assert len(pg["filaments"]["element_nodes"]) == len(g["filaments"]["element_nodes"])
+
+
+def test_equilibrate_refine_at_end_needs_the_static_method(run, tmp_path):
+    import shutil
+    from pipelines.config import ConfigError
+    shutil.copy(run / "assembled.h5", tmp_path / "assembled.h5")
+    with pytest.raises(ConfigError, match="refine_at"):
+        equilibrate(tmp_path, {"equilibrate": {"refine": 1, "refine_at": "end", "method": "damped"}}, progress=False)
+    with pytest.raises(ConfigError, match="equilibrate.refine_at"):
+        equilibrate(tmp_path, {"equilibrate": {"refine": 1, "refine_at": "later"}}, progress=False)
+    assert not (tmp_path / "equilibrated.h5").exists()
