@@ -134,7 +134,10 @@ class SuperLUSolver(LinearSolver):
 
     Pattern reuse (n >= SMALL_N): the column permutation of the first factorization is kept
     and later matrices are factored pre-permuted with the NATURAL ordering; below SMALL_N the
-    re-indexing costs more than the ordering.
+    re-indexing costs more than the ordering.  The first matrix of a pattern is factored that
+    way too (one extra factorization per pattern): the fill-reducing path and the pre-permuted
+    one differ in round-off, and a result must not depend on whether the solver had seen the
+    pattern before (a resumed run starts with a fresh solver; ``tests/test_linsolve.py``).
     """
 
     def __init__(self, name="superlu", ordering="MMD_AT_PLUS_A", pivot=0.01, symmetric_mode=True):
@@ -149,17 +152,19 @@ class SuperLUSolver(LinearSolver):
     def factorize(self, A):
         A = sp.csc_matrix(A)
         opts = dict(SymmetricMode=self.symmetric_mode)
-        if self._same_pattern(A) and self._perm is not None and A.shape[0] >= SMALL_N:
+        reuse = A.shape[0] >= SMALL_N and self.symmetric_mode and self.ordering != "NATURAL"
+        if reuse and (not self._same_pattern(A) or self._perm is None):
+            lu = splu(A, permc_spec=self.ordering, diag_pivot_thresh=self.pivot, options=opts)
+            # symmetric mode permutes rows and columns alike (before pivoting)
+            # A Pc^T with Pc[i, perm_c[i]] = 1: column i goes to position perm_c[i]
+            self._perm = np.argsort(lu.perm_c)
+        if reuse:
             p = self._perm
             self._lu = splu(A[p][:, p], permc_spec="NATURAL", diag_pivot_thresh=self.pivot, options=opts)
             self._p = p
         else:
-            lu = splu(A, permc_spec=self.ordering, diag_pivot_thresh=self.pivot, options=opts)
-            if self.symmetric_mode and self.ordering != "NATURAL":
-                # symmetric mode permutes rows and columns alike (before pivoting)
-                # A Pc^T with Pc[i, perm_c[i]] = 1: column i goes to position perm_c[i]
-                self._perm = np.argsort(lu.perm_c)
-            self._lu = lu
+            self._same_pattern(A)
+            self._lu = splu(A, permc_spec=self.ordering, diag_pivot_thresh=self.pivot, options=opts)
             self._p = None
         # (no pivot check here: extracting U costs more than the factorization of a small
         # matrix; CheckedSolver checks every solution's backward error instead)
@@ -528,11 +533,27 @@ class CheckedSolver(LinearSolver):
             i = self._level
 
 
+ALLOWED_ENV = "NETFORCE_SOLVERS"
+
+
+def _allowed():
+    """Backends the auto chain may use: all, or the comma-separated kinds of $NETFORCE_SOLVERS
+    (e.g. ``superlu_sym,superlu`` runs an x86 machine as a machine without PARDISO)."""
+    v = os.environ.get(ALLOWED_ENV, "").strip()
+    if not v:
+        return set(BACKENDS)
+    kinds = {k.strip() for k in v.split(",") if k.strip()}
+    bad = sorted(kinds - set(BACKENDS))
+    if bad:
+        raise ValueError(f"{ALLOWED_ENV}: unknown linear solver kind(s) {bad}; choose from {list(BACKENDS)}")
+    return kinds
+
+
 def make_solver(kind: str = "auto", symmetric: bool = False, check_tol: float = 1e-8) -> CheckedSolver:
     """A checked sparse direct solver.
 
     kind: "auto" (fastest installed backend of the measured order, see
-    ``AUTO_CHAIN``) or one of ``BACKENDS`` (that backend, then the robust
+    ``AUTO_CHAIN``; restricted to the kinds listed in $NETFORCE_SOLVERS if set) or one of ``BACKENDS`` (that backend, then the robust
     ``superlu`` fallback). symmetric: allow a symmetric factorization of the
     symmetric part of A (Cholesky/LDL^T); with False only LU backends are used.
     check_tol: bound on the backward error ``||A x - b|| / (||A|| ||x|| + ||b||)`` (inf-norms)
@@ -541,7 +562,10 @@ def make_solver(kind: str = "auto", symmetric: bool = False, check_tol: float = 
     small = None
     if kind == "auto":
         avail = set(available_backends())
-        kinds = [k for k in AUTO_CHAIN[bool(symmetric)] if k in avail]
+        kinds = [k for k in AUTO_CHAIN[bool(symmetric)] if k in avail and k in _allowed()]
+        if not kinds:
+            raise ValueError(f"{ALLOWED_ENV}={os.environ.get(ALLOWED_ENV)!r} leaves no installed backend of the "
+                             f"auto chain {AUTO_CHAIN[bool(symmetric)]} (installed: {sorted(avail)})")
         small = ["dense", "superlu"]
     elif kind in BACKENDS:
         ctor = BACKENDS[kind]

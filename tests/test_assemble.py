@@ -71,8 +71,16 @@ def final_state(path):
     return g["filaments"]["node_quaternion"], g["filaments"]["node_position"], g["linkers"]["position"]
 
 
-def test_same_seed_same_result_and_resume_after_a_kill(tmp_path):
-    cfg = loads_yaml(TINY)
+# 16 filaments x 3 elements = 720 DOFs: above linsolve.SMALL_N, where the SuperLU backends reuse
+# their ordering per pattern (the path of a machine without PARDISO)
+TINY_SUPERLU = TINY.replace("count: 8, length: 2.0, elements: 2", "count: 16, length: 2.0, elements: 3")
+
+
+@pytest.mark.parametrize("solvers,scene", [("", TINY), ("superlu_sym,superlu", TINY_SUPERLU)],
+                         ids=["auto", "superlu"])
+def test_same_seed_same_result_and_resume_after_a_kill(tmp_path, monkeypatch, solvers, scene):
+    monkeypatch.setenv("NETFORCE_SOLVERS", solvers)
+    cfg = loads_yaml(scene)
     ref = final_state(A.assemble(cfg, tmp_path / "ref", 0, progress=False))
     again = final_state(A.assemble(cfg, tmp_path / "again", 0, progress=False))
     for a, b in zip(ref, again):

@@ -136,6 +136,29 @@ def test_pattern_reuse(kind):
     assert s.fallbacks == 0
 
 
+@pytest.mark.parametrize("kind", AVAILABLE)
+def test_result_does_not_depend_on_the_solvers_history(kind):
+    """A matrix solved by a fresh solver and by one that factored the same pattern before gives
+    bit-identical answers: a resumed run (fresh solver) must reproduce an uninterrupted one.
+    n >= SMALL_N, where the SuperLU backends reuse their ordering."""
+    n = L.SMALL_N + 100
+    A = _spd(3, n)
+    b = np.random.default_rng(4).standard_normal(n)
+    A2 = A.copy()
+    A2.data = A.data * np.random.default_rng(5).uniform(0.9, 1.1, A.nnz)
+    A2 = ((A2 + A2.T) * 0.5 + sp.eye(n)).tocsr()
+    A2.sort_indices()
+    assert np.array_equal(A2.indices, A.indices) and np.array_equal(A2.indptr, A.indptr)
+    sym = _is_sym(kind)
+    seasoned = L.make_solver(kind, symmetric=sym)
+    seasoned.factorize(A)
+    seasoned.solve(b)
+    seasoned.factorize(A2)
+    fresh = L.make_solver(kind, symmetric=sym)
+    fresh.factorize(A2)
+    assert np.array_equal(seasoned.solve(b), fresh.solve(b))
+
+
 def test_bad_backend_falls_back(monkeypatch):
     class Bad(L.LinearSolver):
         name = "bad"
@@ -173,3 +196,14 @@ def test_unknown_kind():
 def test_symmetric_kind_needs_opt_in():
     with pytest.raises(ValueError, match="symmetric=True"):
         L.make_solver("cholmod")
+
+
+def test_auto_chain_restricted_by_environment(monkeypatch):
+    monkeypatch.setenv(L.ALLOWED_ENV, "superlu_sym,superlu")
+    assert L.make_solver("auto").chain == ["superlu_sym", "superlu"]
+    monkeypatch.setenv(L.ALLOWED_ENV, "superlu,warp_drive")
+    with pytest.raises(ValueError, match="warp_drive"):
+        L.make_solver("auto")
+    monkeypatch.setenv(L.ALLOWED_ENV, "qdldl")
+    with pytest.raises(ValueError, match="NETFORCE_SOLVERS"):
+        L.make_solver("auto")  # qdldl is not in the unsymmetric auto chain
