@@ -8,7 +8,9 @@ from cli.errors import user_errors
 
 def pull(run_dir: Path = typer.Argument(..., help="run directory holding equilibrated.h5"),
          direction: str = typer.Option("all", "--direction", "-d",
-                                       help="+t, -t, +n1, -n1, +n2, -n2, or all (the config's directions)"),
+                                       help="+t, -t, +n1, -n1, +n2, -n2 (optionally @start, @mid, @end or @<s in um>: "
+                                            "another load point on the loaded filament; comma-separated list), "
+                                            "or all (the config's experiments)"),
          mode: str = typer.Option(None, "--mode", help="static (load continuation, default) or dynamic (1 s ramp)"),
          filament: int = typer.Option(None, "--filament", help="loaded filament (default: midpoint nearest the centre)"),
          s: str = typer.Option(None, "--s", help="arc length of the load point, um, or start/mid/end"),

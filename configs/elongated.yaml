@@ -15,5 +15,6 @@ assemble: {time: 1.5, dt: 0.01, checkpoint_every: 10}
 # (docs/benchmarks_pull.md)
 equilibrate: {refine: 1}
 campaign: {realizations: 10}
-# tension decay: a tensile tangential force at the end (s = 20 um) of the central filament (filament 0)
-pull: {filament: 0, s: end, directions: ["+t"]}
+# tension decay: a tensile tangential force at an end of the central filament (filament 0): at
+# s = 20 um along +t, and at s = 0 along -t; two pulls per network, 20 from 10 networks (paper :792)
+pull: {filament: 0, s: end, directions: ["+t", "-t@start"]}

@@ -48,7 +48,8 @@ def summarize(path, compute_residual=True):
         F = L["force_pN"]
         v = np.asarray(attrs["force_direction"], float)
         bal = np.abs(L["reaction_sum"] + F[:, None] * v).max(axis=1) / F
-        return {"stage": stage, "direction": str(attrs["direction"]), "forces_pN": F.tolist(),
+        return {"stage": stage, "direction": str(attrs["direction"]),
+                "experiment": str(attrs.get("experiment", attrs["direction"])), "forces_pN": F.tolist(),
                 "load_point_displacement_um": L["load_point_displacement"].tolist(),
                 "reaction_sum_pN": L["reaction_sum"].tolist(), "elastic_energy_aJ": L["elastic_energy"].tolist(),
                 "iterations": L["iterations"].astype(int).tolist(), "load_filament": int(attrs["load_filament"]),

@@ -27,6 +27,11 @@ The paper's protocol (:289-304), config section ``pull``::
 * **Directions** (fixed in space, dead load): ``+t``/``-t`` along the unit tangent r'/|r'| at the
   load point in the equilibrated state; ``+n1``/``-n1``, ``+n2``/``-n2`` along the normals
   ``n1 = normalize(e_k x t)`` (e_k the global axis least parallel to t) and ``n2 = t x n1``.
+* **Experiments at other load points**: an entry ``DIR@AT`` of ``directions`` (AT = ``start``,
+  ``mid``, ``end`` or an arc length in um) pulls along DIR at arc length AT of the same filament
+  instead of ``s``; its output is ``pull_DIR@AT.h5``.  The elongated scene's ``[+t, -t@start]``
+  are the two tensile pulls, one at each end of the central filament (20 pulls from 10 networks,
+  as the paper).
 * **Levels**: the force magnitude at which results are recorded, pN (default 0.5, 1, 2, ..., 10,
   15, 20, 30, ..., 100).  ``mode: static`` (default): load continuation through the levels, each
   level a regularized Newton solve (iteration matrix ``K + C/regularization_time``, exact static
@@ -77,7 +82,7 @@ from pipelines.equilibrate import OUTPUT as EQUILIBRATED, load_network, refined_
 from pipelines.load_path import carry, load_path
 from pipelines.network.refine import element_rotation_angles, refined_state
 from pipelines.mechanics import Mechanics
-from pipelines.scene import DIRECTIONS
+from pipelines.scene import experiment
 
 
 class PullError(ConvergenceError):
@@ -122,7 +127,8 @@ def centre_positions(model):
 
 
 def choose_load_point(net, p):
-    """(filament, s) of the load point from the ``pull`` section."""
+    """(filament, s) of the load point from the ``pull`` section (``p["s"]``: None, start, mid,
+    end or um)."""
     m = net.model
     box = net.scene.box
     fil = p["filament"]
@@ -140,7 +146,7 @@ def choose_load_point(net, p):
         raise ConfigError(f"key 'pull.filament': filament {fil} does not exist (network has {len(m.filaments)})")
     L = m.filaments[fil].length
     s = p["s"]
-    s = {None: 0.5 * L, "mid": 0.5 * L, "start": 0.0, "end": L}.get(s, s) if not isinstance(s, float) else s
+    s = {None: 0.5 * L, "mid": 0.5 * L, "start": 0.0, "end": L}.get(s, s) if isinstance(s, str) or s is None else float(s)
     if not 0.0 <= s <= L * (1 + 1e-12):
         raise ConfigError(f"key 'pull.s': {s} um is outside filament {fil} (length {L:g} um)")
     return int(fil), float(min(s, L))
@@ -172,13 +178,16 @@ def direction_vector(direction, t):
 
 
 class PullSetup:
-    """Everything a pull needs, built once per equilibrated network: pins, cluster, load point."""
+    """Everything a pull needs, built once per equilibrated network and load point: pins, cluster,
+    load point.  ``at``: the load point's arc length of an experiment ``DIR@AT`` (overrides
+    ``pull.s``; None: ``pull.s``)."""
 
-    def __init__(self, net, solver=None):
+    def __init__(self, net, solver=None, at=None):
         self.net = net
         p = self.p = net.scene.pull
         m = self.model = net.model
-        self.filament, self.s = choose_load_point(net, p)
+        self.at = at
+        self.filament, self.s = choose_load_point(net, p if at is None else {**p, "s": at})
         self.element, self.xi = m.locate(self.filament, self.s)
         pv = post.point_values(m, self.element, self.xi)
         self.load_point0 = pv["position"].copy()
@@ -474,14 +483,16 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
     rerun's mapped solutions), tried where direct continuation fails.  A ``PullError`` carries the
     states of the levels that were reached (``err.states``).
     """
-    if direction not in DIRECTIONS:
-        raise ConfigError(f"direction {direction!r} unknown: choose from {list(DIRECTIONS)} or 'all'")
+    token = direction
+    direction, at = experiment(token)
+    if at != setup.at:
+        raise ValueError(f"experiment {token!r} run on a set-up for load point {setup.at!r}")
     net, m, p = setup.net, setup.model, setup.p
     m.set_state(setup.reference_state)
     mech = setup.mechanics()
     v, f_unit = setup.unit_force_vector(direction)
     rec = Recorder(setup, mech)
-    bar = Progress(len(p["levels"]), f"pull {direction}", progress)
+    bar = Progress(len(p["levels"]), f"pull {token}", progress)
     t0 = _time.perf_counter()
     label = f"{Path(out_path).parent.name}/{Path(out_path).name}: "
     try:
@@ -495,7 +506,7 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
     finally:
         setup.last_worst_rotation = mech.worst_rotation
     t_, n1, n2 = frame(setup.tangent)
-    attrs = {"realization": realization, "direction": direction, "load_filament": setup.filament,
+    attrs = {"realization": realization, "direction": direction, "experiment": token, "load_filament": setup.filament,
              "load_s": setup.s, "load_element": setup.element, "load_xi": setup.xi, "force_direction": v,
              "tangent": t_, "normal1": n1, "normal2": n2, "mode": p["mode"], "shell_um": p["shell"],
              "shell_frame": p["shell_frame"], "pin": p["pin"], "n_pinned_nodes": len(setup.pinned),
@@ -528,18 +539,19 @@ def pull(run_dir, directions="all", config=None, progress=True, solver=None, for
     dirs = net.scene.pull["directions"] if directions in ("all", None) else \
         ([directions] if isinstance(directions, str) else list(directions))
     for d in dirs:
-        if d not in DIRECTIONS:
-            raise ConfigError(f"direction {d!r} unknown: choose from {list(DIRECTIONS)} or 'all'")
+        experiment(d, "direction")  # ConfigError naming the bad one
     r = int(attrs.get("realization", 0)) if realization is None else realization
     todo = [d for d in dirs if force or not checkpoint.is_complete(run_dir / output_name(d), "pull")]
     out = [run_dir / output_name(d) for d in dirs]
-    if not todo:
-        return out
-    setup = PullSetup(net, solver)
-    for _ in range(setup.p["prerefine"]):  # every element halved, re-equilibrated (refined_setup)
-        setup = refined_setup(setup, range(len(net.model.filaments)))
-    for d in todo:
-        run_adaptive(setup, d, run_dir / output_name(d), r, progress)
+    equilibrium = net.model.state()
+    for at in dict.fromkeys(experiment(d)[1] for d in todo):  # one set-up per load point, in order
+        net.model.set_state(equilibrium)
+        setup = PullSetup(net, solver, at)
+        for _ in range(setup.p["prerefine"]):  # every element halved, re-equilibrated (refined_setup)
+            setup = refined_setup(setup, range(len(net.model.filaments)))
+        for d in todo:
+            if experiment(d)[1] == at:
+                run_adaptive(setup, d, run_dir / output_name(d), r, progress)
     return out
 
 
@@ -628,4 +640,4 @@ def refined_setup(setup, filaments):
         net, _, _ = refined_equilibrium(setup.net, filaments, setup.solver)
     except NewtonFailure as err:
         raise PullError(f"the refined network could not be re-equilibrated: {err}") from None
-    return PullSetup(net, setup.solver)
+    return PullSetup(net, setup.solver, setup.at)

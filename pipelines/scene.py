@@ -206,6 +206,34 @@ def _flag(v, name):
     return v
 
 
+LOAD_POINTS = ("start", "mid", "end")
+
+
+def experiment(token, where="direction"):
+    """(direction, at) of a pull experiment ``DIR`` or ``DIR@AT``: DIR one of ``DIRECTIONS``; AT
+    (optional) the load point's arc length on the loaded filament for this experiment, overriding
+    ``pull.s``: ``start``, ``mid``, ``end`` or a number (um).  ``-t@start`` with ``pull.s: end``
+    and ``+t`` gives the elongated scene's two tensile pulls, one at each end."""
+    if not isinstance(token, str):
+        raise ConfigError(f"key {where!r}: must be a direction string such as '+t' or '-t@start', got {token!r}")
+    d, sep, at = token.partition("@")
+    if d not in DIRECTIONS:
+        raise ConfigError(f"key {where!r}: direction {d!r} unknown (in {token!r}): choose from {list(DIRECTIONS)}, "
+                          "optionally with @start, @mid, @end or @<arc length in um>")
+    if not sep:
+        return d, None
+    if at in LOAD_POINTS:
+        return d, at
+    try:
+        v = float(at)
+    except ValueError:
+        v = -1.0
+    if not (v >= 0.0 and np.isfinite(v)):
+        raise ConfigError(f"key {where!r}: load point {at!r} (in {token!r}) must be start, mid, end or an arc "
+                          "length >= 0 in um")
+    return d, v
+
+
 def parse_pull(p):
     """The ``pull`` section (see ``pipelines/pull.py``)."""
     dirs = p["directions"]
@@ -213,7 +241,9 @@ def parse_pull(p):
     if not dirs:
         raise ConfigError("key 'pull.directions': must name at least one direction")
     for i, d in enumerate(dirs):
-        choice(d, f"pull.directions[{i}]", DIRECTIONS)
+        experiment(d, f"pull.directions[{i}]")
+    if len(set(dirs)) != len(dirs):
+        raise ConfigError(f"key 'pull.directions': an experiment is listed twice in {dirs!r}")
     levels = list(DEFAULT_LEVELS) if p["levels"] is None else items(p["levels"], "pull.levels")
     levels = [positive(v, f"pull.levels[{i}]") for i, v in enumerate(levels)]
     if not levels or any(b <= a for a, b in zip(levels, levels[1:])):
@@ -223,7 +253,7 @@ def parse_pull(p):
         fil = integer(fil, "pull.filament", 0)
     s = p["s"]
     if isinstance(s, str):
-        s = choice(s, "pull.s", ("start", "mid", "end"))
+        s = choice(s, "pull.s", LOAD_POINTS)
     elif s is not None:
         s = nonnegative(s, "pull.s")
     return {"directions": dirs, "levels": levels, "filament": fil, "s": s,

@@ -251,3 +251,22 @@ def test_cli_render_and_analyze(camp, tmp_path):
 def test_empty_directory_is_an_error(tmp_path):
     with pytest.raises(ConfigError):
         analyze(tmp_path)
+
+
+def test_decay_profiles_of_differently_refined_pulls_are_interpolated():
+    """A pull whose loaded filament has other elements joins the mean on the first pull's grid."""
+    class P:
+        def __init__(self, d, N):
+            self.d, self.N = np.asarray(d, float), np.asarray(N, float)
+    coarse = P([0.25, 0.75, 1.25, 1.75], np.exp(-np.array([0.25, 0.75, 1.25, 1.75])))
+    fine_d = np.arange(0.125, 2.0, 0.25)
+    fine = P(fine_d, np.exp(-fine_d))
+    orig = decay.tension_profile
+    try:
+        decay.tension_profile = lambda p, F: (p.d, F * p.N)
+        out = decay.tension_decay([coarse, fine], forces=(10.0,))[10.0]
+    finally:
+        decay.tension_profile = orig
+    np.testing.assert_array_equal(out["d"], coarse.d)
+    np.testing.assert_allclose(out["curves"][1], 10 * np.interp(coarse.d, fine_d, np.exp(-fine_d)))
+    assert out["fit"]["xi_um"] == pytest.approx(1.0, rel=0.02)  # exp(-d) interpolated linearly

@@ -327,3 +327,38 @@ def test_a_load_point_on_a_pinned_node_is_refused(run):
     s_node = fil.length * (k + 1) / len(fil.elements)  # a point on a node belongs to the left element
     with pytest.raises(ConfigError, match="is node .* which is pinned"):
         setup_for(run, filament=f, s=s_node)
+
+
+def test_experiment_at_another_load_point(run, pulls, tmp_path):
+    """``DIR@AT`` pulls at arc length AT of the loaded filament: the same numbers as a pull with
+    ``pull.s: AT``; the experiments at the configured point, run in the same call, are unchanged."""
+    shutil.copy(run / "equilibrated.h5", tmp_path / "equilibrated.h5")
+    cfg = {"pull": {"levels": [0.5, 5.0, 50.0]}}
+    a, b = pull(tmp_path, ["-n1@1.0", "+t"], cfg, progress=False)
+    assert a.name == "pull_-n1@1.0.h5" and b.name == "pull_+t.h5"
+    attrs, La = levels(a)
+    assert attrs["direction"] == "-n1" and attrs["experiment"] == "-n1@1.0" and attrs["load_s"] == 1.0
+    for k, v in level_data(pulls["+t"]).items():
+        np.testing.assert_array_equal(level_data(b)[k], v, err_msg=k)
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    shutil.copy(run / "equilibrated.h5", alone / "equilibrated.h5")
+    (c,) = pull(alone, ["-n1"], {"pull": {**cfg["pull"], "s": 1.0}}, progress=False)
+    assert checkpoint.read(c, "pull")[0]["load_s"] == 1.0
+    for k, v in level_data(c).items():
+        np.testing.assert_array_equal(level_data(a)[k], v, err_msg=k)
+    assert summarize(a)["experiment"] == "-n1@1.0" and summarize(a)["direction"] == "-n1"
+
+
+@pytest.mark.parametrize("token", ["+t@middle", "+x@end", "+t@-1", "-t@nan"])
+def test_bad_experiment_names_the_key(run, token):
+    from pipelines.config import ConfigError
+    with pytest.raises(ConfigError, match=r"pull\.directions\[1\]"):
+        load_network(run / "equilibrated.h5", "equilibrate", {"pull": {"directions": ["+t", token]}})
+    r = CliRunner().invoke(app, ["pull", str(run), "--direction", token, "-q"])
+    assert r.exit_code == 2 and token in r.output, r.output
+
+
+def level_data(path):
+    with h5py.File(path, "r") as f:
+        return {k: f["levels"][k][()] for k in f["levels"] if k != "wall_time_s"}

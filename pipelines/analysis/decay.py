@@ -47,16 +47,20 @@ def fit_decay(d, N, force, floor=0.02):
 
 
 def tension_decay(pulls, forces=DECAY_FORCES, floor=0.02):
-    """{force: {d, mean, std, curves, fit}} over the pulls; pulls must share the loaded filament's
-    discretization (one campaign of one scene)."""
+    """{force: {d, mean, std, curves, fit}} over the pulls (one campaign of one scene), on the
+    element-centre distances of the first pull (others linearly interpolated onto them where
+    their loaded filament's elements differ)."""
     out = {}
     for F in forces:
         prof = [q for q in (tension_profile(p, F) for p in pulls) if q is not None]
         if not prof:
             continue
-        n = min(len(q[0]) for q in prof)
-        d = prof[0][0][:n]
-        curves = np.array([q[1][:n] for q in prof])
+        d = prof[0][0]
+        d = d[d <= min(q[0][-1] for q in prof) * (1 + 1e-12)]
+        # pulls whose loaded filament was discretized differently (an adaptive refinement) are
+        # interpolated onto the first pull's element centres
+        curves = np.array([q[1][:len(d)] if len(q[0]) >= len(d) and np.allclose(q[0][:len(d)], d, rtol=0, atol=1e-9)
+                           else np.interp(d, q[0], q[1]) for q in prof])
         mean, std = curves.mean(axis=0), curves.std(axis=0)
         out[F] = {"d": d, "mean": mean, "std": std, "curves": curves, "fit": fit_decay(d, mean, F, floor)}
     return out

@@ -66,5 +66,5 @@ TINY_ELONGATED = {"name": "tiny-elongated", "seed": 5, "box": [7.0, 3.0, 3.0],
                   "filaments": {"count": 36, "length": 3.0, "elements": 3},
                   "central_filament": {"length": 5.0, "elements": 20, "axis": [1, 0, 0]},
                   "linkers": {"count": 0}, "assemble": {"time": 0.0},
-                  "pull": {"levels": [0.5, 1, 2, 5, 10, 20, 50, 100], "directions": ["+t"], "filament": 0,
-                           "s": "end"}}
+                  "pull": {"levels": [0.5, 1, 2, 5, 10, 20, 50, 100], "directions": ["+t", "-t@start"],
+                           "filament": 0, "s": "end"}}
