@@ -15,10 +15,11 @@ fluid: {viscosity: 1.0e-3, temperature: 293.0}
 linkers: {count: 10000, length: 0.1, tolerance: 0.002, k_on: 1.0e5, k_off: 0.0, spot_spacing: 0.1,
           free_binding: sphere}
 assemble: {time: 1.5, dt: 0.01, checkpoint_every: 10}
-# the network is equilibrated (and pulled) with every element halved (0.5 um for the 4 um
-# filaments, shorter than the 0.55 um mean segment between crosslinks): the assembly's 1 um
-# elements fold under load and give spurious limit points; at paper scale this made the +t pull
-# 5.8x faster (437 s vs 2519 s) and moved u.f by 10 % at 0.5 pN, 0.9 % at 100 pN
-# (docs/benchmarks_pull.md)
-equilibrate: {refine: 1}
+# the network is equilibrated (and pulled) with every element halved twice (0.25 um for the 4 um
+# filaments; the 0.55 um mean segment between crosslinks spans two elements): the assembly's 1 um
+# elements fold under load and give spurious limit points, and their low-force compliance is 23 %
+# low.  At paper scale (realization 0): u.f at 0.5 pN within 3.6 % of its element-converged limit
+# (8 elements: -15.5 %), and the -n1 pull 349 s without refinement rounds (8 elements: 2440 s with
+# one); the equilibration from the assembled state 322 CPU-s (docs/benchmarks_pull.md)
+equilibrate: {refine: 2}
 campaign: {realizations: 10}
