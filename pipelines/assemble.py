@@ -80,6 +80,12 @@ class Progress:
             print(file=sys.stderr)
 
 
+def _run_stats(stats, t0):
+    """Checkpoint attributes of the run so far (all runs of a resumed assembly together)."""
+    return {"newton_iterations": stats["iterations"], "substeps": stats["substeps"],
+            "wall_time_s": stats["wall"] + _time.perf_counter() - t0}
+
+
 def assemble(config, run_dir, realization=0, progress=True, solver=None):
     """Run (or resume) the assembly of one realization; returns the path of ``assembled.h5``."""
     scene = parse_scene(config)
@@ -89,10 +95,15 @@ def assemble(config, run_dir, realization=0, progress=True, solver=None):
     if checkpoint.is_complete(out, "assemble"):
         return out
     seed = scene.seed
+    # run statistics, carried over a resume: Newton iterations, sub-steps, wall seconds of all runs
+    stats = {"iterations": 0, "substeps": 0, "wall": 0.0}
     if checkpoint.is_complete(partial, "assemble-partial"):
-        net, _, _ = Network.load(partial, scene, "assemble-partial")
+        net, pattrs, _ = Network.load(partial, scene, "assemble-partial")
+        stats = {"iterations": int(pattrs.get("newton_iterations", 0)), "substeps": int(pattrs.get("substeps", 0)),
+                 "wall": float(pattrs.get("wall_time_s", 0.0))}
     else:
         net = Network.initial(scene, stage_rng(seed, realization, "init"))
+    t0 = _time.perf_counter()
     a = scene.assemble
     dt = a["dt"]
     n_steps = int(round(a["time"] / dt))
@@ -100,7 +111,7 @@ def assemble(config, run_dir, realization=0, progress=True, solver=None):
     params = net.linker_params()
     bar = Progress(n_steps, f"assemble r{realization}", progress)
     first = net.step
-    stats = {"iterations": 0, "substeps": 0, "min_dt": dt}
+    stats["min_dt"] = dt
     while net.step < n_steps:
         k = net.step
         normals = problem.noise.draw(stage_rng(seed, realization, "assemble", k, 0)) if problem.noise else None
@@ -115,8 +126,7 @@ def assemble(config, run_dir, realization=0, progress=True, solver=None):
         bar.update(net.step, first, t=f"{net.time:.3g}s", crosslinks=net.crosslinks.n,
                    newton=info["iterations"], substeps=info["substeps"])
         if net.step % a["checkpoint_every"] == 0 and net.step < n_steps:
-            net.save(partial, "assemble-partial", {"realization": realization})
-    net.save(out, "assemble", {"realization": realization, "newton_iterations": stats["iterations"],
-                               "substeps": stats["substeps"], "min_dt_s": stats["min_dt"]})
+            net.save(partial, "assemble-partial", {"realization": realization, **_run_stats(stats, t0)})
+    net.save(out, "assemble", {"realization": realization, "min_dt_s": stats["min_dt"], **_run_stats(stats, t0)})
     partial.unlink(missing_ok=True)
     return out

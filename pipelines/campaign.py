@@ -21,10 +21,17 @@ Resume: a stage is finished when its output file is a complete checkpoint
 place atomically); anything else (a missing file, a ``.tmp`` left by a killed writer, a truncated
 or foreign file) is recomputed; a killed assembly resumes from ``assembling.h5``.
 
+Log: every finished task appends one JSON line to ``DIR/campaign_log.jsonl`` (``kind``
+``prepare``/``pull``/``failed``, ``task``, ``wall_s`` of the task, ``threads``, ``finished`` UTC
+time, ``jobs``), and every run of ``campaign`` one ``kind: run`` line with its start, end and wall
+time: the wall time of a campaign spread over several runs (a resumed one) is their sum.
+
 Config section ``campaign: {realizations: 2, jobs: null}`` (``jobs`` null: all cores).  Without a
 config the built-in ``QUICK_SCENE`` runs: the paper's filament and linker densities and protocol in
 a 4 um box, 2 realizations.
 """
+import datetime
+import json
 import os
 import sys
 import time as _time
@@ -145,6 +152,26 @@ def _strip_campaign(text):
     return d
 
 
+LOG = "campaign_log.jsonl"
+
+
+def _now():
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def _log_line(out, record):
+    with open(Path(out) / LOG, "a") as f:
+        f.write(json.dumps(record) + "\n")
+
+
+def _task_record(res, jobs):
+    rec = {"kind": res[0], "task": list(res[1]) if isinstance(res[1], tuple) else res[1], "wall_s": round(res[2], 3),
+           "threads": res[3], "finished": _now(), "jobs": jobs}
+    if res[0] == "failed":
+        rec["error"] = res[4]
+    return rec
+
+
 def campaign(config=None, out="runs/campaign", realizations=None, jobs=None, progress=True, log=None):
     """Run or resume a campaign; returns {realization: [paths]} of the pull outputs.
 
@@ -174,11 +201,13 @@ def campaign(config=None, out="runs/campaign", realizations=None, jobs=None, pro
              if not checkpoint.is_complete(run_dir(out, r) / output_name(d), "pull")]
     bar = CampaignProgress(w_prep * len(prep) + w_pull * len(pulls), len(prep) + len(pulls), progress)
     failed = []
+    started, t_run = _now(), _time.perf_counter()
     with parallel_config(backend="loky", inner_max_num_threads=1):
         par = Parallel(n_jobs=jobs, return_as="generator_unordered")
         if prep:
             for res in par(delayed(task_prepare)(cfg, out, r) for r in prep):
                 _ = log.append(res) if log is not None else None
+                _log_line(out, _task_record(res, jobs))
                 failed += [res[4]] if res[0] == "failed" else []
                 bar.advance(w_prep, f"r{res[1]:03d} {'FAILED' if res[0] == 'failed' else 'assembled+equilibrated'}")
         ready = {r for r in range(n_real) if checkpoint.is_complete(run_dir(out, r) / "equilibrated.h5", "equilibrate")}
@@ -186,9 +215,13 @@ def campaign(config=None, out="runs/campaign", realizations=None, jobs=None, pro
         if pulls:
             for res in par(delayed(task_pull)(out, r, d) for r, d in pulls):
                 _ = log.append(res) if log is not None else None
+                _log_line(out, _task_record(res, jobs))
                 failed += [res[4]] if res[0] == "failed" else []
                 bar.advance(w_pull, f"r{res[1][0]:03d} pull {res[1][1]}{' FAILED' if res[0] == 'failed' else ''}")
     bar.close()
+    if prep or pulls:
+        _log_line(out, {"kind": "run", "started": started, "finished": _now(), "jobs": jobs,
+                        "wall_s": round(_time.perf_counter() - t_run, 3), "tasks": len(prep) + len(pulls)})
     if failed:
         raise CampaignError(f"{len(failed)} task(s) failed (rerun the campaign to retry them): " + "; ".join(failed))
     return {r: [run_dir(out, r) / output_name(d) for d in dirs] for r in range(n_real)}

@@ -102,6 +102,11 @@ def test_same_seed_same_result_and_resume_after_a_kill(tmp_path, monkeypatch, so
     resumed = final_state(A.assemble(cfg, tmp_path / "killed", 0, progress=False))
     for a, b in zip(ref, resumed):
         np.testing.assert_array_equal(a, b)
+    # the run statistics add up over the two runs
+    ra, _ = checkpoint.read(tmp_path / "ref" / A.OUTPUT, "assemble")
+    ka, _ = checkpoint.read(tmp_path / "killed" / A.OUTPUT, "assemble")
+    assert ka["newton_iterations"] == ra["newton_iterations"] > 0 and ka["substeps"] == ra["substeps"]
+    assert ka["wall_time_s"] > 0
     other = final_state(A.assemble(cfg, tmp_path / "r1", 1, progress=False))
     assert not np.array_equal(other[1], ref[1])  # another realization differs
 

@@ -68,6 +68,14 @@ def test_campaign_outputs_and_worker_threads(reference):
                               positions(run_dir(out, 1) / "assembled.h5")[0])
     # the campaign recorded its config
     assert yaml.safe_load((out / "config.yaml").read_text())["name"] == "tiny-campaign"
+    # and one log line per task, then one for the run
+    import json
+    lines = [json.loads(x) for x in (out / "campaign_log.jsonl").read_text().splitlines()]
+    assert [x["kind"] for x in lines] == [t[0] for t in log] + ["run"]
+    assert [tuple(x["task"]) if isinstance(x["task"], list) else x["task"] for x in lines[:-1]] == \
+        [t[1] for t in log]
+    assert all(x["wall_s"] > 0 and x["jobs"] == 2 for x in lines)
+    assert lines[-1]["tasks"] == len(log) and lines[-1]["wall_s"] >= max(x["wall_s"] for x in lines[:-1])
 
 
 def test_alone_equals_inside_a_two_job_campaign(reference, tmp_path):
