@@ -16,6 +16,14 @@ chain, ending with a threshold-pivoting LU, warns once (``LinearSolverFallback``
 and counts it in ``fallbacks``. If the last backend fails too it raises
 :class:`LinearSolverError` (a ``numpy.linalg.LinAlgError``) naming the residual.
 
+``symmetric="refine"`` solves with A itself but factors only S = (A + A^T)/2
+(Cholesky, else LDL^T) and refines ``x <- x + S^{-1}(b - A x)`` until the backward
+error *against A* passes the check, falling back to LU of A otherwise.  On the
+paper-scale assembly tangent (asymmetry 1.4e-8, n = 47 538, nnz 3.4 M, 2906
+crosslinks; 1 thread, idle machine) PARDISO Cholesky of S took 0.51 s against
+0.90 s for LU of A (LDL^T 0.55 s, minimum-degree ordering 1.69 s, VBSR 0.91 s),
+a solve 0.02 s, and each refinement cut the residual 50-400x.
+
 ``symmetric=True`` lets a symmetric factorization (Cholesky, LDL^T) serve: the
 solver factors the symmetric part ``S = (A + A^T) / 2`` and returns
 ``S^{-1} b``; the residual check is then against S (it detects breakdown of the
@@ -202,6 +210,8 @@ class PardisoSolver(LinearSolver):
         # pypardiso walks site-packages for mkl_rt on every construction (~1 s): remember the path
         os.environ.setdefault("PYPARDISO_MKL_RT", self._ps.libmkl._name)
         self._M = None
+        self._triu_cache = None
+        self._index32 = None
         self._set_threads = getattr(self._ps.libmkl, "MKL_Set_Num_Threads_Local", None)
 
     def _call(self, phase, M, b):
@@ -211,15 +221,54 @@ class PardisoSolver(LinearSolver):
         small = M.shape[0] < 20000 and self._set_threads is not None
         old = self._set_threads(1) if small else None
         try:
-            return ps._call_pardiso(M, b)
+            return self._pardiso(phase, M, b)
         finally:
             if small:
                 self._set_threads(old)
 
+    def _pardiso(self, phase, M, b):
+        """pypardiso's ``_call_pardiso`` without its per-call one-based copies of the index arrays
+        (~10 ms per call at paper scale): zero-based indexing (iparm(35) = 1) on the int32 arrays
+        cached per pattern."""
+        import ctypes
+        ps = self._ps
+        ia, ja, _ = self._index32
+        x = np.zeros_like(b)
+        err = ctypes.c_int32(0)
+        i32, f64 = ctypes.POINTER(ctypes.c_int32), ctypes.POINTER(ctypes.c_double)
+        ps._mkl_pardiso(ps.pt.ctypes.data_as(ctypes.POINTER(ps._pt_type[0])), ctypes.byref(ctypes.c_int32(1)),
+                        ctypes.byref(ctypes.c_int32(1)), ctypes.byref(ctypes.c_int32(self.mtype)),
+                        ctypes.byref(ctypes.c_int32(phase)), ctypes.byref(ctypes.c_int32(M.shape[0])),
+                        M.data.ctypes.data_as(f64), ia.ctypes.data_as(i32), ja.ctypes.data_as(i32),
+                        ps.perm.ctypes.data_as(i32), ctypes.byref(ctypes.c_int32(1 if b.ndim == 1 else b.shape[1])),
+                        ps.iparm.ctypes.data_as(i32), ctypes.byref(ctypes.c_int32(ps.msglvl)),
+                        b.ctypes.data_as(f64), x.ctypes.data_as(f64), ctypes.byref(err))
+        if err.value != 0:
+            from pypardiso.pardiso_wrapper import PyPardisoError
+            raise PyPardisoError(err.value)
+        return np.ascontiguousarray(x)
+
+    def _upper(self, A):
+        """The upper triangle of A (CSR, sorted), with its index arrays cached per pattern."""
+        key = (A.indptr, A.indices)
+        c = self._triu_cache
+        if c is None or not (np.array_equal(c[0], key[0]) and np.array_equal(c[1], key[1])):
+            rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+            keep = A.indices >= rows
+            indptr = np.concatenate([[0], np.cumsum(np.bincount(rows[keep], minlength=A.shape[0]))])
+            c = self._triu_cache = (A.indptr.copy(), A.indices.copy(), keep, indptr.astype(np.int32),
+                                    np.ascontiguousarray(A.indices[keep], dtype=np.int32))
+        return sp.csr_matrix((A.data[c[2]], c[4], c[3]), shape=A.shape)
+
     def _setup(self, A):
         A = _csr(A)
-        M = sp.triu(A, format="csr") if self.symmetric else A
-        M.sort_indices()
+        if not A.has_sorted_indices:
+            A = A.copy()
+            A.sort_indices()
+        M = self._upper(A) if self.symmetric else A
+        if self._index32 is None or self._index32[2] is not M.indices:
+            self._index32 = (np.ascontiguousarray(M.indptr, dtype=np.int32),
+                             np.ascontiguousarray(M.indices, dtype=np.int32), M.indices)
         ps = self._ps
         ps.set_iparm(1, 1)        # do not use all defaults
         ps.set_iparm(2, 2)        # nested dissection (METIS)
@@ -230,7 +279,7 @@ class PardisoSolver(LinearSolver):
         ps.set_iparm(11, 0)       # scaling
         ps.set_iparm(13, 0)       # weighted matching
         ps.set_iparm(12, 0)       # CSR, not transposed
-        ps.set_iparm(35, 0)       # one-based (the wrapper adds 1)
+        ps.set_iparm(35, 1)       # zero-based indexing (``_pardiso`` passes scipy's arrays)
         return A, M
 
     def analyze(self, A):
@@ -409,6 +458,9 @@ AUTO_CHAIN = {
     True: ["pardiso_chol", "cholmod", "pardiso_ldlt", "superlu_sym", "superlu"],
 }
 FALLBACK = ["superlu"]
+# symmetric="refine": symmetric factorizations of (A + A^T)/2 with refinement against A first,
+# then the LU chain on A itself
+REFINE_CHAIN = ["pardiso_chol", "cholmod", "pardiso_ldlt", "pardiso", "superlu_sym", "superlu"]
 # below this many unknowns "auto" uses a dense LU (SuperLU as fallback): PARDISO's per-call
 # overhead (0.7 ms on a 50-DOF cantilever) and scipy's sparse bookkeeping exceed the dense
 # O(n^3) work there (bench_beam.py)
@@ -446,11 +498,20 @@ class CheckedSolver(LinearSolver):
     Each ``factorize`` starts again from the first backend of the chain.
     """
 
-    def __init__(self, kinds, symmetric=False, check_tol=1e-8, small_chain=None):
+    def __init__(self, kinds, symmetric=False, check_tol=1e-8, small_chain=None, refine_steps=0):
         super().__init__()
         self.chain = list(kinds)
+        self.main_chain = list(kinds)
         self.small_chain = small_chain
         self.symmetric = symmetric
+        # refine_steps > 0: symmetric backends factor S = (A + A^T)/2 and solve A x = b by iterative
+        # refinement x <- x + S^-1 (b - A x), checked against A; LU backends factor A itself
+        self.refine_steps = int(refine_steps)
+        self.refinements = 0  # refinement solves done (statistics)
+        # refinement goes on until ||A x - b||_inf <= refine_rtol ||b||_inf (an inexact Newton
+        # step with a forcing term of 1e-4 converges as fast as an exact one here), or stalls
+        self.refine_rtol = REFINE_RTOL
+        self._S = None
         self.check_tol = check_tol
         self.fallbacks = 0
         self.last_residual = np.nan
@@ -473,15 +534,35 @@ class CheckedSolver(LinearSolver):
         self.fallbacks += 1
         if i + 1 >= len(self.chain):
             raise LinearSolverError(f"linear solve failed in every backend {self.chain}: last, {self.chain[i]}, {why}")
+        if self.refine_steps > 0 and self._backend(i).symmetric:
+            return  # refine mode: an indefinite or too unsymmetric tangent goes to LU, as designed
         if not self._warned:
             warnings.warn(f"linear solver {self.chain[i]} failed ({why}); falling back to {self.chain[i + 1]}"
                           " (warned once; see .fallbacks)", LinearSolverFallback, stacklevel=3)
             self._warned = True
 
+    def _sym_fast(self, A):
+        """(A + A^T)/2; for a structurally symmetric sorted pattern by one gather with the
+        transposition map cached per pattern (``_sym_part`` costs ~0.2 s at paper scale)."""
+        c = getattr(self, "_tpos", None)
+        if c is None or not (np.array_equal(c[0], A.indptr) and np.array_equal(c[1], A.indices)):
+            if not A.has_sorted_indices:
+                return _sym_part(A)
+            P = sp.csr_matrix((np.arange(A.nnz, dtype=np.float64), A.indices, A.indptr), shape=A.shape).T.tocsr()
+            P.sort_indices()
+            same = np.array_equal(P.indptr, A.indptr) and np.array_equal(P.indices, A.indices)
+            c = self._tpos = (A.indptr.copy(), A.indices.copy(), P.data.astype(np.int64) if same else None)
+        if c[2] is None:
+            return _sym_part(A)
+        return sp.csr_matrix((0.5 * (A.data + A.data[c[2]]), A.indices, A.indptr), shape=A.shape)
+
+    def _refined(self, i):
+        return self.refine_steps > 0 and self._backend(i).symmetric
+
     def _factorize_from(self, i):
         while True:
             try:
-                self._backend(i).factorize(self._A)
+                self._backend(i).factorize(self._S if self._refined(i) else self._A)
                 self._level = i
                 self.name = self.chain[i]
                 return
@@ -494,13 +575,19 @@ class CheckedSolver(LinearSolver):
                     i += 1
 
     def factorize(self, A):
-        if self.small_chain is not None and A.shape[0] < SMALL_N and self.chain != self.small_chain:
-            self.chain, self._level = self.small_chain, 0
+        small = self.small_chain is not None and A.shape[0] < SMALL_N
+        chain = self.small_chain if small else self.main_chain
+        if self.chain != chain:  # per matrix: the chain must not depend on earlier matrices' sizes
+            self.chain, self._level = list(chain), 0
             self.name = self.chain[0]
+            for i in range(len(self.chain)):
+                self._backend(i)
         if not sp.issparse(A) or A.shape[0] != A.shape[1]:
             raise ValueError(f"A must be a square scipy sparse matrix, got {type(A).__name__} {getattr(A, 'shape', '')}")
         A = _csr(A)
-        if self.symmetric:
+        if self.refine_steps > 0:
+            self._S = self._sym_fast(A)
+        elif self.symmetric:
             S = _sym_part(A)
             nA = np.sqrt(np.dot(A.data, A.data))
             D = A - A.T
@@ -517,19 +604,40 @@ class CheckedSolver(LinearSolver):
         nb = np.abs(b).max() if b.size else 0.0
         i = self._level
         while True:
-            x = self._backend(i).solve(b)
-            r = self._A @ x - b
-            # normwise backward error: a backward-stable solve gives ~eps times the element growth
-            # whatever the conditioning, while ||r||/||b|| of a correct solve is ~eps * cond(A)
-            # (measured 1e-7 on a stiff cantilever tangent, cond ~1e10)
-            den = self._normA * np.abs(x).max() + nb
-            rel = np.abs(r).max() / den if den > 0 else np.abs(r).max()
-            if np.isfinite(rel) and rel <= self.check_tol:
-                self.last_residual = float(rel)
-                self.name = self.chain[i]
-                return x
-            self._fail(i, f"backward error {rel:.2e} > {self.check_tol:.1e}")
-            self._factorize_from(i + 1)
+            backend = self._backend(i)
+            x = backend.solve(b)
+            refined, last = self._refined(i), np.inf
+            steps = self.refine_steps if refined else 0
+            for k in range(steps + 1):
+                if k > 0:
+                    x = x - backend.solve(r)
+                    self.refinements += 1
+                r = self._A @ x - b
+                # normwise backward error: a backward-stable solve gives ~eps times the element growth
+                # whatever the conditioning, while ||r||/||b|| of a correct solve is ~eps * cond(A)
+                # (measured 1e-7 on a stiff cantilever tangent, cond ~1e10)
+                den = self._normA * np.abs(x).max() + nb
+                rel = np.abs(r).max() / den if den > 0 else np.abs(r).max()
+                if not np.isfinite(rel):
+                    break
+                ok = rel <= self.check_tol
+                if refined:  # and the relative residual: refinement must reach refine_rtol
+                    rr = np.abs(r).max() / nb if nb > 0 else 0.0
+                    ok = ok and rr <= self.refine_rtol
+                    if not ok and rr > 0.5 * last:
+                        break  # contracting by less than 2x per solve: A is too far from S
+                    last = rr
+                if ok:
+                    self.last_residual = float(rel)
+                    self.name = self.chain[i]
+                    return x
+            self._fail(i, f"backward error {rel:.2e} > {self.check_tol:.1e}" if not refined else
+                       f"refinement against A stopped at relative residual {rr:.2e} (backward error {rel:.2e})")
+            nxt = i + 1
+            if refined:  # the next symmetric factorization has the same S: go to the first LU
+                while nxt < len(self.chain) - 1 and self._backend(nxt).symmetric:
+                    nxt += 1
+            self._factorize_from(nxt)
             i = self._level
 
 
@@ -549,24 +657,40 @@ def _allowed():
     return kinds
 
 
-def make_solver(kind: str = "auto", symmetric: bool = False, check_tol: float = 1e-8) -> CheckedSolver:
+REFINE_STEPS = 8  # symmetric="refine": refinement solves before falling back to LU
+REFINE_RTOL = 1e-4  # and the relative residual they aim at
+
+
+def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8) -> CheckedSolver:
     """A checked sparse direct solver.
 
     kind: "auto" (fastest installed backend of the measured order, see
     ``AUTO_CHAIN``; restricted to the kinds listed in $NETFORCE_SOLVERS if set) or one of ``BACKENDS`` (that backend, then the robust
     ``superlu`` fallback). symmetric: allow a symmetric factorization of the
-    symmetric part of A (Cholesky/LDL^T); with False only LU backends are used.
+    symmetric part of A (Cholesky/LDL^T); with False only LU backends are used;
+    ``"refine"`` (auto only): the symmetric part is factored (Cholesky, else LDL^T) and
+    A x = b solved by iterative refinement against A (``REFINE_CHAIN``, at most
+    ``REFINE_STEPS`` extra solves), LU of A if that does not converge: exact for A at the
+    price of a symmetric factorization, for tangents that are nearly symmetric.
     check_tol: bound on the backward error ``||A x - b|| / (||A|| ||x|| + ||b||)`` (inf-norms)
     after each solve.
     """
     small = None
+    refine = symmetric == "refine"
+    if refine and kind != "auto":
+        raise ValueError("symmetric='refine' needs kind='auto'")
+    if symmetric not in (False, True, "refine"):
+        raise ValueError(f"symmetric must be False, True or 'refine', got {symmetric!r}")
     if kind == "auto":
         avail = set(available_backends())
-        kinds = [k for k in AUTO_CHAIN[bool(symmetric)] if k in avail and k in _allowed()]
+        order = REFINE_CHAIN if refine else AUTO_CHAIN[bool(symmetric)]
+        kinds = [k for k in order if k in avail and k in _allowed()]
         if not kinds:
             raise ValueError(f"{ALLOWED_ENV}={os.environ.get(ALLOWED_ENV)!r} leaves no installed backend of the "
-                             f"auto chain {AUTO_CHAIN[bool(symmetric)]} (installed: {sorted(avail)})")
+                             f"auto chain {order} (installed: {sorted(avail)})")
         small = ["dense", "superlu"]
+        if refine:
+            return CheckedSolver(kinds, check_tol=check_tol, small_chain=small, refine_steps=REFINE_STEPS)
     elif kind in BACKENDS:
         ctor = BACKENDS[kind]
         try:

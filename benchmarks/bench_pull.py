@@ -30,6 +30,9 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=None, help="markdown report (default: stdout only)")
     ap.add_argument("--keep", action="store_true", help="also store the pull file in RUN_DIR (if it has none)")
     ap.add_argument("--prerefine", type=int, default=0, help="pull.prerefine: halve every element N times first")
+    ap.add_argument("--solver", choices=("default", "lu", "refine"), default="default",
+                    help="linear solver of the pull (default: Mechanics' own; lu: PARDISO LU of the tangent; refine: "
+                         "Cholesky/LDL^T of its symmetric part refined against it)")
     ap.add_argument("--table", action="store_true",
                     help="only tabulate the finished pull files of RUN_DIR (wall times, refinement, answers)")
     args = ap.parse_args(argv)
@@ -37,6 +40,11 @@ def main(argv=None):
         return table(args.run_dir)
 
     from pipelines import checkpoint
+    if args.solver != "default":
+        import pipelines.mechanics as pm
+        from beamfem import linsolve
+        mode = {"lu": False, "refine": "refine"}[args.solver]
+        pm.make_solver = lambda kind="auto", **kw: linsolve.make_solver(kind, symmetric=mode, check_tol=kw.get("check_tol", 1e-8))
     from pipelines.equilibrate import equilibrate
     from pipelines.inspect import summarize
     from pipelines.pull import pull

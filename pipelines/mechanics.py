@@ -44,7 +44,9 @@ class Mechanics:
         self.full_asm = Assembler(m.ndof, [m.elements.dofs] + self.drag.dofmaps + self.links.dofmaps)
         self.masks = self.full_asm.dirichlet_masks(self.fixed)
         self.free = ~self.fixed
-        self.solver = solver or make_solver("auto", check_tol=1e-6)
+        # the symmetric part factored (Cholesky, else LDL^T), refined against the tangent: the
+        # +t pull at paper scale in 0.81x the wall time of an LU (docs/benchmarks_pull.md)
+        self.solver = solver or make_solver("auto", symmetric="refine", check_tol=1e-6)
         self.external = np.zeros(m.ndof)
         self.rotation_dofs = self.drag.dofmaps[1].ravel()
         self.max_rotation = max_rotation

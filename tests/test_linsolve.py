@@ -207,3 +207,36 @@ def test_auto_chain_restricted_by_environment(monkeypatch):
     monkeypatch.setenv(L.ALLOWED_ENV, "qdldl")
     with pytest.raises(ValueError, match="NETFORCE_SOLVERS"):
         L.make_solver("auto")  # qdldl is not in the unsymmetric auto chain
+
+
+def test_refine_mode_solves_the_unsymmetric_matrix_with_a_symmetric_factorization():
+    """symmetric='refine': a nearly symmetric SPD-part matrix is solved to the backward-error
+    tolerance *against A* by a Cholesky of (A + A^T)/2 plus refinement; a strongly unsymmetric
+    one falls back to LU of A; both answers agree with a direct solve of A."""
+    n = L.SMALL_N + 100
+    A0 = (_spd(11, n) + sp.eye(n)).tocsr()  # well conditioned: forward errors comparable
+    b = np.random.default_rng(12).standard_normal(n)
+    near = _nonsym(A0, eps=1e-5)  # refinement contracts ~500x per step, as on the real tangent
+    s = L.make_solver("auto", symmetric="refine", check_tol=1e-12)
+    s.factorize(near)
+    x = s.solve(b)
+    assert L.BACKENDS[s.name]().symmetric and s.refinements > 0 and s.fallbacks == 0
+    np.testing.assert_allclose(x, spsolve(near.tocsc(), b), rtol=1e-6, atol=1e-9 * np.abs(x).max())
+    plain = L.make_solver("auto", symmetric=True, check_tol=1e-12)  # the symmetric part alone: worse
+    plain.factorize(near)
+    assert _rel(near, plain.solve(b), b) > 100 * _rel(near, x, b)
+    far = _nonsym(A0, eps=0.5)
+    s.factorize(far)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", L.LinearSolverFallback)
+        x = s.solve(b)
+    assert not L.BACKENDS[s.name]().symmetric and s.fallbacks >= 1
+    np.testing.assert_allclose(x, spsolve(far.tocsc(), b), rtol=1e-6, atol=1e-9 * np.abs(x).max())
+
+
+def test_small_matrix_does_not_switch_the_chain_for_good():
+    s = L.make_solver("auto")
+    s.factorize(_spd(1, 50))
+    assert s.chain == ["dense", "superlu"]
+    s.factorize(_spd(2, L.SMALL_N + 10))
+    assert s.chain[0] == L.make_solver("auto").chain[0]

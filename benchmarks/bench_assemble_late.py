@@ -1,0 +1,149 @@
+"""The late, expensive phase of a paper-scale assembly: N more steps from a finished one, per variant.
+
+    python benchmarks/bench_assemble_late.py runs/paper/r000/assembled.h5 [--steps 10]
+           [--variants t1,t2] [--repeats 1]
+
+The assembled network (~2900 crosslinks at paper scale, where a Newton iteration costs most) is
+relabelled as a partial checkpoint and the assembly continued for ``--steps`` steps of the same
+scene (thermal noise, linker kinetics, the stored random streams keyed by step) in a scratch
+directory, once per variant, each in its own process (thread counts are process-wide).  Variants:
+
+* ``lu1`` / ``lu2``: LU of the tangent (PARDISO, ``make_solver("auto")``), 1 or 2 numba / MKL /
+  OpenMP threads (1: the campaign's workers; 2: one assembly using both cores);
+* ``sym1`` / ``sym2``: Cholesky (else LDL^T) of the tangent's symmetric part with iterative
+  refinement against the tangent (``make_solver("auto", symmetric="refine")``).
+
+Printed per variant: wall and CPU seconds per step, Newton iterations per step, the share of the
+wall time in the sparse factorizations (``CheckedSolver.factorize``, timed in the child), and
+whether the end state equals the first variant's (bit for bit, or the max position difference).
+"""
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+VARIANTS = {"lu1": (1, False), "lu2": (2, False), "sym1": (1, "refine"), "sym2": (2, "refine")}
+
+
+def child(src, steps, out_json, variant):
+    """Runs in the variant's process: continue the assembly, time it, dump JSON."""
+    sys.path.insert(0, str(ROOT))
+    import h5py
+    import numpy as np
+    from beamfem import linsolve
+    from pipelines import checkpoint
+    from pipelines.assemble import PARTIAL, assemble
+    from pipelines.config import loads_yaml
+
+    fact = {"n": 0, "s": 0.0}
+    orig = linsolve.CheckedSolver.factorize
+
+    def timed(self, A):
+        t = time.perf_counter()
+        try:
+            return orig(self, A)
+        finally:
+            fact["n"] += 1
+            fact["s"] += time.perf_counter() - t
+
+    linsolve.CheckedSolver.factorize = timed
+    import pipelines.assemble as pa
+    mode = VARIANTS[variant][1]
+    made = []
+
+    def make(kind="auto", **kw):
+        made.append(linsolve.make_solver(kind, symmetric=mode))
+        return made[-1]
+
+    pa.make_solver = make
+    served = {}
+    orig_solve = linsolve.CheckedSolver.solve
+
+    def solve(self, b):
+        x = orig_solve(self, b)
+        served[self.name] = served.get(self.name, 0) + 1
+        return x
+
+    linsolve.CheckedSolver.solve = solve
+    attrs, _ = checkpoint.read(src, "assemble")
+    cfg = loads_yaml(attrs["config_yaml"])
+    step0 = int(attrs["step"])
+    cfg["assemble"] = {**cfg["assemble"], "time": (step0 + steps) * cfg["assemble"]["dt"],
+                       "checkpoint_every": 10 ** 6}
+    with tempfile.TemporaryDirectory() as tmp:
+        part = Path(tmp) / PARTIAL
+        shutil.copy(src, part)
+        with h5py.File(part, "r+") as f:
+            f.attrs["stage"] = "assemble-partial"
+            for k in ("newton_iterations", "substeps", "wall_time_s"):
+                if k in f.attrs:
+                    del f.attrs[k]
+        w0, c0 = time.perf_counter(), time.process_time()
+        out = assemble(cfg, tmp, realization=int(attrs.get("realization", 0)), progress=False)
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+        a, g = checkpoint.read(out, "assemble")
+        pos = np.asarray(g["filaments"]["node_position"])
+        np.save(out_json.with_suffix(".npy"), pos)
+        res = {"wall_s": wall, "cpu_s": cpu, "steps": steps, "newton": int(a["newton_iterations"]),
+               "factorizations": fact["n"], "factorize_s": fact["s"], "crosslinks": int(len(g["crosslinks"]["s"])),
+               "threads": int(os.environ.get("NUMBA_NUM_THREADS", "0")),
+               "fallbacks": sum(m.fallbacks for m in made), "refinements": sum(m.refinements for m in made),
+               "served": served}
+    out_json.write_text(json.dumps(res))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("assembled", type=Path)
+    ap.add_argument("--steps", type=int, default=10)
+    ap.add_argument("--variants", default="lu1,sym1")
+    ap.add_argument("--repeats", type=int, default=1, help="runs per variant, interleaved (medians reported)")
+    ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        return child(args.assembled, args.steps, Path(args.child[1]), args.child[0])
+    import numpy as np
+    variants = args.variants.split(",")
+    runs = {v: [] for v in variants}
+    with tempfile.TemporaryDirectory() as tmp:
+        for rep in range(args.repeats):
+            for v in variants:
+                n = VARIANTS[v][0]
+                env = {**os.environ, **{k: str(n) for k in ("NUMBA_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS",
+                                                            "OPENBLAS_NUM_THREADS")}}
+                js = Path(tmp) / f"{v}_{rep}.json"
+                subprocess.run([sys.executable, __file__, str(args.assembled), "--steps", str(args.steps),
+                                "--child", v, str(js)], env=env, check=True)
+                r = json.loads(js.read_text())
+                r["pos"] = np.load(js.with_suffix(".npy"))
+                runs[v].append(r)
+                print(f"  {v} run {rep + 1}: {r['wall_s']:.1f} s wall", file=sys.stderr, flush=True)
+        ref = runs[variants[0]][0]["pos"]
+        print(f"\n{args.steps} steps continuing {args.assembled}, medians of {args.repeats}:\n")
+        print("| variant | threads | wall s / step | CPU s / step | Newton its / step | factorizations: share of wall | "
+              "wall ratio to first | end state vs first |")
+        print("|---|---|---|---|---|---|---|---|")
+        w_first = None
+        for v in variants:
+            rs = runs[v]
+            w = float(np.median([r["wall_s"] for r in rs]))
+            c = float(np.median([r["cpu_s"] for r in rs]))
+            fs = float(np.median([r["factorize_s"] / r["wall_s"] for r in rs]))
+            w_first = w if w_first is None else w_first
+            d = float(np.nanmax(np.abs(rs[0]["pos"] - ref)))
+            same = "identical" if d == 0 else f"max |dr| {d:.1e} um"
+            r0 = rs[0]
+            print(f"  {v}: solves served by {r0['served']}, fallbacks {r0['fallbacks']}, "
+                  f"refinement solves {r0['refinements']}", file=sys.stderr)
+            print(f"| {v} | {r0['threads']} | {w / r0['steps']:.2f} | {c / r0['steps']:.2f} | "
+                  f"{r0['newton'] / r0['steps']:.1f} | {100 * fs:.0f} % | {w / w_first:.2f} | {same} |")
+
+
+if __name__ == "__main__":
+    main()
