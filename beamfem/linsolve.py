@@ -511,6 +511,9 @@ class CheckedSolver(LinearSolver):
         # refinement goes on until ||A x - b||_inf <= refine_rtol ||b||_inf (an inexact Newton
         # step with a forcing term of 1e-4 converges as fast as an exact one here), or stalls
         self.refine_rtol = REFINE_RTOL
+        self._stale = False  # the factors are of an earlier matrix (factorize(reuse=True))
+        self.reuses = 0  # factorizations replaced by refinement with earlier factors
+        self.stale_failures = 0  # ... of which ended in a factorization after all
         self._S = None
         self.check_tol = check_tol
         self.fallbacks = 0
@@ -574,7 +577,18 @@ class CheckedSolver(LinearSolver):
                 while spd and i < len(self.chain) - 1 and self._backend(i).spd_only:
                     i += 1
 
-    def factorize(self, A):
+    def factorize(self, A, reuse=False):
+        """Factor A; with ``reuse`` (refine mode only) keep the current factors as an
+        approximation of A instead: ``solve`` then refines against A with them and factors A
+        only if that refinement stalls (a Newton iterate's tangent near the previous one's)."""
+        if (reuse and self.refine_steps > 0 and self._A is not None and self._A.shape == A.shape
+                and sp.issparse(A)):
+            self._A = _csr(A)
+            self._normA = float(abs(self._A).sum(axis=1).max()) if self._A.nnz else 0.0
+            self._stale = True
+            self.reuses += 1
+            return
+        self._stale = False
         small = self.small_chain is not None and A.shape[0] < SMALL_N
         chain = self.small_chain if small else self.main_chain
         if self.chain != chain:  # per matrix: the chain must not depend on earlier matrices' sizes
@@ -606,7 +620,7 @@ class CheckedSolver(LinearSolver):
         while True:
             backend = self._backend(i)
             x = backend.solve(b)
-            refined, last = self._refined(i), np.inf
+            refined, last = self._refined(i) or self._stale, np.inf
             steps = self.refine_steps if refined else 0
             for k in range(steps + 1):
                 if k > 0:
@@ -631,6 +645,12 @@ class CheckedSolver(LinearSolver):
                     self.last_residual = float(rel)
                     self.name = self.chain[i]
                     return x
+            if self._stale:  # the earlier factors were not good enough: factor A itself
+                self.stale_failures += 1
+                A, self._A = self._A, None
+                self.factorize(A)
+                i = self._level
+                continue
             self._fail(i, f"backward error {rel:.2e} > {self.check_tol:.1e}" if not refined else
                        f"refinement against A stopped at relative residual {rr:.2e} (backward error {rel:.2e})")
             nxt = i + 1

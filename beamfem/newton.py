@@ -57,6 +57,10 @@ class NewtonSettings:
     refresh_ratio: float = 0.5
     rt_sweeps: int = 0
     rt_fresh_first: bool = False
+    # after the first iteration, give the solver each new tangent with factorize(K, reuse=True):
+    # a refine-mode CheckedSolver then solves with the previous factors refined against K, and
+    # factors K only when that stalls (full Newton steps, fewer factorizations)
+    reuse_factorization: bool = False
 
 
 def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSettings(), length=1.0,
@@ -98,7 +102,10 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
                 _, K = evaluate(True)
                 tangents += 1
                 apply_dirichlet(K, R.copy(), masks, scale=float(np.abs(K.diagonal()).max() or 1.0))
-                solver.factorize(K)
+                if settings.reuse_factorization and tangents > 1:
+                    solver.factorize(K, reuse=True)
+                else:
+                    solver.factorize(K)
             du = solver.solve(-R)
             if not np.all(np.isfinite(du)):
                 raise NewtonFailure(f"linear solve gave non-finite increment at iteration {it}")

@@ -11,7 +11,10 @@ directory, once per variant, each in its own process (thread counts are process-
 * ``lu1`` / ``lu2``: LU of the tangent (PARDISO, ``make_solver("auto")``), 1 or 2 numba / MKL /
   OpenMP threads (1: the campaign's workers; 2: one assembly using both cores);
 * ``sym1`` / ``sym2``: Cholesky (else LDL^T) of the tangent's symmetric part with iterative
-  refinement against the tangent (``make_solver("auto", symmetric="refine")``).
+  refinement against the tangent (``make_solver("auto", symmetric="refine")``);
+* ``sym1r`` / ``sym2r``: the same, and after a Newton solve's first iteration the previous
+  factors are refined against the new tangent before it is factored
+  (``NewtonSettings.reuse_factorization``).
 
 Printed per variant: wall and CPU seconds per step, Newton iterations per step, the share of the
 wall time in the sparse factorizations (``CheckedSolver.factorize``, timed in the child), and
@@ -28,7 +31,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-VARIANTS = {"lu1": (1, False), "lu2": (2, False), "sym1": (1, "refine"), "sym2": (2, "refine")}
+VARIANTS = {"lu1": (1, False, False), "lu2": (2, False, False), "sym1": (1, "refine", False),
+            "sym2": (2, "refine", False), "sym1r": (1, "refine", True), "sym2r": (2, "refine", True)}
 
 
 def child(src, steps, out_json, variant):
@@ -44,17 +48,19 @@ def child(src, steps, out_json, variant):
     fact = {"n": 0, "s": 0.0}
     orig = linsolve.CheckedSolver.factorize
 
-    def timed(self, A):
+    def timed(self, A, reuse=False):
         t = time.perf_counter()
         try:
-            return orig(self, A)
+            return orig(self, A, reuse=reuse)
         finally:
             fact["n"] += 1
             fact["s"] += time.perf_counter() - t
 
     linsolve.CheckedSolver.factorize = timed
     import pipelines.assemble as pa
-    mode = VARIANTS[variant][1]
+    mode, reuse = VARIANTS[variant][1:]
+    from beamfem.newton import NewtonSettings
+    pa.NewtonSettings = lambda **kw: NewtonSettings(**{**kw, "reuse_factorization": reuse})
     made = []
 
     def make(kind="auto", **kw):
@@ -94,6 +100,7 @@ def child(src, steps, out_json, variant):
                "factorizations": fact["n"], "factorize_s": fact["s"], "crosslinks": int(len(g["crosslinks"]["s"])),
                "threads": int(os.environ.get("NUMBA_NUM_THREADS", "0")),
                "fallbacks": sum(m.fallbacks for m in made), "refinements": sum(m.refinements for m in made),
+               "reuses": sum(m.reuses for m in made), "stale_failures": sum(m.stale_failures for m in made),
                "served": served}
     out_json.write_text(json.dumps(res))
 
@@ -140,7 +147,8 @@ def main(argv=None):
             same = "identical" if d == 0 else f"max |dr| {d:.1e} um"
             r0 = rs[0]
             print(f"  {v}: solves served by {r0['served']}, fallbacks {r0['fallbacks']}, "
-                  f"refinement solves {r0['refinements']}", file=sys.stderr)
+                  f"refinement solves {r0['refinements']}, reused factors {r0['reuses']} "
+                  f"(then factored anyway {r0['stale_failures']})", file=sys.stderr)
             print(f"| {v} | {r0['threads']} | {w / r0['steps']:.2f} | {c / r0['steps']:.2f} | "
                   f"{r0['newton'] / r0['steps']:.1f} | {100 * fs:.0f} % | {w / w_first:.2f} | {same} |")
 

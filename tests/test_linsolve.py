@@ -240,3 +240,28 @@ def test_small_matrix_does_not_switch_the_chain_for_good():
     assert s.chain == ["dense", "superlu"]
     s.factorize(_spd(2, L.SMALL_N + 10))
     assert s.chain[0] == L.make_solver("auto").chain[0]
+
+
+def test_reused_factors_are_refined_against_the_new_matrix_or_replaced():
+    """factorize(A2, reuse=True) keeps A1's factors: A2's solve is refined against A2 (reuses 1,
+    no new factorization) when A2 is near A1, and A2 is factored when it is not."""
+    n = L.SMALL_N + 100
+    A1 = (_spd(21, n) + sp.eye(n)).tocsr()
+    b = np.random.default_rng(22).standard_normal(n)
+    s = L.make_solver("auto", symmetric="refine", check_tol=1e-12)
+    s.factorize(A1)
+    A2 = A1.copy()
+    A2.data = A1.data * (1 + 1e-4 * np.random.default_rng(23).standard_normal(A1.nnz))
+    s.factorize(A2, reuse=True)
+    x = s.solve(b)
+    assert s.reuses == 1 and s.stale_failures == 0 and s.refinements > 0
+    assert np.abs(A2 @ x - b).max() <= L.REFINE_RTOL * np.abs(b).max()
+    A3 = (A1 + 50.0 * sp.eye(n)).tocsr()  # far from A1: the old factors cannot serve
+    s.factorize(A3, reuse=True)
+    x = s.solve(b)
+    assert s.reuses == 2 and s.stale_failures == 1
+    np.testing.assert_allclose(x, spsolve(A3.tocsc(), b), rtol=1e-8, atol=1e-12 * np.abs(x).max())
+    lu = L.make_solver("auto")  # plain mode ignores reuse: a fresh factorization every time
+    lu.factorize(A1)
+    lu.factorize(A3, reuse=True)
+    np.testing.assert_allclose(lu.solve(b), spsolve(A3.tocsc(), b), rtol=1e-8, atol=1e-12 * np.abs(x).max())
