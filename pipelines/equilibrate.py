@@ -5,7 +5,7 @@ the crosslink set is frozen.  Two methods (config section ``equilibrate``)::
 
     equilibrate: {method: static, time: 1.0, dt: 0.01, tol: 1.0e-8, growth: 4.0, max_steps: 400,
                   max_halvings: 12, max_iter: 25, regularization_time: 1.0e4, refine: 0,
-                  refine_at: start}
+                  refine_at: start, step_max_iter: null}
 
 * ``damped`` -- the paper's protocol: ``time`` (1 s) of implicit Euler dynamics with the filament
   drag at step ``dt`` (halved on Newton failure).  The static residual reached is stored; it is
@@ -32,6 +32,10 @@ iterations from the refined equilibrium, relaxation only if they fail; static me
 two end in different (equally valid) equilibria of the refined network; ``end`` is cheaper because
 the costly relaxation of the assembly's prestress runs on the coarse elements (measured in
 ``docs/benchmarks_pull.md``).
+
+``step_max_iter`` (default: ``max_iter``): Newton iterations allowed in one pseudo-time step of
+the static method before the step is halved (the final regularized Newton solve keeps
+``max_iter``).  ``iterations`` counts the converged solves, ``iterations_attempted`` all.
 
 ``tol`` is absolute: the 2-norm of the static residual over all DOFs, pN (forces) and pN um
 (moments and tangent-work conjugates).  Output ``equilibrated.h5`` (layout in ``docs/hdf5.md``):
@@ -99,9 +103,11 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
     mech = Mechanics(net, solver=solver)
     e0 = mech.elastic_energy()
     t0 = _time.perf_counter()
+    attempted = 0  # Newton iterations of the Mechanics replaced by a refinement
     try:
         stats = _damped(mech, e, progress) if e["method"] == "damped" else _static(mech, e, progress)
         for _ in range(e["refine"] - at_start):
+            attempted += mech.counters.get("iterations", 0)
             net, mech, more = refined_equilibrium(net, range(len(net.model.filaments)), solver)
             for k in ("steps", "iterations", "halvings"):
                 stats[k] += more[k]
@@ -115,7 +121,8 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
                  "iterations": stats["iterations"], "steps": stats["steps"], "halvings": stats["halvings"],
                  "relaxation_time_s": stats["pseudo_time"], "wall_time_s": _time.perf_counter() - t0,
                  "elastic_energy_aJ": mech.elastic_energy(), "assembled_elastic_energy_aJ": e0,
-                 "refine": e["refine"], "refine_at": e["refine_at"]}
+                 "refine": e["refine"], "refine_at": e["refine_at"],
+                 "iterations_attempted": int(attempted + mech.counters.get("iterations", 0))}
     net.save(out, "equilibrate", out_attrs)
     return out
 
@@ -157,7 +164,8 @@ def _static(mech, e, progress):
         bar.update(k, 0, dt=f"{dt:.3g}s", residual=f"{rn:.2e}")
 
     st = mech.relax(1.0, e["tol"], dt0=e["dt"], growth=e["growth"], h_newton=e["regularization_time"],
-                    max_steps=e["max_steps"], max_halvings=e["max_halvings"], max_iter=e["max_iter"], on_step=show)
+                    max_steps=e["max_steps"], max_halvings=e["max_halvings"], max_iter=e["max_iter"], on_step=show,
+                    step_max_iter=e["step_max_iter"])
     if bar.enabled:
         print(file=sys.stderr)
     return st

@@ -193,6 +193,7 @@ def test_equilibrate_refine_gives_a_refined_equilibrium_that_pulls(run, tmp_path
     attrs, g = checkpoint.read(out, "equilibrate")
     _, g0 = checkpoint.read(run / "equilibrated.h5", "equilibrate")
     assert attrs["refine"] == refine and attrs["refine_at"] == refine_at
+    assert attrs["iterations_attempted"] >= attrs["iterations"] > 0
     assert attrs["converged"] and attrs["residual_norm"] <= attrs["tolerance"]
     net, _, _ = load_network(out, "equilibrate")
     assert Mechanics(net).residual_norms()[0] <= attrs["tolerance"]
