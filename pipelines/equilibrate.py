@@ -5,7 +5,7 @@ the crosslink set is frozen.  Two methods (config section ``equilibrate``)::
 
     equilibrate: {method: static, time: 1.0, dt: 0.01, tol: 1.0e-8, growth: 4.0, max_steps: 400,
                   max_halvings: 12, max_iter: 25, regularization_time: 1.0e4, refine: 0,
-                  refine_at: start, step_max_iter: null}
+                  refine_at: start, step_max_iter: 8}
 
 * ``damped`` -- the paper's protocol: ``time`` (1 s) of implicit Euler dynamics with the filament
   drag at step ``dt`` (halved on Newton failure).  The static residual reached is stored; it is
@@ -33,9 +33,12 @@ two end in different (equally valid) equilibria of the refined network; ``end`` 
 the costly relaxation of the assembly's prestress runs on the coarse elements (measured in
 ``docs/benchmarks_pull.md``).
 
-``step_max_iter`` (default: ``max_iter``): Newton iterations allowed in one pseudo-time step of
-the static method before the step is halved (the final regularized Newton solve keeps
-``max_iter``).  ``iterations`` counts the converged solves, ``iterations_attempted`` all.
+``step_max_iter`` (default 8; null: ``max_iter``): Newton iterations allowed in one pseudo-time
+step of the static method before the step is halved (the final regularized Newton solve keeps
+``max_iter``): a step that needs more is too long, and failing it early is cheaper.  Measured at
+paper scale (realization 0, 16 elements): 230 iterations attempted and 252 CPU-s with 8, against
+305 and 430 CPU-s with 25, the same equilibrium (energies equal to 1e-13).  ``iterations`` counts
+the converged solves, ``iterations_attempted`` all.
 
 ``tol`` is absolute: the 2-norm of the static residual over all DOFs, pN (forces) and pN um
 (moments and tangent-work conjugates).  Output ``equilibrated.h5`` (layout in ``docs/hdf5.md``):

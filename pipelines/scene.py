@@ -53,7 +53,7 @@ DEFAULTS = {
                  "tol_res": 1.0e-8, "max_iter": 25},
     "equilibrate": {"method": "static", "time": 1.0, "dt": 0.01, "tol": 1.0e-8, "growth": 4.0, "max_steps": 400,
                     "max_halvings": 12, "max_iter": 25, "regularization_time": 1.0e4, "refine": 0,
-                    "refine_at": "start", "step_max_iter": None},
+                    "refine_at": "start", "step_max_iter": 8},
     "pull": {"directions": ["+t", "-t", "+n1", "-n1", "+n2", "-n2"], "levels": None, "filament": None, "s": None,
              "shell": 0.5, "shell_frame": "wrapped", "pin": "positions", "mode": "static", "ramp_time": 1.0,
              "dt": 0.01, "tol_res": 1.0e-10, "max_iter": 25, "max_cuts": 12, "relax_steps": 2000,
