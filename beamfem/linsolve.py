@@ -18,7 +18,8 @@ and counts it in ``fallbacks``. If the last backend fails too it raises
 
 ``symmetric="refine"`` solves with A itself but factors only S = (A + A^T)/2
 (Cholesky, else LDL^T) and refines ``x <- x + S^{-1}(b - A x)`` until the backward
-error *against A* passes the check, falling back to LU of A otherwise.  On the
+error *against A* passes the check and ||A x - b|| <= ``REFINE_RTOL`` ||b||, falling
+back to LU of A when a refinement step contracts the residual by less than 2x.  On the
 paper-scale assembly tangent (asymmetry 1.4e-8, n = 47 538, nnz 3.4 M, 2906
 crosslinks; 1 thread, idle machine) PARDISO Cholesky of S took 0.51 s against
 0.90 s for LU of A (LDL^T 0.55 s, minimum-degree ordering 1.69 s, VBSR 0.91 s),
@@ -68,6 +69,7 @@ Kaufman) -> superlu_sym -> superlu.
 """
 from __future__ import annotations
 
+import ctypes
 import os
 import warnings
 
@@ -230,7 +232,6 @@ class PardisoSolver(LinearSolver):
         """pypardiso's ``_call_pardiso`` without its per-call one-based copies of the index arrays
         (~10 ms per call at paper scale): zero-based indexing (iparm(35) = 1) on the int32 arrays
         cached per pattern."""
-        import ctypes
         ps = self._ps
         ia, ja, _ = self._index32
         x = np.zeros_like(b)
@@ -515,6 +516,7 @@ class CheckedSolver(LinearSolver):
         self.reuses = 0  # factorizations replaced by refinement with earlier factors
         self.stale_failures = 0  # ... of which ended in a factorization after all
         self._S = None
+        self._tpos = None  # (indptr, indices, transposition map) of the last pattern (_sym_fast)
         self.check_tol = check_tol
         self.fallbacks = 0
         self.last_residual = np.nan
@@ -547,7 +549,7 @@ class CheckedSolver(LinearSolver):
     def _sym_fast(self, A):
         """(A + A^T)/2; for a structurally symmetric sorted pattern by one gather with the
         transposition map cached per pattern (``_sym_part`` costs ~0.2 s at paper scale)."""
-        c = getattr(self, "_tpos", None)
+        c = self._tpos
         if c is None or not (np.array_equal(c[0], A.indptr) and np.array_equal(c[1], A.indices)):
             if not A.has_sorted_indices:
                 return _sym_part(A)

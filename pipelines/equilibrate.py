@@ -28,10 +28,10 @@ within 3.6 % of its extrapolated limit at ``refine: 2`` (docs/benchmarks_pull.md
 ``refine_at``: ``start`` (default) refines the assembled (thermal) state and relaxes the refined
 network; ``end`` relaxes at the assembly's discretization first and then, once per halving,
 refines and finds the nearest equilibrium (``refined_equilibrium``: a few regularized Newton
-iterations from the refined equilibrium, relaxation only if they fail; static method only).  The
-two end in different (equally valid) equilibria of the refined network; ``end`` is cheaper because
-the costly relaxation of the assembly's prestress runs on the coarse elements (measured in
-``docs/benchmarks_pull.md``).
+iterations from the refined equilibrium, relaxation only if they fail; static method only).  At
+paper scale with ``refine: 2`` both reached the same equilibrium (energies equal to 13 digits) and
+``end`` took 1.2x the CPU time of ``start``: its re-equilibrations after each halving fall back to
+relaxation (``docs/benchmarks_pull.md``).
 
 ``step_max_iter`` (default 8; null: ``max_iter``): Newton iterations allowed in one pseudo-time
 step of the static method before the step is halved (the final regularized Newton solve keeps
