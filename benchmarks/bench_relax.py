@@ -11,7 +11,7 @@ steps relative to the force, ``step_max_iter`` = their iteration cap; the end st
 converged to ``pull.tol_res``):
 
 * ``base``: 1e-10 and 25 (the pull's settings until 2026-12-17);
-* ``iter10``: 1e-10, 10;   ``loose``: 1e-6, 25;   ``iter10_loose``: 1e-6, 10;   ``loose4``: 1e-4, 25.
+* ``iter8`` / ``iter10``: 1e-10, 8 / 10;   ``loose``: 1e-6, 25;   ``iter10_loose``: 1e-6, 10;   ``loose4``: 1e-4, 25.
 
 Prints a table: Newton iterations (attempted, i.e. failed steps included), pseudo-time steps,
 halvings, wall and CPU seconds, final static residual, and the largest node distance to the
@@ -27,7 +27,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-VARIANTS = {"base": (None, None), "iter10": (None, 10), "loose": (1e-6, None), "iter10_loose": (1e-6, 10),
+VARIANTS = {"base": (None, None), "iter8": (None, 8), "iter10": (None, 10), "loose": (1e-6, None), "iter10_loose": (1e-6, 10),
             "loose4": (1e-4, None)}
 
 
