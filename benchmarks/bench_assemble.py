@@ -136,7 +136,9 @@ def history(a):
                 return ap0(du)
             p._evaluate, p.model.apply_increment = ev, ap
             try:
-                return step0(dt)
+                if a.predict == 0:
+                    return step0(dt)
+                return predicted_step(p, dt, a.predict, rec)
             finally:
                 p._evaluate, p.model.apply_increment = ev0, ap0
                 rec["target"] = ns.tol_res * max(float(np.linalg.norm(p.noise_force)), dyn._force_scale(p.model))
@@ -144,6 +146,8 @@ def history(a):
         p.step = step
         return p
     pa.brownian_problem = problem
+    global predicted_step
+    predicted_step = _predicted_step
     with tempfile.TemporaryDirectory() as d:
         w0, c0 = time.perf_counter(), time.process_time()
         out = pa.assemble(scene(a.box, a.time, "sphere", 1), d, 0, progress=False)
@@ -152,10 +156,50 @@ def history(a):
     h = hist[0]
     print("first step: ||R|| / target after each update: " + " ".join(f"{x / h['target']:.1e}" for x in h["R"]))
     print("            ||du||_inf of each update:         " + " ".join(f"{x:.1e}" for x in h["inc"]))
+    late = hist[-10:]
+    print("last 10 steps: crosslinks " + " ".join(str(r["crosslinks"]) for r in late)
+          + "; Newton its " + " ".join(str(r["tangents"] - len(r.get("pred", []))) for r in late))
+    if "pred" in late[-1]:
+        print("last step predictor ||R|| / target: " + " ".join(f"{x / late[-1]['target']:.1e}" for x in late[-1]["pred"]))
+        print("last step Newton ||R|| / target:    " + " ".join(f"{x / late[-1]['target']:.1e}" for x in late[-1]["R"][len(late[-1]['pred']):]))
+    if "pred" in h:
+        print("predictor:  ||R|| / target after each block update: " + " ".join(f"{x / h['target']:.1e}" for x in h["pred"]))
     print("\n| Newton its | updates | tries | sub-steps | crosslinks | mean segment um | singly bound | CPU s | wall s |")
     print("|---|---|---|---|---|---|---|---|---|")
     print(f"| {s['newton_iterations']} | {sum(len(r['inc']) for r in hist)} | {len(hist)} | {s['substeps']} | "
           f"{s['crosslinks']} | {s['mean_segment_um']:.3f} | {s['singly_bound']} | {cpu:.0f} | {wall:.0f} |")
+
+
+def _filament_of_dof(model):
+    fid = np.full(model.ndof, -1, np.int64)
+    for f, fil in enumerate(model.filaments):
+        fid[model.elements.dofs[fil.elements].ravel()] = f
+    return fid
+
+
+def _predicted_step(p, dt, n, rec):
+    """A BD step whose Newton starts after ``n`` block-Jacobi Newton updates: each filament's
+    diagonal block of the tangent (crosslink partners frozen) solved on its own."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+    import beamfem.dynamics as dyn
+    from beamfem.newton import newton
+    previous = p.model.state()
+    scale = max(float(np.linalg.norm(p.noise_force)), float(np.linalg.norm(p.external)), dyn._force_scale(p.model))
+    length = 1.0 + float(np.abs(p.model.node_r[p.model.node_boundary]).max())
+    fid = _filament_of_dof(p.model)
+    rec.setdefault("pred", [])
+    for _ in range(n):
+        R, K = p._evaluate(previous, dt, True)
+        Kc = K.tocoo()
+        keep = fid[Kc.row] == fid[Kc.col]
+        Kb = sp.csc_matrix((Kc.data[keep], (Kc.row[keep], Kc.col[keep])), shape=K.shape)
+        du = -spla.splu(Kb).solve(R)
+        du = p._limit(du)
+        p.model.apply_increment(du)
+        rec["pred"].append(float(np.linalg.norm(p._evaluate(previous, dt, False)[0])))
+    evaluate = lambda tangent=True: p._evaluate(previous, dt, tangent)  # noqa: E731
+    return newton(evaluate, p.model.apply_increment, p.masks, p.solver, scale, p.settings.newton, length, p._limit)
 
 
 def _timed(f, repeats):
@@ -255,6 +299,7 @@ def main():
     ap.add_argument("--refresh-ratio", type=float, default=0.5)
     ap.add_argument("--max-rotation", type=float, default=0.3)
     ap.add_argument("--old-assembler", action="store_true")
+    ap.add_argument("--predict", type=int, default=0, help="block-Jacobi (per-filament) updates before each step's Newton")
     ap.add_argument("--box", type=float, default=5.0)
     ap.add_argument("--time", type=float, default=1.5)
     ap.add_argument("--variants", default="base,dt005,sphere")
