@@ -136,6 +136,8 @@ def history(a):
                 return ap0(du)
             p._evaluate, p.model.apply_increment = ev, ap
             try:
+                if a.krylov:
+                    return krylov_step(p, dt, rec, a)
                 if a.predict == 0:
                     return step0(dt)
                 return predicted_step(p, dt, a.predict, rec)
@@ -146,8 +148,8 @@ def history(a):
         p.step = step
         return p
     pa.brownian_problem = problem
-    global predicted_step
-    predicted_step = _predicted_step
+    global predicted_step, krylov_step
+    predicted_step, krylov_step = _predicted_step, _krylov_step
     with tempfile.TemporaryDirectory() as d:
         w0, c0 = time.perf_counter(), time.process_time()
         out = pa.assemble(scene(a.box, a.time, "sphere", 1), d, 0, progress=False)
@@ -164,6 +166,8 @@ def history(a):
         print("last step Newton ||R|| / target:    " + " ".join(f"{x / late[-1]['target']:.1e}" for x in late[-1]["R"][len(late[-1]['pred']):]))
     if "pred" in h:
         print("predictor:  ||R|| / target after each block update: " + " ".join(f"{x / h['target']:.1e}" for x in h["pred"]))
+    if a.krylov:
+        print("Newton-Krylov:", KRYLOV)
     print("\n| Newton its | updates | tries | sub-steps | crosslinks | mean segment um | singly bound | CPU s | wall s |")
     print("|---|---|---|---|---|---|---|---|---|")
     print(f"| {s['newton_iterations']} | {sum(len(r['inc']) for r in hist)} | {len(hist)} | {s['substeps']} | "
@@ -200,6 +204,64 @@ def _predicted_step(p, dt, n, rec):
         rec["pred"].append(float(np.linalg.norm(p._evaluate(previous, dt, False)[0])))
     evaluate = lambda tangent=True: p._evaluate(previous, dt, tangent)  # noqa: E731
     return newton(evaluate, p.model.apply_increment, p.masks, p.solver, scale, p.settings.newton, length, p._limit)
+
+
+KRYLOV = {"factorizations": 0, "gmres": 0, "solves": 0}
+
+
+def _krylov_step(p, dt, rec, a):
+    """A BD step by inexact Newton-Krylov: GMRES on K du = -R preconditioned by the factors of an
+    earlier tangent (kept across iterations and steps), to a forcing term eta_k (Eisenstat-Walker
+    choice 2: 0.9 (||R_k|| / ||R_k-1||)^2, within [a.eta_min, a.eta_max]); K is factored afresh
+    only when GMRES misses eta_k within ``a.krylov`` iterations."""
+    import scipy.sparse.linalg as spla
+    import beamfem.dynamics as dyn
+    from beamfem.assembly import apply_dirichlet
+    from beamfem.newton import NewtonFailure
+    from beamfem.linsolve import make_solver
+    ns = p.settings.newton
+    previous = p.model.state()
+    scale = max(float(np.linalg.norm(p.noise_force)), float(np.linalg.norm(p.external)), dyn._force_scale(p.model))
+    target = ns.tol_res * scale
+    fixed = p.masks[2]
+    pre = getattr(p, "_pre", None)
+    R, _ = p._evaluate(previous, dt, False)
+    R[fixed] = 0.0
+    inc, rprev = np.inf, None
+    for it in range(ns.max_iter + 1):
+        rn = float(np.linalg.norm(R))
+        if not np.isfinite(rn):
+            raise NewtonFailure("non-finite residual")
+        if rn <= target and (it == 0 or inc <= ns.tol_inc):
+            return it
+        if it == ns.max_iter:
+            raise NewtonFailure(f"no convergence (residual {rn:.3e}, target {target:.3e})")
+        _, K = p._evaluate(previous, dt, True)
+        apply_dirichlet(K, R.copy(), p.masks, scale=float(np.abs(K.diagonal()).max() or 1.0))
+        eta = a.eta_max if rprev is None else min(a.eta_max, max(a.eta_min, 0.9 * (rn / rprev) ** 2))
+        eta = max(eta, 0.5 * target / rn)  # no need to solve below the nonlinear tolerance
+        du = None
+        if pre is not None:
+            back = pre._backend(pre._level)
+            M = spla.LinearOperator(K.shape, matvec=back.solve, dtype=float)
+            n_it = [0]
+            du, info = spla.gmres(K, -R, rtol=eta, atol=0.0, M=M, restart=a.krylov, maxiter=1,
+                                  callback=lambda _: n_it.__setitem__(0, n_it[0] + 1), callback_type="pr_norm")
+            KRYLOV["gmres"] += n_it[0]
+            if info != 0 or np.linalg.norm(K @ du + R) > eta * rn:
+                du = None
+        if du is None:
+            pre = p._pre = make_solver("auto", symmetric="refine")
+            pre.factorize(K)
+            KRYLOV["factorizations"] += 1
+            du = pre.solve(-R)
+        KRYLOV["solves"] += 1
+        du = p._limit(du)
+        p.model.apply_increment(du)
+        rprev = rn
+        R, _ = p._evaluate(previous, dt, False)
+        R[fixed] = 0.0
+        inc = float(np.abs(du).max())
 
 
 def _timed(f, repeats):
@@ -299,6 +361,9 @@ def main():
     ap.add_argument("--refresh-ratio", type=float, default=0.5)
     ap.add_argument("--max-rotation", type=float, default=0.3)
     ap.add_argument("--old-assembler", action="store_true")
+    ap.add_argument("--krylov", type=int, default=0, help="inexact Newton-Krylov: GMRES iterations per solve (0: off)")
+    ap.add_argument("--eta-max", type=float, default=0.1)
+    ap.add_argument("--eta-min", type=float, default=1e-4)
     ap.add_argument("--predict", type=int, default=0, help="block-Jacobi (per-filament) updates before each step's Newton")
     ap.add_argument("--box", type=float, default=5.0)
     ap.add_argument("--time", type=float, default=1.5)
