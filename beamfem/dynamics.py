@@ -19,6 +19,7 @@ import scipy.sparse as sp
 
 from beamfem.assembly import Assembler
 from beamfem.linsolve import make_solver
+from beamfem.mixed import MixedStall, MixedStresses
 from beamfem.newton import NewtonFailure, NewtonSettings, newton, sweep_increments
 
 
@@ -41,6 +42,10 @@ class StepSettings:
     # paper-density sub-box (thermal displacement per step ~0.1 um), same crosslinks over 1.5 s
     # (docs/benchmarks.md, issue-3 section)
     newton: NewtonSettings = field(default_factory=lambda: NewtonSettings(tol_res=1e-8, tol_inc=1e-6, max_iter=12))
+    # mixed-integration-point Newton (``beamfem.mixed``): tangents at stresses extrapolated from
+    # the last iterate; on a paper-density sub-box 0.73x the Newton iterations of ordinary Newton
+    # over 1.5 s, same network (docs/benchmarks.md, issue-3 section)
+    mixed: bool = True
 
 
 class BrownianProblem:
@@ -66,6 +71,10 @@ class BrownianProblem:
         self.sweep_dofs = np.nonzero(rt & ~np.asarray(self.fixed, bool))[0]  # free (r, t), sorted
         self.noise_force = np.zeros(model.ndof)
         self.external = np.zeros(model.ndof)
+        stressed = [x for x in self.extra if hasattr(x, "strains")]
+        self._stressed = {id(x): i + 1 for i, x in enumerate(stressed)}
+        self.mixed = MixedStresses(model, [model] + stressed)
+        self.mixed_restarts = 0  # mixed solves that stalled or failed and were redone ordinary
         self.rebuild()
 
     def rebuild(self):
@@ -79,13 +88,18 @@ class BrownianProblem:
         self._ss = None  # the K_ss gather index of this pattern, built on the first sweep
 
     def _evaluate(self, previous, dt, tangent):
-        res, kt = self.model.evaluate(tangent)
+        mix = self.mixed
+        res, kt = self.model.evaluate(tangent, mix.of(0) if tangent else None)
         vecs, blocks = [res], [kt]
         dv, db = self.drag.evaluate(previous, dt, tangent)
         vecs += dv
         blocks += db if tangent else []
         for x in self.extra:
-            xv, xb = x.evaluate(tangent)
+            i = self._stressed.get(id(x))
+            if i is None:
+                xv, xb = x.evaluate(tangent)
+            else:
+                xv, xb = x.evaluate(tangent, mix.of(i) if tangent else None)
             vecs += xv
             blocks += xb if tangent else []
         R = self.assembler.vector(vecs) - self.noise_force - self.external
@@ -110,8 +124,32 @@ class BrownianProblem:
         sweep = None
         if self.settings.newton.rt_sweeps > 0:
             sweep = lambda K, R, du, n, fresh: self.sweep(evaluate, K, R, du, n)  # noqa: E731
-        return newton(evaluate, self.model.apply_increment, self.masks, self.solver, scale, self.settings.newton,
-                      length, self._limit, sweep=sweep)
+        args = (self.masks, self.solver, scale, self.settings.newton, length, self._limit)
+        if self.settings.mixed and sweep is None:  # (sweeps move the state past the extrapolation)
+            mix = self.mixed
+            free = ~np.asarray(self.fixed, bool)
+
+            def apply(du):
+                mix.update(du)
+                self.model.apply_increment(du)
+
+            def watched(tangent=True):
+                R, K = evaluate(tangent)
+                if not tangent:
+                    mix.watch(float(np.linalg.norm(R[free])))
+                return R, K
+            mix.reset()
+            spent = {}
+            try:
+                return newton(watched, apply, *args, counters=spent)
+            except (MixedStall, NewtonFailure):  # again from the start, ordinary Newton
+                self.model.set_state(previous)
+                self.mixed_restarts += 1
+            finally:
+                mix.reset()
+            # the stalled attempt's iterations count: they cost as much
+            return spent.get("iterations", 0) + newton(evaluate, self.model.apply_increment, *args)
+        return newton(evaluate, self.model.apply_increment, *args, sweep=sweep)
 
     def sweep(self, evaluate, K, R, du, n):
         """Position/tangent sweeps after a Newton update (``beamfem.newton`` docstring); optional.

@@ -181,8 +181,14 @@ class BeamModel:
 
     # --- evaluation ------------------------------------------------------------------------
 
-    def evaluate(self, tangent=True):
-        return self.elements.evaluate(self.node_r, self.node_t, self.node_q, tangent)
+    def evaluate(self, tangent=True, stresses=None):
+        return self.elements.evaluate(self.node_r, self.node_t, self.node_q, tangent, stresses)
+
+    def strains(self):
+        return self.elements.strains(self.node_r, self.node_t, self.node_q)
+
+    def stresses(self, strains):
+        return self.elements.stresses(strains)
 
     def element_energies(self):
         return self.elements.energies(self.node_r, self.node_t, self.node_q)

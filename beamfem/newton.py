@@ -82,7 +82,7 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
     R, _ = evaluate(False)
     R[fixed] = 0.0
     tangents, inc, r0, refresh = 0, np.inf, None, True
-    it = 0
+    it = applied = 0  # applied: updates made (= it, unless a callback raised inside an iteration)
     try:
         for it in range(settings.max_iter + 1):
             rn = float(np.linalg.norm(R))
@@ -112,6 +112,7 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
             if limit is not None:
                 du = limit(du)
             apply_increment(du)
+            applied += 1
             R, _ = evaluate(False)
             R[fixed] = 0.0
             if sweep is not None and settings.rt_sweeps > 0:
@@ -120,7 +121,7 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
             refresh = not settings.reuse_tangent or np.linalg.norm(R) > settings.refresh_ratio * rn
     finally:  # failed attempts count too: they cost as much
         if counters is not None:
-            counters["iterations"] = counters.get("iterations", 0) + it
+            counters["iterations"] = counters.get("iterations", 0) + applied
             counters["tangents"] = counters.get("tangents", 0) + tangents
     return it
 

@@ -110,7 +110,7 @@ def history(a):
                 fixed = np.asarray(fixed, bool)
                 return fixed[self.row_of_entry] | fixed[self.indices], self.diag_pos[fixed], np.nonzero(fixed)[0]
         dyn.Assembler = OldAssembler
-    hist, orig = [], pa.brownian_problem
+    hist, orig, problems = [], pa.brownian_problem, []
 
     def problem(net, temperature_on=True, solver=None):
         p = orig(net, temperature_on, solver)
@@ -119,6 +119,9 @@ def history(a):
             ns.tol_inc = a.tol_inc
         ns.rt_sweeps, ns.reuse_tangent, ns.refresh_ratio = a.rt_sweeps, a.reuse, a.refresh_ratio
         p.settings.max_rotation = a.max_rotation
+        p.settings.mixed = not a.ordinary
+        p.mixed.iterations = a.mixed_iterations
+        problems.append(p)
         ev0, ap0, step0 = p._evaluate, p.model.apply_increment, p.step
 
         def step(dt):
@@ -158,6 +161,7 @@ def history(a):
     h = hist[0]
     print("first step: ||R|| / target after each update: " + " ".join(f"{x / h['target']:.1e}" for x in h["R"]))
     print("            ||du||_inf of each update:         " + " ".join(f"{x:.1e}" for x in h["inc"]))
+    print("Newton its per try: " + " ".join(str(r["tangents"] - len(r.get("pred", []))) for r in hist))
     late = hist[-10:]
     print("last 10 steps: crosslinks " + " ".join(str(r["crosslinks"]) for r in late)
           + "; Newton its " + " ".join(str(r["tangents"] - len(r.get("pred", []))) for r in late))
@@ -168,6 +172,7 @@ def history(a):
         print("predictor:  ||R|| / target after each block update: " + " ".join(f"{x / h['target']:.1e}" for x in h["pred"]))
     if a.krylov:
         print("Newton-Krylov:", KRYLOV)
+    print("mixed solves redone ordinary:", sum(p.mixed_restarts for p in problems))
     print("\n| Newton its | updates | tries | sub-steps | crosslinks | mean segment um | singly bound | CPU s | wall s |")
     print("|---|---|---|---|---|---|---|---|---|")
     print(f"| {s['newton_iterations']} | {sum(len(r['inc']) for r in hist)} | {len(hist)} | {s['substeps']} | "
@@ -361,6 +366,8 @@ def main():
     ap.add_argument("--refresh-ratio", type=float, default=0.5)
     ap.add_argument("--max-rotation", type=float, default=0.3)
     ap.add_argument("--old-assembler", action="store_true")
+    ap.add_argument("--ordinary", action="store_true", help="ordinary Newton (default: mixed-integration-point)")
+    ap.add_argument("--mixed-iterations", type=int, default=None, help="mixed updates per solve, then ordinary")
     ap.add_argument("--krylov", type=int, default=0, help="inexact Newton-Krylov: GMRES iterations per solve (0: off)")
     ap.add_argument("--eta-max", type=float, default=0.1)
     ap.add_argument("--eta-min", type=float, default=1e-4)

@@ -14,7 +14,10 @@ directory, once per variant, each in its own process (thread counts are process-
   refinement against the tangent (``make_solver("auto", symmetric="refine")``);
 * ``sym1r`` / ``sym2r``: the same, and after a Newton solve's first iteration the previous
   factors are refined against the new tangent before it is factored
-  (``NewtonSettings.reuse_factorization``).
+  (``NewtonSettings.reuse_factorization``);
+* a trailing ``o`` (``sym1o``, ``sym2o``, ``lu1o``): ordinary Newton instead of the
+  mixed-integration-point Newton (``StepSettings.mixed``, ``beamfem.mixed``), the default of
+  every other variant.
 
 Printed per variant: wall and CPU seconds per step, Newton iterations per step, the share of the
 wall time in the sparse factorizations (``CheckedSolver.factorize``, timed in the child), and
@@ -31,8 +34,11 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-VARIANTS = {"lu1": (1, False, False), "lu2": (2, False, False), "sym1": (1, "refine", False),
-            "sym2": (2, "refine", False), "sym1r": (1, "refine", True), "sym2r": (2, "refine", True)}
+# name: (threads, symmetric mode of make_solver, reuse_factorization, mixed-integration-point Newton)
+VARIANTS = {"lu1": (1, False, False, True), "lu2": (2, False, False, True), "sym1": (1, "refine", False, True),
+            "sym2": (2, "refine", False, True), "sym1r": (1, "refine", True, True), "sym2r": (2, "refine", True, True),
+            "sym1o": (1, "refine", False, False), "sym2o": (2, "refine", False, False),
+            "lu1o": (1, False, False, False)}
 
 
 def child(src, steps, out_json, variant):
@@ -58,9 +64,11 @@ def child(src, steps, out_json, variant):
 
     linsolve.CheckedSolver.factorize = timed
     import pipelines.assemble as pa
-    mode, reuse = VARIANTS[variant][1:]
+    mode, reuse, mixed = VARIANTS[variant][1:]
+    from beamfem.dynamics import StepSettings
     from beamfem.newton import NewtonSettings
     pa.NewtonSettings = lambda **kw: NewtonSettings(**{**kw, "reuse_factorization": reuse})
+    pa.StepSettings = lambda **kw: StepSettings(**{**kw, "mixed": mixed})
     made = []
 
     def make(kind="auto", **kw):
@@ -134,8 +142,8 @@ def main(argv=None):
         ref = runs[variants[0]][0]["pos"]
         print(f"\n{args.steps} steps continuing {args.assembled}, medians of {args.repeats}:\n")
         print("| variant | threads | wall s / step | CPU s / step | Newton its / step | factorizations: share of wall | "
-              "wall ratio to first | end state vs first |")
-        print("|---|---|---|---|---|---|---|---|")
+              "wall ratio to first | crosslinks | end state vs first |")
+        print("|---|---|---|---|---|---|---|---|---|")
         w_first = None
         for v in variants:
             rs = runs[v]
@@ -150,7 +158,7 @@ def main(argv=None):
                   f"refinement solves {r0['refinements']}, reused factors {r0['reuses']} "
                   f"(then factored anyway {r0['stale_failures']})", file=sys.stderr)
             print(f"| {v} | {r0['threads']} | {w / r0['steps']:.2f} | {c / r0['steps']:.2f} | "
-                  f"{r0['newton'] / r0['steps']:.1f} | {100 * fs:.0f} % | {w / w_first:.2f} | {same} |")
+                  f"{r0['newton'] / r0['steps']:.1f} | {100 * fs:.0f} % | {w / w_first:.2f} | {r0['crosslinks']} | {same} |")
 
 
 if __name__ == "__main__":

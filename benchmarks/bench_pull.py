@@ -33,6 +33,8 @@ def main(argv=None):
     ap.add_argument("--solver", choices=("default", "lu", "refine"), default="default",
                     help="linear solver of the pull (default: Mechanics' own; lu: PARDISO LU of the tangent; refine: "
                          "Cholesky/LDL^T of its symmetric part refined against it)")
+    ap.add_argument("--newton", choices=("mixed", "ordinary"), default="mixed",
+                    help="mixed-integration-point Newton (the default, beamfem.mixed) or ordinary Newton")
     ap.add_argument("--table", action="store_true",
                     help="only tabulate the finished pull files of RUN_DIR (wall times, refinement, answers)")
     args = ap.parse_args(argv)
@@ -45,6 +47,10 @@ def main(argv=None):
         from beamfem import linsolve
         mode = {"lu": False, "refine": "refine"}[args.solver]
         pm.make_solver = lambda kind="auto", **kw: linsolve.make_solver(kind, symmetric=mode, check_tol=kw.get("check_tol", 1e-8))
+    if args.newton == "ordinary":
+        import pipelines.mechanics as pm
+        init = pm.Mechanics.__init__
+        pm.Mechanics.__init__ = lambda self, *a, **k: init(self, *a, **{**k, "mixed": False})
     from pipelines.equilibrate import equilibrate
     from pipelines.inspect import summarize
     from pipelines.pull import pull

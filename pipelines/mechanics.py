@@ -25,6 +25,7 @@ import numpy as np
 from beamfem.assembly import Assembler
 from beamfem.brownian import DragCoefficients, ViscousDrag
 from beamfem.linsolve import make_solver
+from beamfem.mixed import MixedStall, MixedStresses
 from beamfem.newton import NewtonFailure, NewtonSettings, newton
 from pipelines.network.refine import element_rotation_angles
 
@@ -32,7 +33,8 @@ from pipelines.network.refine import element_rotation_angles
 class Mechanics:
     """Filaments + crosslinks + drag of a ``Network``, fixed DOFs, and a dead external force vector."""
 
-    def __init__(self, net, fixed=None, solver=None, max_rotation=0.3, element_kept=None, link_kept=None):
+    def __init__(self, net, fixed=None, solver=None, max_rotation=0.3, element_kept=None, link_kept=None,
+                 mixed=True):
         s = net.scene
         self.net = net
         self.model = m = net.model
@@ -60,16 +62,21 @@ class Mechanics:
         self.watch_rotations = False
         self.worst_rotation = np.zeros(0)
         self.counters = {}  # Newton iterations and tangents of every solve, failed ones included
+        # mixed-integration-point Newton (beamfem.mixed): tangents at stresses extrapolated from
+        # the last iterate instead of those of the iterate's strains; same equilibria
+        self.mixed = mixed
+        self.stresses = MixedStresses(m, [m, self.links])
+        self._mixing = False  # inside a mixed solve
 
     def _elements(self, tangent):
-        res, kt = self.model.evaluate(tangent)
+        res, kt = self.model.evaluate(tangent, self.stresses.of(0) if tangent else None)
         if self.element_kept is not None:
             res = res * self.element_kept[:, None]
             kt = kt * self.element_kept[:, None, None] if tangent else kt
         return res, kt
 
     def _links(self, tangent):
-        xv, xb = self.links.evaluate(tangent)
+        xv, xb = self.links.evaluate(tangent, self.stresses.of(1) if tangent else None)
         if self.link_kept is not None and self.links.n:
             xv = [xv[0] * self.link_kept[:, None]]
             xb = [xb[0] * self.link_kept[:, None, None]] if tangent else xb
@@ -102,6 +109,8 @@ class Mechanics:
         return du * (self.max_rotation / big) if big > self.max_rotation else du
 
     def _apply(self, du):
+        if self._mixing:
+            self.stresses.update(du)
         self.model.apply_increment(du)
         if self.watch_rotations:
             a = element_rotation_angles(self.model)
@@ -110,11 +119,32 @@ class Mechanics:
 
     def _newton(self, evaluate, scale, tol_res, max_iter):
         settings = NewtonSettings(tol_res=tol_res, tol_inc=1e-9, max_iter=max_iter)
+        if self.mixed:  # mixed first; on a stall or a failure, again from the start, ordinary
+            saved = self.model.state()
+
+            def watched(tangent=True):
+                R, K = evaluate(tangent)
+                if not tangent:
+                    self.stresses.watch(float(np.linalg.norm(R[self.free])))
+                return R, K
+            try:
+                return self._newton_once(watched, scale, settings, mixed=True)
+            except (MixedStall, NewtonFailure):
+                self.model.set_state(saved)
+                self.counters["mixed_restarts"] = self.counters.get("mixed_restarts", 0) + 1
+        return self._newton_once(evaluate, scale, settings, mixed=False)
+
+    def _newton_once(self, evaluate, scale, settings, mixed):
+        self.stresses.reset()  # the first tangent of a solve is the ordinary one
+        self._mixing = mixed
         try:
             return newton(evaluate, self._apply, self.masks, self.solver, scale, settings,
                           self.length, self._limit, counters=self.counters)
         except np.linalg.LinAlgError as err:  # LinearSolverError: an ill-conditioned iteration matrix
             raise NewtonFailure(f"linear solve failed: {err}") from None
+        finally:
+            self.stresses.reset()
+            self._mixing = False
 
     # --- solvers -----------------------------------------------------------------------------
 

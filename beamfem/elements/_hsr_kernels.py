@@ -442,9 +442,26 @@ def tangent(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
     return K
 
 
+_NO_STRESS = np.zeros((3, 3))
+
+
 @njit(cache=True)
 def tangent_into(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
     """``tangent`` written into K (21, 21) (e.g. a row of the (ne, 21, 21) output: no temporary)."""
+    _tangent_core(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, _NO_STRESS, _NO_STRESS, False)
+
+
+@njit(cache=True)
+def tangent_mixed_into(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, sF, sM):
+    """The tangent with the stress resultants at the integration points given (sF (3, 3) at the
+    force points, sM (3, 3) at the moment points) instead of computed from the strains: the
+    material part B^T C B at the current state plus the geometric part of the given stresses
+    (the condensed tangent of the mixed-integration-point Newton)."""
+    _tangent_core(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, sF, sM, True)
+
+
+@njit(cache=True)
+def _tangent_core(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, sF, sM, given):
     K[:, :] = 0.0
     psi1 = V.rel_rotvec(q3, q1)
     psi2 = V.rel_rotvec(q3, q2)
@@ -476,6 +493,8 @@ def tangent_into(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
         Tm = V.m_odd_even(psi, a1, a2)
         gam = V.m_tvec(Rm, rho)
         F = (cf[0] * (gam[0] - g0[g, 0]), cf[1] * (gam[1] - g0[g, 1]), cf[2] * (gam[2] - g0[g, 2]))
+        if given:
+            F = (sF[g, 0], sF[g, 1], sF[g, 2])
         RF = V.m_vec(Rm, F)
         w = V.cross(F, gam)
         gpsi = V.m_vec(Tm, w)  # dPi/dpsi = T (F x gamma)
@@ -517,6 +536,8 @@ def tangent_into(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
         Tm = V.m_odd_even(psi, a1, a2)
         kap = V.m_tvec(Tm, p)
         M = (cm[0] * (kap[0] - k0[g, 0]), cm[1] * (kap[1] - k0[g, 1]), cm[2] * (kap[2] - k0[g, 2]))
+        if given:
+            M = (sM[g, 0], sM[g, 1], sM[g, 2])
         TM = V.m_vec(Tm, M)
         P = V.m_odd_even_dir(psi, p, -a1, a2, -da1, da2)  # d(T^T psi')/dpsi
         gpsi = V.m_tvec(P, M)
@@ -647,6 +668,53 @@ def _evaluate_parallel(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf
     for e in prange(ne):
         _evaluate_one(e, res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent)
     return res, kt
+
+
+def evaluate_mixed_all(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, sF, sM):
+    """Residuals (ne, 21) and tangents (ne, 21, 21) with the tangents' stresses given (sF, sM
+    (ne, 3, 3) at the force and moment points; ``tangent_mixed_into``); the residuals are the
+    ordinary ones (stresses from the strains)."""
+    kern = _evaluate_mixed_parallel if elem_nodes.shape[0] >= PARALLEL_MIN_ELEMENTS else _evaluate_mixed_serial
+    return kern(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, sF, sM)
+
+
+@njit(cache=True)
+def _evaluate_mixed_one(e, res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, sF, sM):
+    x, q1, q2, q3 = gather(node_r, node_t, node_q, elem_nodes[e])
+    res[e] = residual(x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])
+    tangent_mixed_into(kt[e], x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e], sF[e], sM[e])
+
+
+@njit(cache=True)
+def _evaluate_mixed_serial(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, sF, sM):
+    ne = elem_nodes.shape[0]
+    res = np.empty((ne, NDOF))
+    kt = np.empty((ne, NDOF, NDOF))
+    for e in range(ne):
+        _evaluate_mixed_one(e, res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, sF, sM)
+    return res, kt
+
+
+@njit(cache=True, parallel=True)
+def _evaluate_mixed_parallel(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, sF, sM):
+    ne = elem_nodes.shape[0]
+    res = np.empty((ne, NDOF))
+    kt = np.empty((ne, NDOF, NDOF))
+    for e in prange(ne):
+        _evaluate_mixed_one(e, res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, sF, sM)
+    return res, kt
+
+
+@njit(cache=True, parallel=True)
+def strains_all(node_r, node_t, node_q, elem_nodes, l, jf, jm):
+    """Gamma (ne, 3, 3) at the force points and K (ne, 3, 3) at the moment points."""
+    ne = elem_nodes.shape[0]
+    G = np.empty((ne, 3, 3))
+    Kp = np.empty((ne, 3, 3))
+    for e in prange(ne):
+        x, q1, q2, q3 = gather(node_r, node_t, node_q, elem_nodes[e])
+        G[e], Kp[e] = reference_strains(x, q1, q2, q3, l[e], jf[e], jm[e])
+    return G, Kp
 
 
 @njit(cache=True)

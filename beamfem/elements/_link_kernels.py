@@ -251,6 +251,11 @@ def _rot_blk(L, A):
 
 @njit(cache=True)
 def _link_blocks(pa, qa, pb, qb, Qa, Qb, shift, L0, cf, cm):
+    return _link_blocks_core(pa, qa, pb, qb, Qa, Qb, shift, L0, cf, cm, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), False)
+
+
+@njit(cache=True)
+def _link_blocks_core(pa, qa, pb, qb, Qa, Qb, shift, L0, cf, cm, sF, sM, given):
     """Gradient (f_a, m_a, f_b, m_b) and the spatial 3x3 blocks of K_l, analytic.
 
     Flat variables of the linker: y = Lambda_La^T d and Psi; U(y, Psi) is the force-point energy
@@ -275,10 +280,14 @@ def _link_blocks(pa, qa, pb, qb, Qa, Qb, shift, L0, cf, cm):
     Tm = V.m_odd_even(phi, a1, a2)
     gam = V.m_tvec(Rm, rho)
     F = (cf[0] * (gam[0] - 1.0), cf[1] * gam[1], cf[2] * gam[2])
+    M = (cm[0] * psi[0] / L0, cm[1] * psi[1] / L0, cm[2] * psi[2] / L0)
+    if given:  # stresses given (mixed tangent): the gradient returned is then theirs
+        F = sF
+        M = sM
     RF = V.m_vec(Rm, F)
     w = V.cross(F, gam)
     gy = RF
-    gpsi = V.axpy(0.5 * L0, V.m_vec(Tm, w), (cm[0] * psi[0] / L0, cm[1] * psi[1] / L0, cm[2] * psi[2] / L0))
+    gpsi = V.axpy(0.5 * L0, V.m_vec(Tm, w), M)
     cfv = (cf[0], cf[1], cf[2])
     Hrr = V.m_sandwich(Rm, cfv)
     Y = V.m_tmul(Tm, V.m_sub(V.m_skew(RF), hk._skew_mul(rho, Hrr)))
@@ -528,6 +537,92 @@ def _add_kg(K, b0, kg):
 
 
 PARALLEL_MIN_LINKS = 256  # as for elements: below this, thread start-up costs more than the work
+
+
+def evaluate_links_mixed(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                         link_L0, cf, cm, sF, sM):
+    """Residuals (nl, 42) and tangents (nl, 42, 42) of all linkers, the tangents with the linkers'
+    stress resultants given (sF, sM (nl, 3)): the condensed tangent of the mixed-integration-point
+    Newton (``beamfem.mixed``); the residuals are the ordinary ones."""
+    kern = _links_mixed_parallel if link_elem.shape[0] >= PARALLEL_MIN_LINKS else _links_mixed_serial
+    return kern(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift, link_L0,
+                cf, cm, sF, sM)
+
+
+@njit(cache=True)
+def _link_mixed(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                link_L0, cf, cm, sF, sM):
+    ea = link_elem[k, 0]
+    eb = link_elem[k, 1]
+    z3 = (0.0, 0.0, 0.0)
+    pa, qa, na, Ia, _ = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], z3, False)
+    pb, qb, nb, Ib, _ = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], z3, False)
+    g_std, _ = _link_blocks(pa, qa, pb, qb, link_Q[k, 0], link_Q[k, 1], link_shift[k], link_L0[k], cf, cm)
+    _spot_residual(res, k, 0, na, Ia, g_std[0], g_std[1])
+    _spot_residual(res, k, 21, nb, Ib, g_std[2], g_std[3])
+    grad, B = _link_blocks_core(pa, qa, pb, qb, link_Q[k, 0], link_Q[k, 1], link_shift[k], link_L0[k], cf, cm,
+                                (sF[k, 0], sF[k, 1], sF[k, 2]), (sM[k, 0], sM[k, 1], sM[k, 2]), True)
+    K = kt[k]
+    Kuu, Kua, Kub, Kau, Kaa, Kab, Kbu, Kba, Kbb = B
+    _pair(K, 0, 0, na, na, Ia, Ia, 1.0, Kuu, -1.0, Kua, -1.0, Kau, Kaa)
+    _pair(K, 0, 7, na, nb, Ia, Ib, -1.0, Kuu, -1.0, Kub, 1.0, Kau, Kab)
+    _pair(K, 7, 0, nb, na, Ib, Ia, -1.0, Kuu, 1.0, Kua, -1.0, Kbu, Kba)
+    _pair(K, 7, 7, nb, nb, Ib, Ib, 1.0, Kuu, 1.0, Kub, 1.0, Kbu, Kbb)
+    _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], grad[1], True)
+    _add_kg(K, 0, kg)
+    _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], grad[3], True)
+    _add_kg(K, 7, kg)
+
+
+@njit(cache=True)
+def _links_mixed_serial(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                        link_L0, cf, cm, sF, sM):
+    nl = link_elem.shape[0]
+    res = np.empty((nl, 42))
+    kt = np.empty((nl, 42, 42))
+    for k in range(nl):
+        _link_mixed(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                    link_L0, cf, cm, sF, sM)
+    return res, kt
+
+
+@njit(cache=True, parallel=True)
+def _links_mixed_parallel(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                          link_L0, cf, cm, sF, sM):
+    nl = link_elem.shape[0]
+    res = np.empty((nl, 42))
+    kt = np.empty((nl, 42, 42))
+    for k in prange(nl):
+        _link_mixed(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                    link_L0, cf, cm, sF, sM)
+    return res, kt
+
+
+@njit(cache=True, parallel=True)
+def link_strains_all(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift, link_L0):
+    """R(Psi/2)^T rho (nl, 3) (= Gamma + E1) and K = Psi / L0 (nl, 3) of every linker."""
+    nl = link_elem.shape[0]
+    G = np.empty((nl, 3))
+    Kp = np.empty((nl, 3))
+    z3 = (0.0, 0.0, 0.0)
+    for k in prange(nl):
+        ea = link_elem[k, 0]
+        eb = link_elem[k, 1]
+        pa, qa, _, _, _ = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], z3, False)
+        pb, qb, _, _, _ = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], z3, False)
+        qLa = V.quat_mul(qa, link_Q[k, 0])
+        qLb = V.quat_mul(qb, link_Q[k, 1])
+        sh = link_shift[k]
+        d = (pb[0] + sh[0] - pa[0], pb[1] + sh[1] - pa[1], pb[2] + sh[2] - pa[2])
+        psi = V.rel_rotvec(qLa, qLb)
+        rho = V.scale(1.0 / link_L0[k], V.m_tvec(V.m_quat(qLa), d))
+        gam = V.rot_t(V.scale(0.5, psi), rho)
+        for i in range(3):
+            G[k, i] = gam[i]
+            Kp[k, i] = psi[i] / link_L0[k]
+    return G, Kp
+
+
 
 
 def evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,

@@ -51,9 +51,22 @@ class HSRElements:
     def args(self):
         return (self.nodes, self.l, self.jf, self.jm, self.g0, self.k0, self.cf, self.cm)
 
-    def evaluate(self, node_r, node_t, node_q, tangent=True):
-        """Element residuals (ne, 21) and tangents (ne, 21, 21) at the given nodal state."""
+    def evaluate(self, node_r, node_t, node_q, tangent=True, stresses=None):
+        """Element residuals (ne, 21) and tangents (ne, 21, 21) at the given nodal state; with
+        ``stresses`` (``stresses()``'s layout) the tangents use them instead of those of the
+        strains (the mixed-integration-point Newton, ``beamfem.mixed``)."""
+        if tangent and stresses is not None:
+            return kern.evaluate_mixed_all(node_r, node_t, node_q, *self.args(), *stresses)
         return kern.evaluate_all(node_r, node_t, node_q, *self.args(), tangent)
+
+    def strains(self, node_r, node_t, node_q):
+        """(Gamma (ne, 3, 3) at the 3 force points, K (ne, 3, 3) at the 3 moment points)."""
+        return kern.strains_all(node_r, node_t, node_q, self.nodes, self.l, self.jf, self.jm)
+
+    def stresses(self, strains):
+        """Stress resultants of strains: (C_F (Gamma - Gamma_0) in pN, C_M (K - K_0) in pN um)."""
+        G, K = strains
+        return self.cf[:, None, :] * (G - self.g0), self.cm[:, None, :] * (K - self.k0)
 
     def energies(self, node_r, node_t, node_q):
         """Elastic energy (ne, 4): axial, shear, torsion, bending, pN um (= aJ)."""

@@ -78,10 +78,23 @@ class Crosslinks:
         return (m.node_r, m.node_t, m.node_q, m.elements.nodes, m.elements.l, self.elem, self.xi, self.Q,
                 self.shift, self.L0, self.stiffness.cf, self.stiffness.cm)
 
-    def evaluate(self, tangent=True):
-        """Element vectors (n, 42) and tangents (n, 42, 42) for ``dofmaps`` (BrownianProblem extra)."""
-        res, kt = lk.evaluate_links(*self._args(), tangent)
+    def evaluate(self, tangent=True, stresses=None):
+        """Element vectors (n, 42) and tangents (n, 42, 42) for ``dofmaps`` (BrownianProblem extra);
+        with ``stresses`` (``stresses()``'s layout) the tangents use them (``beamfem.mixed``)."""
+        if tangent and stresses is not None:
+            res, kt = lk.evaluate_links_mixed(*self._args(), *stresses)
+        else:
+            res, kt = lk.evaluate_links(*self._args(), tangent)
         return [res], ([kt] if tangent else None)
+
+    def strains(self):
+        """(R(Psi/2)^T rho = Gamma + E1 (n, 3), K = Psi / L0 (n, 3)) at each linker's midpoint."""
+        return lk.link_strains_all(*self._args()[:10])
+
+    def stresses(self, strains):
+        """(F = C_F Gamma (n, 3) in pN, M = C_M K (n, 3) in pN um)."""
+        G, K = strains
+        return self.stiffness.cf * (G - np.array([1.0, 0.0, 0.0])), self.stiffness.cm * K
 
     def forces(self):
         """Energy (n,, pN um) and material force (n, 3) = (axial N, Q2, Q3) in pN of every linker."""
