@@ -43,7 +43,8 @@ def brownian_problem(net, temperature_on=True, solver=None):
     noise = ThermalNoise(net.model, c, s.kT) if (temperature_on and s.kT > 0) else None
     a = s.assemble
     settings = StepSettings(max_halvings=a["max_halvings"], restore_after=a["restore_after"],
-                            newton=NewtonSettings(tol_res=a["tol_res"], tol_inc=1e-6, max_iter=a["max_iter"]))
+                            newton=NewtonSettings(tol_res=a["tol_res"], tol_inc=1e-6, max_iter=a["max_iter"]),
+                            mixed=a["newton"] == "mixed")
     # the tangent's symmetric part factored (Cholesky), refined against the tangent: 0.73x the
     # wall time of an LU per step late in a paper-scale assembly (bench_assemble_late.py)
     return BrownianProblem(net.model, ViscousDrag(net.model, c), noise, extra=[net.crosslinks],

@@ -103,7 +103,7 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
     at_start = e["refine"] if e["refine_at"] == "start" else 0
     for _ in range(at_start):
         net, _ = refined(net, range(len(net.model.filaments)))
-    mech = Mechanics(net, solver=solver)
+    mech = Mechanics(net, solver=solver, mixed=net.scene.equilibrate["newton"] == "mixed")
     e0 = mech.elastic_energy()
     t0 = _time.perf_counter()
     attempted = 0  # Newton iterations of the Mechanics replaced by a refinement
@@ -145,7 +145,7 @@ def refined_equilibrium(net, filaments, solver=None):
     """
     net, _ = refined(net, filaments)
     e = net.scene.equilibrate
-    mech = Mechanics(net, solver=solver)
+    mech = Mechanics(net, solver=solver, mixed=net.scene.equilibrate["newton"] == "mixed")
     saved = net.model.state()
     before = mech.counters.get("iterations", 0)
     try:

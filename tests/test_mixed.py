@@ -199,3 +199,28 @@ def test_a_stalled_mixed_bd_step_is_redone_ordinary_and_its_iterations_count(cro
     assert restarts == [3]  # every step stalls after one update
     assert np.abs(s_o[0][b] - s_r[0][b]).max() < 1e-8
     assert its_r == its_o + 3  # the stalled attempts' iterations are added
+
+
+def test_the_newton_key_selects_the_variant_of_an_assembly(tmp_path):
+    """``assemble.newton``: the same network (0.1 s of a paper-density 3 um box) in fewer Newton
+    iterations with the mixed variant."""
+    from pipelines import checkpoint
+    from pipelines.assemble import assemble
+    from pipelines.config import loads_yaml
+    runs = {}
+    for variant in ("ordinary", "mixed"):
+        cfg = loads_yaml("""
+seed: 7
+box: [3.0, 3.0, 3.0]
+filaments: {count: 23, length: 4.0, elements: 4}
+linkers: {count: 270, free_binding: sphere}
+assemble: {time: 0.1, dt: 0.01, checkpoint_every: 5}
+""")
+        cfg["assemble"]["newton"] = variant
+        out = assemble(cfg, tmp_path / variant, 0, progress=False)
+        runs[variant] = checkpoint.read(out, "assemble")
+    (ao, go), (am, gm) = runs["ordinary"], runs["mixed"]
+    assert np.array_equal(go["linkers"]["state"], gm["linkers"]["state"])
+    assert np.nanmax(np.abs(go["filaments"]["node_position"] - gm["filaments"]["node_position"])) < 1e-8
+    print(f"iterations: ordinary {int(ao['newton_iterations'])}, mixed {int(am['newton_iterations'])}")
+    assert int(am["newton_iterations"]) < int(ao["newton_iterations"])
