@@ -21,14 +21,17 @@ convergence ``sigma = C (eps - eps_0)`` to O(|du|^2): same solution, same quadra
 ``B(u_k) du`` is the directional derivative of the strains along the (limited) increment, taken
 by central differences with a step of ``FD_STEP`` (um or rad) in the largest component, and
 ``eps(u_k)`` the mean of the two evaluations: truncation errors ~(FD_STEP)^2, round-off ~1e-16 /
-FD_STEP relative to the strains.  It only
-affects the tangent (never the residual), so not the converged state.
+FD_STEP relative to the strains.  It only affects the tangent (never the residual), so not the
+converged state.
 
-Near a limit point the mixed iteration can cycle where ordinary Newton converges (measured at a
-snap-through of a pull: 25 mixed iterations without progress, 19 ordinary ones to converge), so
-the callers watch the residual (``watch``): after ``PATIENCE`` iterations without a new lowest
-residual (the start's not counted) ``MixedStall`` is raised, and the caller restarts the solve from its start with ordinary
-Newton.
+The extrapolation pays in the nonlinear phase of a solve (the first few updates of a thermal
+step or a load step); later, in a few hard steps, and near limit points the mixed iteration
+converges more slowly than ordinary Newton or cycles (measured: a pull's snap-through, 25 mixed
+iterations without progress against 19 ordinary ones to converge).  So a solve is mixed for its
+first ``ITERATIONS`` updates only and ordinary from that iterate on; and the callers watch the
+residual (``watch``): after ``PATIENCE`` residuals without a new lowest (the start's not
+counted) ``MixedStall`` is raised, and the caller redoes the solve, as after any failure, from
+its start with ordinary Newton only.
 
 Parts are objects with ``strains()``, ``stresses(strains)`` and ``evaluate(tangent, stresses)``
 (``BeamModel`` for the HSR elements, ``Crosslinks``).
