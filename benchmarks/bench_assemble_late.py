@@ -17,7 +17,8 @@ directory, once per variant, each in its own process (thread counts are process-
   (``NewtonSettings.reuse_factorization``);
 * a trailing ``o`` (``sym1o``, ``sym2o``, ``lu1o``): ordinary Newton instead of the
   mixed-integration-point Newton (``StepSettings.mixed``, ``beamfem.mixed``), the default of
-  every other variant.
+  every other variant; ``sym1m3`` / ``sym1mall``: mixed for 3 updates per solve / throughout
+  (the default: 4, ``beamfem.mixed.ITERATIONS``).
 
 Printed per variant: wall and CPU seconds per step, Newton iterations per step, the share of the
 wall time in the sparse factorizations (``CheckedSolver.factorize``, timed in the child), and
@@ -38,7 +39,7 @@ ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = {"lu1": (1, False, False, True), "lu2": (2, False, False, True), "sym1": (1, "refine", False, True),
             "sym2": (2, "refine", False, True), "sym1r": (1, "refine", True, True), "sym2r": (2, "refine", True, True),
             "sym1o": (1, "refine", False, False), "sym2o": (2, "refine", False, False),
-            "lu1o": (1, False, False, False)}
+            "lu1o": (1, False, False, False), "sym1m3": (1, "refine", False, 3), "sym1mall": (1, "refine", False, None)}
 
 
 def child(src, steps, out_json, variant):
@@ -68,7 +69,13 @@ def child(src, steps, out_json, variant):
     from beamfem.dynamics import StepSettings
     from beamfem.newton import NewtonSettings
     pa.NewtonSettings = lambda **kw: NewtonSettings(**{**kw, "reuse_factorization": reuse})
-    pa.StepSettings = lambda **kw: StepSettings(**{**kw, "mixed": mixed})
+    pa.StepSettings = lambda **kw: StepSettings(**{**kw, "mixed": mixed is not False})
+    if mixed is not True and mixed is not False:  # an int or None: mixed updates per solve
+        from beamfem import mixed as bm
+        bm.ITERATIONS = mixed
+        init = bm.MixedStresses.__init__
+        bm.MixedStresses.__init__ = lambda self, model, parts, patience=bm.PATIENCE, iterations=None: init(
+            self, model, parts, patience, mixed)
     made = []
 
     def make(kind="auto", **kw):
