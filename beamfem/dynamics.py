@@ -126,30 +126,34 @@ class BrownianProblem:
             sweep = lambda K, R, du, n, fresh: self.sweep(evaluate, K, R, du, n)  # noqa: E731
         args = (self.masks, self.solver, scale, self.settings.newton, length, self._limit)
         if self.settings.mixed and sweep is None:  # (sweeps move the state past the extrapolation)
-            mix = self.mixed
-            free = ~np.asarray(self.fixed, bool)
-
-            def apply(du):
-                mix.update(du)
-                self.model.apply_increment(du)
-
-            def watched(tangent=True):
-                R, K = evaluate(tangent)
-                if not tangent:
-                    mix.watch(float(np.linalg.norm(R[free])))
-                return R, K
-            mix.reset()
-            spent = {}
-            try:
-                return newton(watched, apply, *args, counters=spent)
-            except (MixedStall, NewtonFailure):  # again from the start, ordinary Newton
-                self.model.set_state(previous)
-                self.mixed_restarts += 1
-            finally:
-                mix.reset()
-            # the stalled attempt's iterations count: they cost as much
-            return spent.get("iterations", 0) + newton(evaluate, self.model.apply_increment, *args)
+            return self._mixed_newton(evaluate, args, previous)
         return newton(evaluate, self.model.apply_increment, *args, sweep=sweep)
+
+    def _mixed_newton(self, evaluate, args, previous):
+        """Newton with the mixed-integration-point tangents (``beamfem.mixed``); a stalled or
+        failed attempt is redone ordinary from ``previous``, its iterations counted."""
+        mix = self.mixed
+        free = ~np.asarray(self.fixed, bool)
+
+        def apply(du):
+            mix.update(du)
+            self.model.apply_increment(du)
+
+        def watched(tangent=True):
+            R, K = evaluate(tangent)
+            if not tangent:
+                mix.watch(float(np.linalg.norm(R[free])))
+            return R, K
+        mix.reset()
+        spent = {}
+        try:
+            return newton(watched, apply, *args, counters=spent)
+        except (MixedStall, NewtonFailure):
+            self.model.set_state(previous)
+            self.mixed_restarts += 1
+        finally:
+            mix.reset()
+        return spent.get("iterations", 0) + newton(evaluate, self.model.apply_increment, *args)
 
     def sweep(self, evaluate, K, R, du, n):
         """Position/tangent sweeps after a Newton update (``beamfem.newton`` docstring); optional.
