@@ -467,7 +467,13 @@ def _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_
     _spot_residual(res, k, 21, nb, Ib, grad[2], grad[3])
     if not want_tangent:
         return
-    K = kt[k]
+    _link_tangent(kt[k], B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes, elem_l, ea, eb, link_xi[k])
+
+
+@njit(cache=True, inline="always")
+def _link_tangent(K, B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes, elem_l, ea, eb, xi):
+    """K (42, 42) = B^T K_l B + d(Itilde^T m)/dtheta of one linker from its 9 blocks B and spot
+    moments grad[1], grad[3]."""
     # B^T K_l B pair by pair of spots; the blocks are passed one by one (literal tuple indices:
     # runtime indexing into tuples of 3x3 tuples made numba copy them and cost 10 us per linker)
     Kuu, Kua, Kub, Kau, Kaa, Kab, Kbu, Kba, Kbb = B
@@ -476,9 +482,9 @@ def _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_
     _pair(K, 7, 0, nb, na, Ib, Ia, -1.0, Kuu, 1.0, Kua, -1.0, Kbu, Kba)
     _pair(K, 7, 7, nb, nb, Ib, Ib, 1.0, Kuu, 1.0, Kub, 1.0, Kbu, Kbb)
     # triad dependence of the rotation interpolation at fixed spot moments
-    _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], grad[1], True)
+    _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], xi[0], grad[1], True)
     _add_kg(K, 0, kg)
-    _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], grad[3], True)
+    _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], xi[1], grad[3], True)
     _add_kg(K, 7, kg)
 
 
@@ -562,16 +568,7 @@ def _link_mixed(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_ele
     _spot_residual(res, k, 21, nb, Ib, g_std[2], g_std[3])
     grad, B = _link_blocks_core(pa, qa, pb, qb, link_Q[k, 0], link_Q[k, 1], link_shift[k], link_L0[k], cf, cm,
                                 (sF[k, 0], sF[k, 1], sF[k, 2]), (sM[k, 0], sM[k, 1], sM[k, 2]), True)
-    K = kt[k]
-    Kuu, Kua, Kub, Kau, Kaa, Kab, Kbu, Kba, Kbb = B
-    _pair(K, 0, 0, na, na, Ia, Ia, 1.0, Kuu, -1.0, Kua, -1.0, Kau, Kaa)
-    _pair(K, 0, 7, na, nb, Ia, Ib, -1.0, Kuu, -1.0, Kub, 1.0, Kau, Kab)
-    _pair(K, 7, 0, nb, na, Ib, Ia, -1.0, Kuu, 1.0, Kua, -1.0, Kbu, Kba)
-    _pair(K, 7, 7, nb, nb, Ib, Ib, 1.0, Kuu, 1.0, Kub, 1.0, Kbu, Kbb)
-    _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], grad[1], True)
-    _add_kg(K, 0, kg)
-    _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], grad[3], True)
-    _add_kg(K, 7, kg)
+    _link_tangent(kt[k], B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes, elem_l, ea, eb, link_xi[k])
 
 
 @njit(cache=True)
