@@ -442,13 +442,12 @@ def tangent(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
     return K
 
 
-_NO_STRESS = np.zeros((3, 3))
-
-
 @njit(cache=True)
 def tangent_into(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
     """``tangent`` written into K (21, 21) (e.g. a row of the (ne, 21, 21) output: no temporary)."""
-    _tangent_core(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, _NO_STRESS, _NO_STRESS, False)
+    # g0, k0 stand in for the unused stresses: arrays of the mixed path's type, so that numba
+    # compiles the long _tangent_core once for both paths
+    _tangent_core(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, g0, k0, False)
 
 
 @njit(cache=True)
@@ -705,13 +704,14 @@ def _evaluate_mixed_parallel(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, 
     return res, kt
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def strains_all(node_r, node_t, node_q, elem_nodes, l, jf, jm):
-    """Gamma (ne, 3, 3) at the force points and K (ne, 3, 3) at the moment points."""
+    """Gamma (ne, 3, 3) at the force points and K (ne, 3, 3) at the moment points (serial: ~9 ms
+    at paper scale, and a parallel loop would cost more compile time than it saves)."""
     ne = elem_nodes.shape[0]
     G = np.empty((ne, 3, 3))
     Kp = np.empty((ne, 3, 3))
-    for e in prange(ne):
+    for e in range(ne):
         x, q1, q2, q3 = gather(node_r, node_t, node_q, elem_nodes[e])
         G[e], Kp[e] = reference_strains(x, q1, q2, q3, l[e], jf[e], jm[e])
     return G, Kp

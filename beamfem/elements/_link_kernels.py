@@ -595,14 +595,14 @@ def _links_mixed_parallel(node_r, node_t, node_q, elem_nodes, elem_l, link_elem,
     return res, kt
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def link_strains_all(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift, link_L0):
     """R(Psi/2)^T rho (nl, 3) (= Gamma + E1) and K = Psi / L0 (nl, 3) of every linker."""
     nl = link_elem.shape[0]
     G = np.empty((nl, 3))
     Kp = np.empty((nl, 3))
     z3 = (0.0, 0.0, 0.0)
-    for k in prange(nl):
+    for k in range(nl):
         ea = link_elem[k, 0]
         eb = link_elem[k, 1]
         pa, qa, _, _, _ = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], z3, False)
