@@ -455,8 +455,9 @@ def _spot_residual(res, k, o, n, It, f, m):
 
 @njit(cache=True)
 def _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
-                   link_shift, link_L0, cf, cm, want_tangent):
-    """Residual res[k] (42,) and, if asked, tangent kt[k] (42, 42) of linker k (see evaluate_links)."""
+                   link_shift, link_L0, cf, cm, want_tangent, sF, sM, given):
+    """Residual res[k] (42,) and, if asked, tangent kt[k] (42, 42) of linker k (see evaluate_links);
+    with ``given`` the tangent uses the stresses sF[k], sM[k] (``evaluate_links_mixed``)."""
     ea = link_elem[k, 0]
     eb = link_elem[k, 1]
     z3 = (0.0, 0.0, 0.0)
@@ -467,6 +468,9 @@ def _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_
     _spot_residual(res, k, 21, nb, Ib, grad[2], grad[3])
     if not want_tangent:
         return
+    if given:
+        grad, B = _link_blocks_core(pa, qa, pb, qb, link_Q[k, 0], link_Q[k, 1], link_shift[k], link_L0[k], cf, cm,
+                                    (sF[k, 0], sF[k, 1], sF[k, 2]), (sM[k, 0], sM[k, 1], sM[k, 2]), True)
     _link_tangent(kt[k], B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes, elem_l, ea, eb, link_xi[k])
 
 
@@ -556,30 +560,14 @@ def evaluate_links_mixed(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, 
 
 
 @njit(cache=True)
-def _link_mixed(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
-                link_L0, cf, cm, sF, sM):
-    ea = link_elem[k, 0]
-    eb = link_elem[k, 1]
-    z3 = (0.0, 0.0, 0.0)
-    pa, qa, na, Ia, _ = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], z3, False)
-    pb, qb, nb, Ib, _ = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], z3, False)
-    g_std, _ = _link_blocks(pa, qa, pb, qb, link_Q[k, 0], link_Q[k, 1], link_shift[k], link_L0[k], cf, cm)
-    _spot_residual(res, k, 0, na, Ia, g_std[0], g_std[1])
-    _spot_residual(res, k, 21, nb, Ib, g_std[2], g_std[3])
-    grad, B = _link_blocks_core(pa, qa, pb, qb, link_Q[k, 0], link_Q[k, 1], link_shift[k], link_L0[k], cf, cm,
-                                (sF[k, 0], sF[k, 1], sF[k, 2]), (sM[k, 0], sM[k, 1], sM[k, 2]), True)
-    _link_tangent(kt[k], B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes, elem_l, ea, eb, link_xi[k])
-
-
-@njit(cache=True)
 def _links_mixed_serial(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
                         link_L0, cf, cm, sF, sM):
     nl = link_elem.shape[0]
     res = np.empty((nl, 42))
     kt = np.empty((nl, 42, 42))
     for k in range(nl):
-        _link_mixed(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
-                    link_L0, cf, cm, sF, sM)
+        _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
+                       link_shift, link_L0, cf, cm, True, sF, sM, True)
     return res, kt
 
 
@@ -590,8 +578,8 @@ def _links_mixed_parallel(node_r, node_t, node_q, elem_nodes, elem_l, link_elem,
     res = np.empty((nl, 42))
     kt = np.empty((nl, 42, 42))
     for k in prange(nl):
-        _link_mixed(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
-                    link_L0, cf, cm, sF, sM)
+        _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
+                       link_shift, link_L0, cf, cm, True, sF, sM, True)
     return res, kt
 
 
@@ -641,7 +629,7 @@ def _evaluate_links_serial(node_r, node_t, node_q, elem_nodes, elem_l, link_elem
     kt = np.empty((nl if want_tangent else 0, 42, 42))  # every entry is set by _evaluate_link
     for k in range(nl):
         _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
-                       link_shift, link_L0, cf, cm, want_tangent)
+                       link_shift, link_L0, cf, cm, want_tangent, link_shift, link_shift, False)
     return res, kt
 
 
@@ -653,7 +641,7 @@ def _evaluate_links_parallel(node_r, node_t, node_q, elem_nodes, elem_l, link_el
     kt = np.empty((nl if want_tangent else 0, 42, 42))
     for k in prange(nl):
         _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
-                       link_shift, link_L0, cf, cm, want_tangent)
+                       link_shift, link_L0, cf, cm, want_tangent, link_shift, link_shift, False)
     return res, kt
 
 
