@@ -304,6 +304,31 @@ class PardisoSolver(LinearSolver):
         x = self._call(33, self._M, np.asfortranarray(b.reshape(b.shape[0], -1)))
         return x.reshape(b.shape)
 
+    def release(self):
+        """Free PARDISO's internal memory (phase -1: factors and analysis); the solver stays
+        usable (the next ``factorize`` analyses again).
+
+        PARDISO allocates its factors in MKL's memory, outside Python's reach: a solver that is
+        merely dropped keeps them for the life of the process (measured: +230 MB per dropped LU of
+        a 64k-unknown Laplacian; a campaign worker reached 11.9 GB after a few paper-scale pulls).
+        Hence ``__del__`` calls this.
+        """
+        if self._index32 is None:
+            return  # never analysed: PARDISO holds nothing
+        ia, ja, _ = self._index32
+        M = sp.csr_matrix((np.zeros(len(ja)), ja, ia), shape=(len(ia) - 1, len(ia) - 1))
+        self._ps.set_phase(-1)
+        self._pardiso(-1, M, np.zeros((M.shape[0], 1)))
+        self._index32 = None
+        self._M = None
+        self._pattern = None
+
+    def __del__(self):
+        try:
+            self.release()
+        except Exception:  # interpreter shutdown: MKL may already be unloaded
+            pass
+
 
 # ---------------------------------------------------------------- CHOLMOD (cvxopt)
 class CholmodSolver(LinearSolver):

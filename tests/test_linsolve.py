@@ -265,3 +265,49 @@ def test_reused_factors_are_refined_against_the_new_matrix_or_replaced():
     lu.factorize(A1)
     lu.factorize(A3, reuse=True)
     np.testing.assert_allclose(lu.solve(b), spsolve(A3.tocsc(), b), rtol=1e-8, atol=1e-12 * np.abs(x).max())
+
+
+def _rss_mb():
+    with open("/proc/self/status") as f:
+        return int(f.read().split("VmRSS:")[1].split()[0]) / 1024
+
+
+def _laplacian3d(n):
+    L1 = sp.diags([-1.0, 2.1, -1.0], [-1, 0, 1], shape=(n, n))
+    I = sp.eye(n)
+    A = (sp.kron(sp.kron(L1, I), I) + sp.kron(sp.kron(I, L1), I) + sp.kron(sp.kron(I, I), L1)).tocsr()
+    A.sort_indices()
+    return A
+
+
+@pytest.mark.skipif("pardiso" not in AVAILABLE, reason="PARDISO not installed")
+def test_dropped_pardiso_solvers_give_their_memory_back():
+    """PARDISO keeps its factors in MKL memory: before ``release``/``__del__`` every dropped solver
+    leaked them (a campaign worker grew to 11.9 GB over a few pulls).  A 27k-unknown 3D Laplacian's
+    LU takes ~50 MB; eight dropped solvers must not grow the process by more than two factors'
+    worth (the allocator may keep some pages), and a released solver must still solve."""
+    import gc
+    A = _laplacian3d(30)
+    b = np.ones(A.shape[0])
+    s = L.PardisoSolver(mtype=11)
+    s.factorize(A)
+    x = s.solve(b)
+    s.release()
+    s.factorize(A)  # usable again after a release: analyses afresh
+    assert np.allclose(s.solve(b), x, rtol=1e-12, atol=0)
+    before = _rss_mb()
+    s.release()
+    after_one = _rss_mb()
+    del s
+    gc.collect()
+    factor_mb = max(before - after_one, 1.0)
+    start = _rss_mb()
+    for _ in range(8):
+        t = L.make_solver("pardiso")
+        t.factorize(A)
+        t.solve(b)
+        del t
+        gc.collect()
+    grown = _rss_mb() - start
+    assert factor_mb > 10, f"one LU factor should take tens of MB, released only {factor_mb:.1f} MB"
+    assert grown < 2 * factor_mb, f"8 dropped solvers grew the process by {grown:.0f} MB (one factor {factor_mb:.0f} MB)"
