@@ -445,9 +445,10 @@ def tangent(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
 @njit(cache=True)
 def tangent_into(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
     """``tangent`` written into K (21, 21) (e.g. a row of the (ne, 21, 21) output: no temporary)."""
-    # g0, k0 stand in for the unused stresses: arrays of the mixed path's type, so that numba
-    # compiles the long _tangent_core once for both paths
-    _tangent_core(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, g0, k0, False)
+    # g0, k0 stand in for the unused stresses and the flag is a run-time bool, not the literal
+    # False: arrays and a flag of the mixed path's types, so that numba compiles the long
+    # _tangent_core once for every path (a literal argument is a signature of its own)
+    _tangent_core(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, g0, k0, K.shape[0] < 0)
 
 
 @njit(cache=True)
@@ -456,7 +457,7 @@ def tangent_mixed_into(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, sF, sM):
     force points, sM (3, 3) at the moment points) instead of computed from the strains: the
     material part B^T C B at the current state plus the geometric part of the given stresses
     (the condensed tangent of the mixed-integration-point Newton)."""
-    _tangent_core(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, sF, sM, True)
+    _tangent_core(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, sF, sM, K.shape[0] >= 0)  # True, not literal
 
 
 @njit(cache=True)
@@ -635,72 +636,66 @@ def gather(node_r, node_t, node_q, nodes):
 PARALLEL_MIN_ELEMENTS = 256  # below this, thread start-up costs more than the work (measured)
 
 
+def _no_stresses():
+    """Typed stand-ins for the stresses of the ordinary tangent (never read): the ordinary and the
+    mixed path then share one compiled kernel (each extra signature of ``_tangent_core`` costs
+    ~10 s of cold compile, benchmarks/bench_compile.py)."""
+    return np.zeros((1, 3, 3)), np.zeros((1, 3, 3))
+
+
 def evaluate_all(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent):
     """Residuals (ne, 21) and, if asked, tangents (ne, 21, 21) of all HSR elements."""
-    kern = _evaluate_parallel if elem_nodes.shape[0] >= PARALLEL_MIN_ELEMENTS else _evaluate_serial
-    return kern(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent)
-
-
-@njit(cache=True)
-def _evaluate_one(e, res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent):
-    x, q1, q2, q3 = gather(node_r, node_t, node_q, elem_nodes[e])
-    res[e] = residual(x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])
-    if want_tangent:
-        tangent_into(kt[e], x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])
-
-
-@njit(cache=True)
-def _evaluate_serial(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent):
-    ne = elem_nodes.shape[0]
-    res = np.empty((ne, NDOF))
-    kt = np.empty((ne if want_tangent else 0, NDOF, NDOF))
-    for e in range(ne):
-        _evaluate_one(e, res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent)
-    return res, kt
-
-
-@njit(cache=True, parallel=True)
-def _evaluate_parallel(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent):
-    ne = elem_nodes.shape[0]
-    res = np.empty((ne, NDOF))
-    kt = np.empty((ne if want_tangent else 0, NDOF, NDOF))
-    for e in prange(ne):
-        _evaluate_one(e, res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent)
-    return res, kt
+    sF, sM = _no_stresses()
+    return _evaluate(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, bool(want_tangent), sF, sM,
+                     False)
 
 
 def evaluate_mixed_all(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, sF, sM):
     """Residuals (ne, 21) and tangents (ne, 21, 21) with the tangents' stresses given (sF, sM
     (ne, 3, 3) at the force and moment points; ``tangent_mixed_into``); the residuals are the
     ordinary ones (stresses from the strains)."""
-    kern = _evaluate_mixed_parallel if elem_nodes.shape[0] >= PARALLEL_MIN_ELEMENTS else _evaluate_mixed_serial
-    return kern(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, sF, sM)
+    sF = np.ascontiguousarray(sF, dtype=np.float64)
+    sM = np.ascontiguousarray(sM, dtype=np.float64)
+    return _evaluate(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, True, sF, sM, True)
+
+
+def _evaluate(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent, sF, sM, given):
+    kern = _evaluate_parallel if elem_nodes.shape[0] >= PARALLEL_MIN_ELEMENTS else _evaluate_serial
+    return kern(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent, sF, sM, given)
 
 
 @njit(cache=True)
-def _evaluate_mixed_one(e, res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, sF, sM):
+def _evaluate_one(e, res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent,
+                  sF, sM, given):
+    """Element e's residual, and its tangent if asked: ordinary, or with the stresses sF[e], sM[e]
+    if ``given`` (sF, sM are stand-ins of one row otherwise)."""
     x, q1, q2, q3 = gather(node_r, node_t, node_q, elem_nodes[e])
     res[e] = residual(x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])
-    tangent_mixed_into(kt[e], x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e], sF[e], sM[e])
+    if want_tangent:
+        i = e if given else 0
+        _tangent_core(kt[e], x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e], sF[i], sM[i], given)
 
 
 @njit(cache=True)
-def _evaluate_mixed_serial(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, sF, sM):
+def _evaluate_serial(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent, sF, sM, given):
     ne = elem_nodes.shape[0]
     res = np.empty((ne, NDOF))
-    kt = np.empty((ne, NDOF, NDOF))
+    kt = np.empty((ne if want_tangent else 0, NDOF, NDOF))
     for e in range(ne):
-        _evaluate_mixed_one(e, res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, sF, sM)
+        _evaluate_one(e, res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent,
+                      sF, sM, given)
     return res, kt
 
 
 @njit(cache=True, parallel=True)
-def _evaluate_mixed_parallel(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, sF, sM):
+def _evaluate_parallel(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent, sF, sM, given):
     ne = elem_nodes.shape[0]
     res = np.empty((ne, NDOF))
-    kt = np.empty((ne, NDOF, NDOF))
+    kt = np.empty((ne if want_tangent else 0, NDOF, NDOF))
     for e in prange(ne):
-        _evaluate_mixed_one(e, res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, sF, sM)
+        # int64 index: the same signature of _evaluate_one as the serial loop's (prange gives uint64)
+        _evaluate_one(np.int64(e), res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm,
+                      want_tangent, sF, sM, given)
     return res, kt
 
 

@@ -251,7 +251,9 @@ def _rot_blk(L, A):
 
 @njit(cache=True)
 def _link_blocks(pa, qa, pb, qb, Qa, Qb, shift, L0, cf, cm):
-    return _link_blocks_core(pa, qa, pb, qb, Qa, Qb, shift, L0, cf, cm, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), False)
+    # "L0 < 0.0": False as a run-time bool, not the literal (a literal is a signature of its own, so
+    # numba would compile the long _link_blocks_core once more)
+    return _link_blocks_core(pa, qa, pb, qb, Qa, Qb, shift, L0, cf, cm, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), L0 < 0.0)
 
 
 @njit(cache=True)
@@ -468,9 +470,9 @@ def _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_
     _spot_residual(res, k, 21, nb, Ib, grad[2], grad[3])
     if not want_tangent:
         return
-    if given:
+    if given:  # sF, sM are one-row stand-ins otherwise
         grad, B = _link_blocks_core(pa, qa, pb, qb, link_Q[k, 0], link_Q[k, 1], link_shift[k], link_L0[k], cf, cm,
-                                    (sF[k, 0], sF[k, 1], sF[k, 2]), (sM[k, 0], sM[k, 1], sM[k, 2]), True)
+                                    (sF[k, 0], sF[k, 1], sF[k, 2]), (sM[k, 0], sM[k, 1], sM[k, 2]), given)
     _link_tangent(kt[k], B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes, elem_l, ea, eb, link_xi[k])
 
 
@@ -554,33 +556,10 @@ def evaluate_links_mixed(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, 
     """Residuals (nl, 42) and tangents (nl, 42, 42) of all linkers, the tangents with the linkers'
     stress resultants given (sF, sM (nl, 3)): the condensed tangent of the mixed-integration-point
     Newton (``beamfem.mixed``); the residuals are the ordinary ones."""
-    kern = _links_mixed_parallel if link_elem.shape[0] >= PARALLEL_MIN_LINKS else _links_mixed_serial
-    return kern(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift, link_L0,
-                cf, cm, sF, sM)
-
-
-@njit(cache=True)
-def _links_mixed_serial(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
-                        link_L0, cf, cm, sF, sM):
-    nl = link_elem.shape[0]
-    res = np.empty((nl, 42))
-    kt = np.empty((nl, 42, 42))
-    for k in range(nl):
-        _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
-                       link_shift, link_L0, cf, cm, True, sF, sM, True)
-    return res, kt
-
-
-@njit(cache=True, parallel=True)
-def _links_mixed_parallel(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
-                          link_L0, cf, cm, sF, sM):
-    nl = link_elem.shape[0]
-    res = np.empty((nl, 42))
-    kt = np.empty((nl, 42, 42))
-    for k in prange(nl):
-        _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
-                       link_shift, link_L0, cf, cm, True, sF, sM, True)
-    return res, kt
+    sF = np.ascontiguousarray(sF, dtype=np.float64)
+    sM = np.ascontiguousarray(sM, dtype=np.float64)
+    return _evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                           link_L0, cf, cm, True, sF, sM, True)
 
 
 @njit(cache=True)
@@ -616,32 +595,42 @@ def evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_x
     DOFs: res = B^T g (B = [H; Itilde] of both spots, g = ``link_gradient``), K = B^T K_l B +
     d(Itilde^T m)/dtheta, everything analytic (``_link_blocks``, ``_spot_full``); equals
     ``evaluate_links_reference`` (complex step) to round-off."""
+    # typed stand-ins for the stresses (never read): the ordinary and the mixed path share one
+    # compiled _evaluate_link (~70 s of cold compile per signature before it was split up)
+    none = np.zeros((1, 3))
+    return _evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                           link_L0, cf, cm, bool(want_tangent), none, none, False)
+
+
+def _evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                    link_L0, cf, cm, want_tangent, sF, sM, given):
     kern = _evaluate_links_parallel if link_elem.shape[0] >= PARALLEL_MIN_LINKS else _evaluate_links_serial
     return kern(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
-                link_L0, cf, cm, want_tangent)
+                link_L0, cf, cm, want_tangent, sF, sM, given)
 
 
 @njit(cache=True)
 def _evaluate_links_serial(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
-                           link_L0, cf, cm, want_tangent):
+                           link_L0, cf, cm, want_tangent, sF, sM, given):
     nl = link_elem.shape[0]
     res = np.empty((nl, 42))
     kt = np.empty((nl if want_tangent else 0, 42, 42))  # every entry is set by _evaluate_link
     for k in range(nl):
         _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
-                       link_shift, link_L0, cf, cm, want_tangent, link_shift, link_shift, False)
+                       link_shift, link_L0, cf, cm, want_tangent, sF, sM, given)
     return res, kt
 
 
 @njit(cache=True, parallel=True)
 def _evaluate_links_parallel(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
-                             link_shift, link_L0, cf, cm, want_tangent):
+                             link_shift, link_L0, cf, cm, want_tangent, sF, sM, given):
     nl = link_elem.shape[0]
     res = np.empty((nl, 42))
     kt = np.empty((nl if want_tangent else 0, 42, 42))
     for k in prange(nl):
-        _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
-                       link_shift, link_L0, cf, cm, want_tangent, link_shift, link_shift, False)
+        # int64 index: the serial loop's signature of _evaluate_link (prange gives uint64)
+        _evaluate_link(np.int64(k), res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi,
+                       link_Q, link_shift, link_L0, cf, cm, want_tangent, sF, sM, given)
     return res, kt
 
 
