@@ -463,8 +463,10 @@ def _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_
     ea = link_elem[k, 0]
     eb = link_elem[k, 1]
     z3 = (0.0, 0.0, 0.0)
-    pa, qa, na, Ia, _ = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], z3, False)
-    pb, qb, nb, Ib, _ = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], z3, False)
+    # want_kg as run-time bools, not literals: one compiled signature of the long _spot_full (~9 s)
+    no_kg = link_L0[k] < 0.0
+    pa, qa, na, Ia, _ = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], z3, no_kg)
+    pb, qb, nb, Ib, _ = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], z3, no_kg)
     grad, B = _link_blocks(pa, qa, pb, qb, link_Q[k, 0], link_Q[k, 1], link_shift[k], link_L0[k], cf, cm)
     _spot_residual(res, k, 0, na, Ia, grad[0], grad[1])
     _spot_residual(res, k, 21, nb, Ib, grad[2], grad[3])
@@ -473,13 +475,14 @@ def _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_
     if given:  # sF, sM are one-row stand-ins otherwise
         grad, B = _link_blocks_core(pa, qa, pb, qb, link_Q[k, 0], link_Q[k, 1], link_shift[k], link_L0[k], cf, cm,
                                     (sF[k, 0], sF[k, 1], sF[k, 2]), (sM[k, 0], sM[k, 1], sM[k, 2]), given)
-    _link_tangent(kt[k], B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes, elem_l, ea, eb, link_xi[k])
+    _link_tangent(kt[k], B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes, elem_l, ea, eb, link_xi[k],
+                  not no_kg)
 
 
 @njit(cache=True, inline="always")
-def _link_tangent(K, B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes, elem_l, ea, eb, xi):
+def _link_tangent(K, B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes, elem_l, ea, eb, xi, kg_on):
     """K (42, 42) = B^T K_l B + d(Itilde^T m)/dtheta of one linker from its 9 blocks B and spot
-    moments grad[1], grad[3]."""
+    moments grad[1], grad[3] (kg_on: True, passed as a run-time bool; see ``_evaluate_link``)."""
     # B^T K_l B pair by pair of spots; the blocks are passed one by one (literal tuple indices:
     # runtime indexing into tuples of 3x3 tuples made numba copy them and cost 10 us per linker)
     Kuu, Kua, Kub, Kau, Kaa, Kab, Kbu, Kba, Kbb = B
@@ -488,9 +491,9 @@ def _link_tangent(K, B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes
     _pair(K, 7, 0, nb, na, Ib, Ia, -1.0, Kuu, 1.0, Kua, -1.0, Kbu, Kba)
     _pair(K, 7, 7, nb, nb, Ib, Ib, 1.0, Kuu, 1.0, Kub, 1.0, Kbu, Kbb)
     # triad dependence of the rotation interpolation at fixed spot moments
-    _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], xi[0], grad[1], True)
+    _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], xi[0], grad[1], kg_on)
     _add_kg(K, 0, kg)
-    _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], xi[1], grad[3], True)
+    _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], xi[1], grad[3], kg_on)
     _add_kg(K, 7, kg)
 
 
@@ -572,8 +575,9 @@ def link_strains_all(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link
     for k in range(nl):
         ea = link_elem[k, 0]
         eb = link_elem[k, 1]
-        pa, qa, _, _, _ = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], z3, False)
-        pb, qb, _, _, _ = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], z3, False)
+        no_kg = link_L0[k] < 0.0  # False, not the literal: _evaluate_link's signature of _spot_full
+        pa, qa, _, _, _ = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], z3, no_kg)
+        pb, qb, _, _, _ = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], z3, no_kg)
         qLa = V.quat_mul(qa, link_Q[k, 0])
         qLb = V.quat_mul(qb, link_Q[k, 1])
         sh = link_shift[k]
