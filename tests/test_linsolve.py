@@ -283,24 +283,23 @@ def _laplacian3d(n):
 @pytest.mark.skipif("pardiso" not in AVAILABLE, reason="PARDISO not installed")
 def test_dropped_pardiso_solvers_give_their_memory_back():
     """PARDISO keeps its factors in MKL memory: before ``release``/``__del__`` every dropped solver
-    leaked them (a campaign worker grew to 11.9 GB over a few pulls).  A 27k-unknown 3D Laplacian's
-    LU takes ~50 MB; eight dropped solvers must not grow the process by more than two factors'
-    worth (the allocator may keep some pages), and a released solver must still solve."""
+    leaked them (a campaign worker grew to 11.9 GB over a few pulls).  The factor memory of a
+    27k-unknown 3D Laplacian's LU, as PARDISO reports it (iparm(16) + iparm(17), KB: ~78 MB), is
+    the yardstick: eight dropped solvers must not grow the process by two factors' worth (the
+    leak grew it by eight), and a released solver must still solve."""
     import gc
     A = _laplacian3d(30)
     b = np.ones(A.shape[0])
     s = L.PardisoSolver(mtype=11)
     s.factorize(A)
     x = s.solve(b)
+    factor_mb = (int(s._ps.iparm[15]) + int(s._ps.iparm[16])) / 1024
     s.release()
     s.factorize(A)  # usable again after a release: analyses afresh
     assert np.allclose(s.solve(b), x, rtol=1e-12, atol=0)
-    before = _rss_mb()
-    s.release()
-    after_one = _rss_mb()
     del s
     gc.collect()
-    factor_mb = max(before - after_one, 1.0)
+    assert factor_mb > 10, f"PARDISO reports {factor_mb:.1f} MB for the factors: the yardstick is too small"
     start = _rss_mb()
     for _ in range(8):
         t = L.make_solver("pardiso")
@@ -309,5 +308,4 @@ def test_dropped_pardiso_solvers_give_their_memory_back():
         del t
         gc.collect()
     grown = _rss_mb() - start
-    assert factor_mb > 10, f"one LU factor should take tens of MB, released only {factor_mb:.1f} MB"
     assert grown < 2 * factor_mb, f"8 dropped solvers grew the process by {grown:.0f} MB (one factor {factor_mb:.0f} MB)"
