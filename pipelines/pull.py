@@ -543,6 +543,7 @@ def pull(run_dir, directions="all", config=None, progress=True, solver=None, for
         experiment(d, "direction")  # ConfigError naming the bad one
     r = int(attrs.get("realization", 0)) if realization is None else realization
     todo = [d for d in dirs if force or not checkpoint.is_complete(run_dir / output_name(d), "pull")]
+    _refuse_other_protocol(run_dir, [d for d in dirs if d not in todo], net.scene.pull["mode"])
     out = [run_dir / output_name(d) for d in dirs]
     equilibrium = net.model.state()
     for at in dict.fromkeys(experiment(d)[1] for d in todo):  # one set-up per load point, in order
@@ -554,6 +555,21 @@ def pull(run_dir, directions="all", config=None, progress=True, solver=None, for
             if experiment(d)[1] == at:
                 run_adaptive(setup, d, run_dir / output_name(d), r, progress)
     return out
+
+
+def _refuse_other_protocol(run_dir, finished, mode):
+    """ConfigError if a finished pull file to be skipped holds another ``mode`` than the one asked
+    for: skipping it would pass a static pull off as a dynamic one (or back), e.g. when comparing
+    the protocols in a campaign directory."""
+    import h5py
+
+    for d in finished:
+        path = run_dir / output_name(d)
+        with h5py.File(path, "r") as f:
+            stored = str(f.attrs.get("mode", "static"))
+        if stored != mode:
+            raise ConfigError(f"pull.mode: {str(path)!r} already holds a complete {stored!r} pull and pull.mode is "
+                              f"{mode!r}; pass --force to replace it, or pull in a copy of the run directory")
 
 
 def run_adaptive(setup, direction, out_path, realization=0, progress=True):

@@ -280,6 +280,22 @@ def test_bad_input_exit_2_names_the_key(run, tmp_path):
     assert r.exit_code == 2 and "equilibrate.method" in r.output
 
 
+def test_a_finished_pull_of_the_other_protocol_is_not_skipped_silently(run, pulls, tmp_path):
+    """A static pull_+t.h5 must not pass for the dynamic pull asked for: exit 2 naming pull.mode,
+    the file untouched; with --force it is replaced by a dynamic one."""
+    for name in ("equilibrated.h5", "pull_+t.h5"):
+        shutil.copy(run / name, tmp_path / name)
+    before = (tmp_path / "pull_+t.h5").read_bytes()
+    dyn = tmp_path / "dyn.yaml"
+    dyn.write_text("pull: {mode: dynamic, levels: [0.5, 1.0], ramp_time: 0.02, dt: 0.01}\n")
+    r = CliRunner().invoke(app, ["pull", str(tmp_path), "-d", "+t", "--config", str(dyn), "-q"])
+    assert r.exit_code == 2 and "pull.mode" in r.output and "'static'" in r.output, r.output
+    assert (tmp_path / "pull_+t.h5").read_bytes() == before
+    r = CliRunner().invoke(app, ["pull", str(tmp_path), "-d", "+t", "--config", str(dyn), "-q", "--force"])
+    assert r.exit_code == 0, r.output
+    assert levels(tmp_path / "pull_+t.h5")[0]["mode"] == "dynamic"
+
+
 def test_failed_pull_does_not_corrupt_an_existing_checkpoint(run, pulls, tmp_path):
     for name in ("equilibrated.h5", "pull_+t.h5"):
         shutil.copy(run / name, tmp_path / name)
