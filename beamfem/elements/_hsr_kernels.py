@@ -452,15 +452,6 @@ def tangent_into(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
 
 
 @njit(cache=True)
-def tangent_mixed_into(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, sF, sM):
-    """The tangent with the stress resultants at the integration points given (sF (3, 3) at the
-    force points, sM (3, 3) at the moment points) instead of computed from the strains: the
-    material part B^T C B at the current state plus the geometric part of the given stresses
-    (the condensed tangent of the mixed-integration-point Newton)."""
-    _tangent_core(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, sF, sM, K.shape[0] >= 0)  # True, not literal
-
-
-@njit(cache=True)
 def _tangent_core(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, sF, sM, given):
     K[:, :] = 0.0
     psi1 = V.rel_rotvec(q3, q1)
@@ -652,7 +643,7 @@ def evaluate_all(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, 
 
 def evaluate_mixed_all(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, sF, sM):
     """Residuals (ne, 21) and tangents (ne, 21, 21) with the tangents' stresses given (sF, sM
-    (ne, 3, 3) at the force and moment points; ``tangent_mixed_into``); the residuals are the
+    (ne, 3, 3) at the force and moment points; ``_tangent_core`` with ``given``); the residuals are the
     ordinary ones (stresses from the strains)."""
     sF = np.ascontiguousarray(sF, dtype=np.float64)
     sM = np.ascontiguousarray(sM, dtype=np.float64)
