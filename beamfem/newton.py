@@ -41,6 +41,13 @@ import numpy as np
 from beamfem.assembly import apply_dirichlet
 
 
+# the gate used by the pipelines' reuse of factors (``NewtonSettings.reuse_below``): on the
+# paper-density sub-box assembly (bench_assemble.py --history --reuse-factors on --reuse-below X)
+# the same 238 of 1038 factorizations were saved at X = 1 (888 tries), 0.3 (502) and 0.03 (403
+# tries), 206 at 0.001 (236); late in a paper-scale assembly 15 of 20 tries served at 0.03
+REUSE_BELOW = 0.03
+
+
 class NewtonFailure(RuntimeError):
     """Newton did not converge (the caller decides: cut the step, or report)."""
 
@@ -61,6 +68,9 @@ class NewtonSettings:
     # a refine-mode CheckedSolver then solves with the previous factors refined against K, and
     # factors K only when that stalls (full Newton steps, fewer factorizations)
     reuse_factorization: bool = False
+    # ... but only when the last update cut the residual to at most this fraction of the one before
+    # (a converging iterate, whose tangent is near the last factored one); inf: always
+    reuse_below: float = float("inf")
 
 
 def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSettings(), length=1.0,
@@ -81,7 +91,7 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
     target = settings.tol_res * scale
     R, _ = evaluate(False)
     R[fixed] = 0.0
-    tangents, inc, r0, refresh = 0, np.inf, None, True
+    tangents, inc, r0, refresh, r_last = 0, np.inf, None, True, np.inf
     it = applied = 0  # applied: updates made (= it, unless a callback raised inside an iteration)
     try:
         for it in range(settings.max_iter + 1):
@@ -102,11 +112,12 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
                 _, K = evaluate(True)
                 tangents += 1
                 apply_dirichlet(K, R.copy(), masks, scale=float(np.abs(K.diagonal()).max() or 1.0))
-                if settings.reuse_factorization and tangents > 1:
+                if settings.reuse_factorization and tangents > 1 and rn <= settings.reuse_below * r_last:
                     solver.factorize(K, reuse=True)
                 else:
                     solver.factorize(K)
             du = solver.solve(-R)
+            r_last = rn
             if not np.all(np.isfinite(du)):
                 raise NewtonFailure(f"linear solve gave non-finite increment at iteration {it}")
             if limit is not None:

@@ -4,7 +4,8 @@
     python benchmarks/bench_assemble.py --paper runs/paper/r0 runs/paper/r1 ...   # summarize paper-scale runs
     python benchmarks/bench_assemble.py --profile [--repeats 9]   # paper-scale assembly/iteration costs
     python benchmarks/bench_assemble.py --history --time 0.3 [--tol-inc 1e-9] [--rt-sweeps 2] [--reuse]
-           [--refresh-ratio 0.5] [--max-rotation 0.3] [--old-assembler]   # Newton history, one sub-box run
+           [--refresh-ratio 0.5] [--max-rotation 0.3] [--old-assembler] [--reuse-factors on|off] [--reuse-below 0.03]
+                                                                   # Newton history, one sub-box run
 
 ``--profile``: the paper-scale scene of ``bench_tangent.py`` (834 filaments x 4 HSR elements, 3000
 crosslinks, 47 538 DOFs), 1 numba thread: the CSR assembler (pattern build, ``matrix``,
@@ -118,6 +119,10 @@ def history(a):
         if a.tol_inc is not None:
             ns.tol_inc = a.tol_inc
         ns.rt_sweeps, ns.reuse_tangent, ns.refresh_ratio = a.rt_sweeps, a.reuse, a.refresh_ratio
+        if a.reuse_factors is not None:
+            ns.reuse_factorization = a.reuse_factors == "on"
+        if a.reuse_below is not None:
+            ns.reuse_below = a.reuse_below
         p.settings.max_rotation = a.max_rotation
         p.settings.mixed = not a.ordinary
         p.mixed.iterations = a.mixed_iterations
@@ -173,6 +178,9 @@ def history(a):
     if a.krylov:
         print("Newton-Krylov:", KRYLOV)
     print("mixed solves redone ordinary:", sum(p.mixed_restarts for p in problems))
+    reused = sum(getattr(p.solver, "reuses", 0) for p in problems)
+    print(f"tangents served by earlier factors: {reused - sum(getattr(p.solver, 'stale_failures', 0) for p in problems)} "
+          f"(tried {reused})")
     print("\n| Newton its | updates | tries | sub-steps | crosslinks | mean segment um | singly bound | CPU s | wall s |")
     print("|---|---|---|---|---|---|---|---|---|")
     print(f"| {s['newton_iterations']} | {sum(len(r['inc']) for r in hist)} | {len(hist)} | {s['substeps']} | "
@@ -363,6 +371,10 @@ def main():
     ap.add_argument("--tol-inc", type=float, default=None)
     ap.add_argument("--rt-sweeps", type=int, default=0)
     ap.add_argument("--reuse", action="store_true")
+    ap.add_argument("--reuse-factors", choices=("on", "off"), default=None,
+                    help="refine the previous factors against each new tangent of a solve (default: the scene's)")
+    ap.add_argument("--reuse-below", type=float, default=None,
+                    help="reuse factors only after an update that cut ||R|| to this fraction (default: the scene's)")
     ap.add_argument("--refresh-ratio", type=float, default=0.5)
     ap.add_argument("--max-rotation", type=float, default=0.3)
     ap.add_argument("--old-assembler", action="store_true")

@@ -35,6 +35,7 @@ def main(argv=None):
                          "Cholesky/LDL^T of its symmetric part refined against it)")
     ap.add_argument("--newton", choices=("mixed", "ordinary"), default="mixed",
                     help="mixed-integration-point Newton (the default, beamfem.mixed) or ordinary Newton")
+    ap.add_argument("--reuse-factors", choices=("on", "off"), default="off", help="pull.reuse_factors")
     ap.add_argument("--table", action="store_true",
                     help="only tabulate the finished pull files of RUN_DIR (wall times, refinement, answers)")
     args = ap.parse_args(argv)
@@ -51,6 +52,20 @@ def main(argv=None):
         import pipelines.mechanics as pm
         init = pm.Mechanics.__init__
         pm.Mechanics.__init__ = lambda self, *a, **k: init(self, *a, **{**k, "mixed": False})
+    from beamfem import linsolve as ls
+    fact = {"n": 0, "s": 0.0, "cpu0": time.process_time()}
+    orig_factorize = ls.CheckedSolver.factorize
+
+    def counted(self, A, reuse=False):  # fresh factorizations only (a reuse keeps the old factors)
+        t = time.perf_counter()
+        n0 = (self.reuses, self.stale_failures)
+        try:
+            return orig_factorize(self, A, reuse=reuse)
+        finally:
+            if (self.reuses, self.stale_failures) == n0:
+                fact["n"] += 1
+                fact["s"] += time.perf_counter() - t
+    ls.CheckedSolver.factorize = counted
     from pipelines.equilibrate import equilibrate
     from pipelines.inspect import summarize
     from pipelines.pull import pull
@@ -66,7 +81,8 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         shutil.copy(eq, Path(tmp) / "equilibrated.h5")
         t1 = time.perf_counter()
-        (p,) = pull(tmp, [args.direction], {"pull": {"mode": args.mode, "prerefine": args.prerefine}}, progress=True, force=True)
+        (p,) = pull(tmp, [args.direction], {"pull": {"mode": args.mode, "prerefine": args.prerefine,
+                                                          "reuse_factors": args.reuse_factors == "on"}}, progress=True, force=True)
         t_pull = time.perf_counter() - t1
         s = summarize(p)
         attrs, g = checkpoint.read(p, "pull")
@@ -101,6 +117,8 @@ def main(argv=None):
         f"| equilibrated residual (2-norm) | {float(ea['residual_norm']):.3e} pN |",
         f"| pull {args.direction} ({args.mode}) wall time, 21 levels to 100 pN | {t_pull:.1f} s |",
         f"| Newton iterations (total, final discretization) | {int(L['iterations'].sum())} |",
+        f"| fresh factorizations (all attempts) / their wall time | {fact['n']} / {fact['s']:.1f} s |",
+        f"| CPU time of the process | {time.process_time() - fact['cpu0']:.1f} s |",
         f"| elements halved before the pull (prerefine) | {int(attrs['prerefine'])} time(s): "
         f"{len(g['filaments']['element_nodes'])} elements |",
         f"| refinement rounds / refined filaments | {int(attrs['refinement_rounds'])} / "

@@ -20,7 +20,7 @@ import numpy as np
 from beamfem.brownian import DragCoefficients, ThermalNoise, ViscousDrag
 from beamfem.dynamics import BrownianProblem, StepSettings
 from beamfem.linsolve import make_solver
-from beamfem.newton import NewtonSettings
+from beamfem.newton import REUSE_BELOW, NewtonSettings
 from pipelines import checkpoint
 from pipelines.network import linkers as kin
 from pipelines.network.state import Network
@@ -43,7 +43,8 @@ def brownian_problem(net, temperature_on=True, solver=None):
     noise = ThermalNoise(net.model, c, s.kT) if (temperature_on and s.kT > 0) else None
     a = s.assemble
     settings = StepSettings(max_halvings=a["max_halvings"], restore_after=a["restore_after"],
-                            newton=NewtonSettings(tol_res=a["tol_res"], tol_inc=1e-6, max_iter=a["max_iter"]),
+                            newton=NewtonSettings(tol_res=a["tol_res"], tol_inc=1e-6, max_iter=a["max_iter"],
+                                                  reuse_factorization=a["reuse_factors"], reuse_below=REUSE_BELOW),
                             mixed=a["newton"] == "mixed")
     # the tangent's symmetric part factored (Cholesky), refined against the tangent: 0.73x the
     # wall time of an LU per step late in a paper-scale assembly (bench_assemble_late.py)

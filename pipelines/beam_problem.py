@@ -31,18 +31,12 @@ from beamfem.loads import PointLoad, support_mask
 from beamfem.model import BeamModel, Stiffness
 from beamfem.newton import NewtonSettings
 from beamfem.static import StaticProblem, solve_static
-from pipelines.config import (ConfigError, choice, get, integer, items, no_unknown, nonnegative,
+from pipelines.config import (ConfigError, boolean, choice, get, integer, items, no_unknown, nonnegative,
                               number, positive, vector3)
 
 RT_SWEEPS = 3  # default position/tangent sweeps per Newton update (measured, docs/benchmarks.md)
 RT_FRESH_FIRST = True  # ... the first with a re-evaluated tangent
 TOP_KEYS = {"material", "section", "filaments", "supports", "loads", "steps", "probes", "newton", "solver"}
-
-
-def _boolean(v, path):
-    if not isinstance(v, bool):
-        raise ConfigError(f"key {path!r}: must be true or false, got {v!r}")
-    return v
 
 
 def parse_stiffness(material, section, where_m="material", where_s="section"):
@@ -142,7 +136,7 @@ def build_problem(cfg):
                               tol_inc=get(nw, "tol_inc", "newton", 1e-10, kind=positive),
                               max_iter=get(nw, "max_iter", "newton", 25, kind=lambda v, p: integer(v, p, 1)),
                               rt_sweeps=get(nw, "rt_sweeps", "newton", RT_SWEEPS, kind=lambda v, p: integer(v, p, 0)),
-                              rt_fresh_first=get(nw, "rt_fresh_first", "newton", RT_FRESH_FIRST, kind=_boolean))
+                              rt_fresh_first=get(nw, "rt_fresh_first", "newton", RT_FRESH_FIRST, kind=boolean))
     solver = get(cfg, "solver", "", "auto")
     return model, loads, supports, steps, probes, settings, solver
 

@@ -91,6 +91,12 @@ def vector3(v, path):
     return [number(x, f"{path}[{i}]") for i, x in enumerate(v)]
 
 
+def boolean(v, path):
+    if not isinstance(v, bool):
+        raise ConfigError(f"key {path!r}: must be true or false, got {v!r}")
+    return v
+
+
 def choice(v, path, choices):
     if v not in choices:
         raise ConfigError(f"key {path!r}: must be one of {list(choices)}, got {v!r}")

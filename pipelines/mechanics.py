@@ -26,7 +26,7 @@ from beamfem.assembly import Assembler
 from beamfem.brownian import DragCoefficients, ViscousDrag
 from beamfem.linsolve import make_solver
 from beamfem.mixed import MixedStall, MixedStresses
-from beamfem.newton import NewtonFailure, NewtonSettings, newton
+from beamfem.newton import REUSE_BELOW, NewtonFailure, NewtonSettings, newton
 from pipelines.network.refine import element_rotation_angles
 
 
@@ -34,7 +34,7 @@ class Mechanics:
     """Filaments + crosslinks + drag of a ``Network``, fixed DOFs, and a dead external force vector."""
 
     def __init__(self, net, fixed=None, solver=None, max_rotation=0.3, element_kept=None, link_kept=None,
-                 mixed=True):
+                 mixed=True, reuse_factors=False):
         s = net.scene
         self.net = net
         self.model = m = net.model
@@ -49,6 +49,9 @@ class Mechanics:
         # the symmetric part factored (Cholesky, else LDL^T), refined against the tangent: the
         # +t pull at paper scale in 0.81x the wall time of an LU (docs/benchmarks_pull.md)
         self.solver = solver or make_solver("auto", symmetric="refine", check_tol=1e-6)
+        # a converging Newton iterate's tangent solved with the last factors, refined against it
+        # (NewtonSettings.reuse_factorization, gated by REUSE_BELOW)
+        self.reuse_factors = bool(reuse_factors)
         self.external = np.zeros(m.ndof)
         self.rotation_dofs = self.drag.dofmaps[1].ravel()
         self.max_rotation = max_rotation
@@ -118,7 +121,8 @@ class Mechanics:
                 self.worst_rotation = a
 
     def _newton(self, evaluate, scale, tol_res, max_iter):
-        settings = NewtonSettings(tol_res=tol_res, tol_inc=1e-9, max_iter=max_iter)
+        settings = NewtonSettings(tol_res=tol_res, tol_inc=1e-9, max_iter=max_iter,
+                                  reuse_factorization=self.reuse_factors, reuse_below=REUSE_BELOW)
         if self.mixed:  # mixed first; on a stall or a failure, again from the start, ordinary
             saved = self.model.state()
 

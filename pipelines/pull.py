@@ -252,7 +252,7 @@ class PullSetup:
         """The ``Mechanics`` of a pull: the load-free parts (if pruned) left out of the solve."""
         kept = (None, None) if self.path is None else (self.path.element_kept, self.path.link_kept)
         return Mechanics(self.net, self.fixed, solver=self.solver, element_kept=kept[0], link_kept=kept[1],
-                         mixed=self.p["newton"] == "mixed")
+                         mixed=self.p["newton"] == "mixed", reuse_factors=self.p["reuse_factors"])
 
     def carry(self):
         """Move the load-free parts rigidly with their attachments (a no-op without pruning)."""

@@ -15,14 +15,16 @@ Every key is optional except where noted; defaults are the paper's (model.md sec
               spot_spacing: 0.1, max_per_spot: 1, angle_window: null,
               material: {E: 1.3e9, nu: 0.3}, section: {A: 4.75e-6, I: 4.49e-11, Ip: 8.98e-11}}
     assemble: {time: 1.5, dt: 0.01, checkpoint_every: 10, max_halvings: 10, restore_after: 4,
-               tol_res: 1.0e-8, max_iter: 25, newton: mixed}
+               tol_res: 1.0e-8, max_iter: 25, newton: mixed, reuse_factors: true}
     equilibrate: {method: static, time: 1.0, dt: 0.01, tol: 1.0e-8, growth: 4.0, max_steps: 400,
                   max_halvings: 12, max_iter: 25, regularization_time: 1.0e4, newton: mixed}
     pull: {directions: [+t, -t, +n1, -n1, +n2, -n2], levels: [0.5, 1, 2, ..., 10, 15, 20, 30, ..., 100],
            filament: null, s: null, shell: 0.5, shell_frame: wrapped, pin: positions, mode: static,
            ramp_time: 1.0, dt: 0.01, tol_res: 1.0e-10, max_iter: 25, max_cuts: 12,
-           relax_steps: 2000, regularization_time: 1.0e4, newton: mixed}
-    (newton: mixed = the mixed-integration-point Newton of beamfem/mixed.py, or ordinary)
+           relax_steps: 2000, regularization_time: 1.0e4, newton: mixed, reuse_factors: false}
+    (newton: mixed = the mixed-integration-point Newton of beamfem/mixed.py, or ordinary;
+     reuse_factors: a converging Newton iterate's tangent is solved with the last factors refined
+     against it, factored only if that stalls: NewtonSettings.reuse_factorization)
     campaign: {realizations: 2, jobs: null}
 
 Stage sections (``equilibrate``, ``pull``, ``campaign``) are documented in ``pipelines/equilibrate.py``,
@@ -35,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipelines.beam_problem import parse_stiffness
-from pipelines.config import (ConfigError, choice, get, integer, items, no_unknown, nonnegative, number,
+from pipelines.config import (ConfigError, boolean, choice, get, integer, items, no_unknown, nonnegative, number,
                               positive, vector3)
 
 KB = 1.380649e-5  # Boltzmann constant, pN um / K
@@ -51,7 +53,7 @@ DEFAULTS = {
                 "spot_spacing": 0.1, "max_per_spot": 1, "angle_window": None, "free_binding": "shell",
                 "material": {"E": 1.3e9, "nu": 0.3}, "section": {"A": 4.75e-6, "I": 4.49e-11, "Ip": 8.98e-11}},
     "assemble": {"time": 1.5, "dt": 0.01, "checkpoint_every": 10, "max_halvings": 10, "restore_after": 4,
-                 "tol_res": 1.0e-8, "max_iter": 25, "newton": "mixed"},
+                 "tol_res": 1.0e-8, "max_iter": 25, "newton": "mixed", "reuse_factors": True},
     "equilibrate": {"method": "static", "time": 1.0, "dt": 0.01, "tol": 1.0e-8, "growth": 4.0, "max_steps": 400,
                     "max_halvings": 12, "max_iter": 25, "regularization_time": 1.0e4, "refine": 0,
                     "refine_at": "start", "step_max_iter": 8, "newton": "mixed"},
@@ -59,7 +61,8 @@ DEFAULTS = {
              "shell": 0.5, "shell_frame": "wrapped", "pin": "positions", "mode": "static", "ramp_time": 1.0,
              "dt": 0.01, "tol_res": 1.0e-10, "max_iter": 25, "max_cuts": 12, "relax_steps": 2000,
              "regularization_time": 1.0e4, "prune": True,
-             "refine_rounds": 3, "refine_psi": 1.0, "relax_after_cuts": 4, "prerefine": 0, "newton": "mixed"},
+             "refine_rounds": 3, "refine_psi": 1.0, "relax_after_cuts": 4, "prerefine": 0, "newton": "mixed",
+             "reuse_factors": False},
     "campaign": {"realizations": 2, "jobs": None},
 }
 SECTIONS = set(DEFAULTS) | {"central_filament", "name"}
@@ -172,7 +175,8 @@ def parse_scene(cfg):
                 "restore_after": integer(a["restore_after"], "assemble.restore_after", 1),
                 "tol_res": get(a, "tol_res", "assemble", kind=positive),
                 "max_iter": integer(a["max_iter"], "assemble.max_iter", 1),
-                "newton": choice(a["newton"], "assemble.newton", NEWTON)}
+                "newton": choice(a["newton"], "assemble.newton", NEWTON),
+                "reuse_factors": boolean(a["reuse_factors"], "assemble.reuse_factors")}
     I = c["section"].get("I", c["section"].get("Iy"))
     radius = fl["drag_radius"]
     radius = (4.0 * I / np.pi) ** 0.25 if radius is None else positive(radius, "fluid.drag_radius")
@@ -203,12 +207,6 @@ def parse_equilibrate(e):
             "step_max_iter": None if e["step_max_iter"] is None else
             integer(e["step_max_iter"], "equilibrate.step_max_iter", 1),
             "newton": choice(e["newton"], "equilibrate.newton", NEWTON)}
-
-
-def _flag(v, name):
-    if not isinstance(v, bool):
-        raise ConfigError(f"key {name!r}: must be true or false, got {v!r}")
-    return v
 
 
 LOAD_POINTS = ("start", "mid", "end")
@@ -275,12 +273,13 @@ def parse_pull(p):
             "max_cuts": integer(p["max_cuts"], "pull.max_cuts", 0),
             "relax_steps": integer(p["relax_steps"], "pull.relax_steps", 1),
             "regularization_time": get(p, "regularization_time", "pull", kind=positive),
-            "prune": _flag(p["prune"], "pull.prune"),
+            "prune": boolean(p["prune"], "pull.prune"),
             "refine_rounds": integer(p["refine_rounds"], "pull.refine_rounds", 0),
             "refine_psi": get(p, "refine_psi", "pull", kind=positive),
             "relax_after_cuts": integer(p["relax_after_cuts"], "pull.relax_after_cuts", 0),
             "prerefine": integer(p["prerefine"], "pull.prerefine", 0),
-            "newton": choice(p["newton"], "pull.newton", NEWTON)}
+            "newton": choice(p["newton"], "pull.newton", NEWTON),
+            "reuse_factors": boolean(p["reuse_factors"], "pull.reuse_factors")}
 
 
 def parse_campaign(c):

@@ -224,3 +224,43 @@ assemble: {time: 0.1, dt: 0.01, checkpoint_every: 5}
     assert np.nanmax(np.abs(go["filaments"]["node_position"] - gm["filaments"]["node_position"])) < 1e-8
     print(f"iterations: ordinary {int(ao['newton_iterations'])}, mixed {int(am['newton_iterations'])}")
     assert int(am["newton_iterations"]) < int(ao["newton_iterations"])
+
+
+def test_reusing_factors_in_an_assembly_gives_the_same_network_with_fewer_factorizations(tmp_path, monkeypatch):
+    """``assemble.reuse_factors``: a converging iterate's tangent solved with the last factors,
+    refined against it (0.1 s of a paper-density 3 um box, 1311 unknowns: the refine-mode PARDISO
+    path).  The same binding decisions and positions to the Newton tolerance, fewer fresh
+    factorizations."""
+    from beamfem import linsolve
+    from pipelines import checkpoint
+    from pipelines.assemble import assemble
+    from pipelines.config import loads_yaml
+    fresh = {"n": 0}
+    orig = linsolve.CheckedSolver.factorize
+
+    def counted(self, A, reuse=False):
+        n0 = self.reuses
+        try:
+            return orig(self, A, reuse=reuse)
+        finally:
+            fresh["n"] += self.reuses == n0
+    monkeypatch.setattr(linsolve.CheckedSolver, "factorize", counted)
+    runs = {}
+    for reuse in (False, True):
+        cfg = loads_yaml("""
+seed: 7
+box: [3.0, 3.0, 3.0]
+filaments: {count: 23, length: 4.0, elements: 4}
+linkers: {count: 270, free_binding: sphere}
+assemble: {time: 0.1, dt: 0.01, checkpoint_every: 5}
+""")
+        cfg["assemble"]["reuse_factors"] = reuse
+        fresh["n"] = 0
+        out = assemble(cfg, tmp_path / str(reuse), 0, progress=False)
+        runs[reuse] = checkpoint.read(out, "assemble"), fresh["n"]
+    ((ao, go), fo), ((ar, gr), fr) = runs[False], runs[True]
+    assert np.array_equal(go["linkers"]["state"], gr["linkers"]["state"])
+    assert np.nanmax(np.abs(go["filaments"]["node_position"] - gr["filaments"]["node_position"])) < 1e-8
+    print(f"fresh factorizations: {fo} without reuse, {fr} with ({int(ao['newton_iterations'])} / "
+          f"{int(ar['newton_iterations'])} Newton iterations)")
+    assert fr < fo
