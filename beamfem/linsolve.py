@@ -199,7 +199,7 @@ class PardisoSolver(LinearSolver):
     ``factorize``/``solve`` repeat the analysis every time: not used.
     """
 
-    def __init__(self, mtype=11):
+    def __init__(self, mtype=11, single=False):
         super().__init__()
         import pypardiso  # noqa: F401  (ImportError -> backend absent)
         from pypardiso.pardiso_wrapper import PyPardisoSolver
@@ -207,7 +207,10 @@ class PardisoSolver(LinearSolver):
         self.mtype = mtype
         self.symmetric = mtype in (2, -2)
         self.spd_only = mtype == 2
-        self.name = {11: "pardiso", 2: "pardiso_chol", -2: "pardiso_ldlt"}[mtype]
+        # single: factors and solves in float32 (iparm(28) = 1), for use under refinement in
+        # double against the matrix (CheckedSolver's refine mode): 0.7x the factorization time
+        self.single = bool(single)
+        self.name = {11: "pardiso", 2: "pardiso_chol", -2: "pardiso_ldlt"}[mtype] + ("32" if single else "")
         self._ps = PyPardisoSolver(mtype=mtype)
         # pypardiso walks site-packages for mkl_rt on every construction (~1 s): remember the path
         os.environ.setdefault("PYPARDISO_MKL_RT", self._ps.libmkl._name)
@@ -234,20 +237,23 @@ class PardisoSolver(LinearSolver):
         cached per pattern."""
         ps = self._ps
         ia, ja, _ = self._index32
+        real, ctype = (np.float32, ctypes.c_float) if self.single else (np.float64, ctypes.c_double)
+        a = np.ascontiguousarray(M.data, dtype=real)
+        b = np.asfortranarray(b, dtype=real)
         x = np.zeros_like(b)
         err = ctypes.c_int32(0)
-        i32, f64 = ctypes.POINTER(ctypes.c_int32), ctypes.POINTER(ctypes.c_double)
+        i32, fp = ctypes.POINTER(ctypes.c_int32), ctypes.POINTER(ctype)
         ps._mkl_pardiso(ps.pt.ctypes.data_as(ctypes.POINTER(ps._pt_type[0])), ctypes.byref(ctypes.c_int32(1)),
                         ctypes.byref(ctypes.c_int32(1)), ctypes.byref(ctypes.c_int32(self.mtype)),
                         ctypes.byref(ctypes.c_int32(phase)), ctypes.byref(ctypes.c_int32(M.shape[0])),
-                        M.data.ctypes.data_as(f64), ia.ctypes.data_as(i32), ja.ctypes.data_as(i32),
+                        a.ctypes.data_as(fp), ia.ctypes.data_as(i32), ja.ctypes.data_as(i32),
                         ps.perm.ctypes.data_as(i32), ctypes.byref(ctypes.c_int32(1 if b.ndim == 1 else b.shape[1])),
                         ps.iparm.ctypes.data_as(i32), ctypes.byref(ctypes.c_int32(ps.msglvl)),
-                        b.ctypes.data_as(f64), x.ctypes.data_as(f64), ctypes.byref(err))
+                        b.ctypes.data_as(fp), x.ctypes.data_as(fp), ctypes.byref(err))
         if err.value != 0:
             from pypardiso.pardiso_wrapper import PyPardisoError
             raise PyPardisoError(err.value)
-        return np.ascontiguousarray(x)
+        return np.ascontiguousarray(x, dtype=np.float64)
 
     def _upper(self, A):
         """The upper triangle of A (CSR, sorted), with its index arrays cached per pattern."""
@@ -281,6 +287,7 @@ class PardisoSolver(LinearSolver):
         ps.set_iparm(13, 0)       # weighted matching
         ps.set_iparm(12, 0)       # CSR, not transposed
         ps.set_iparm(35, 1)       # zero-based indexing (``_pardiso`` passes scipy's arrays)
+        ps.set_iparm(28, 1 if self.single else 0)  # float32 arrays and factors
         return A, M
 
     def analyze(self, A):
@@ -469,6 +476,7 @@ BACKENDS = {
     "pardiso": lambda: PardisoSolver(11),
     "pardiso_chol": lambda: PardisoSolver(2),
     "pardiso_ldlt": lambda: PardisoSolver(-2),
+    "pardiso_chol32": lambda: PardisoSolver(2, single=True),
     "cholmod": CholmodSolver,
     "superlu_sym": lambda: SuperLUSolver("superlu_sym", "MMD_AT_PLUS_A", 0.0, True),
     "superlu": lambda: SuperLUSolver("superlu", "MMD_AT_PLUS_A", 0.01, True),
@@ -597,10 +605,11 @@ class CheckedSolver(LinearSolver):
                 self.name = self.chain[i]
                 return
             except (ArithmeticError, RuntimeError, np.linalg.LinAlgError) as exc:
-                spd = self._backend(i).spd_only
+                # one Cholesky failing on a matrix means the next Cholesky fails too: skip it (but
+                # a single-precision one may fail where its double twin does not)
+                spd = self._backend(i).spd_only and not getattr(self._backend(i), "single", False)
                 self._fail(i, f"factorization: {exc}")
                 i += 1
-                # one Cholesky failing on a matrix means the next Cholesky fails too: skip it
                 while spd and i < len(self.chain) - 1 and self._backend(i).spd_only:
                     i += 1
 
@@ -681,7 +690,9 @@ class CheckedSolver(LinearSolver):
             self._fail(i, f"backward error {rel:.2e} > {self.check_tol:.1e}" if not refined else
                        f"refinement against A stopped at relative residual {rr:.2e} (backward error {rel:.2e})")
             nxt = i + 1
-            if refined:  # the next symmetric factorization has the same S: go to the first LU
+            # the next symmetric factorization has the same S: go to the first LU (unless the
+            # failed one was in single precision: then its double-precision twin comes next)
+            if refined and not getattr(backend, "single", False):
                 while nxt < len(self.chain) - 1 and self._backend(nxt).symmetric:
                     nxt += 1
             self._factorize_from(nxt)
@@ -708,7 +719,7 @@ REFINE_STEPS = 8  # symmetric="refine": refinement solves before falling back to
 REFINE_RTOL = 1e-4  # and the relative residual they aim at
 
 
-def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8) -> CheckedSolver:
+def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8, single=False) -> CheckedSolver:
     """A checked sparse direct solver.
 
     kind: "auto" (fastest installed backend of the measured order, see
@@ -720,8 +731,12 @@ def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8) ->
     ``REFINE_STEPS`` extra solves), LU of A if that does not converge: exact for A at the
     price of a symmetric factorization, for tangents that are nearly symmetric.
     check_tol: bound on the backward error ``||A x - b|| / (||A|| ||x|| + ||b||)`` (inf-norms)
-    after each solve.
+    after each solve.  single (refine mode only): a single-precision Cholesky of the symmetric
+    part first (``pardiso_chol32``, 0.7x the factorization time of the double one on a
+    paper-scale assembly tangent, the same refinement history), the double chain after it.
     """
+    if single and symmetric != "refine":
+        raise ValueError("single=True needs symmetric='refine' (single-precision factors are refined in double)")
     small = None
     refine = symmetric == "refine"
     if refine and kind != "auto":
@@ -730,7 +745,7 @@ def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8) ->
         raise ValueError(f"symmetric must be False, True or 'refine', got {symmetric!r}")
     if kind == "auto":
         avail = set(available_backends())
-        order = REFINE_CHAIN if refine else AUTO_CHAIN[bool(symmetric)]
+        order = (["pardiso_chol32"] if single else []) + (REFINE_CHAIN if refine else AUTO_CHAIN[bool(symmetric)])
         kinds = [k for k in order if k in avail and k in _allowed()]
         if not kinds:
             raise ValueError(f"{ALLOWED_ENV}={os.environ.get(ALLOWED_ENV)!r} leaves no installed backend of the "
@@ -745,6 +760,9 @@ def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8) ->
         except (ImportError, OSError) as exc:
             raise ImportError(f"linear solver kind {kind!r} is not installed here ({exc}); "
                               f"available: {available_backends()}") from exc
+        if getattr(b, "single", False):
+            raise ValueError(f"linear solver kind {kind!r} factors in single precision and serves only under "
+                             "refinement in double: use make_solver('auto', symmetric='refine', single=True)")
         if b.symmetric and not symmetric:
             raise ValueError(f"linear solver kind {kind!r} is a symmetric factorization: "
                              "pass symmetric=True to let it serve (it factors (A + A^T)/2)")

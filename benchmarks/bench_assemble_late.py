@@ -39,7 +39,9 @@ ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = {"lu1": (1, False, False, True), "lu2": (2, False, False, True), "sym1": (1, "refine", False, True),
             "sym2": (2, "refine", False, True), "sym1r": (1, "refine", True, True), "sym2r": (2, "refine", True, True),
             "sym1o": (1, "refine", False, False), "sym2o": (2, "refine", False, False),
-            "lu1o": (1, False, False, False), "sym1m3": (1, "refine", False, 3), "sym1mall": (1, "refine", False, None)}
+            "lu1o": (1, False, False, False), "sym1m3": (1, "refine", False, 3), "sym1mall": (1, "refine", False, None),
+            # s: the single-precision Cholesky first (make_solver(..., single=True))
+            "sym1rs": (1, "refine", True, True), "sym2rs": (2, "refine", True, True)}
 
 
 def child(src, steps, out_json, variant):
@@ -79,7 +81,7 @@ def child(src, steps, out_json, variant):
     made = []
 
     def make(kind="auto", **kw):
-        made.append(linsolve.make_solver(kind, symmetric=mode))
+        made.append(linsolve.make_solver(kind, symmetric=mode, single=variant.endswith("s")))
         return made[-1]
 
     pa.make_solver = make

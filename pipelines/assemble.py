@@ -49,7 +49,8 @@ def brownian_problem(net, temperature_on=True, solver=None):
     # the tangent's symmetric part factored (Cholesky), refined against the tangent: 0.73x the
     # wall time of an LU per step late in a paper-scale assembly (bench_assemble_late.py)
     return BrownianProblem(net.model, ViscousDrag(net.model, c), noise, extra=[net.crosslinks],
-                           solver=solver or make_solver("auto", symmetric="refine"), settings=settings)
+                           solver=solver or make_solver("auto", symmetric="refine", single=a["factor_precision"] == "single"),
+                           settings=settings)
 
 
 def kinetics_step(net, params, dt, rng, temperature_on=True):

@@ -15,7 +15,7 @@ Every key is optional except where noted; defaults are the paper's (model.md sec
               spot_spacing: 0.1, max_per_spot: 1, angle_window: null,
               material: {E: 1.3e9, nu: 0.3}, section: {A: 4.75e-6, I: 4.49e-11, Ip: 8.98e-11}}
     assemble: {time: 1.5, dt: 0.01, checkpoint_every: 10, max_halvings: 10, restore_after: 4,
-               tol_res: 1.0e-8, max_iter: 25, newton: mixed, reuse_factors: true}
+               tol_res: 1.0e-8, max_iter: 25, newton: mixed, reuse_factors: true, factor_precision: single}
     equilibrate: {method: static, time: 1.0, dt: 0.01, tol: 1.0e-8, growth: 4.0, max_steps: 400,
                   max_halvings: 12, max_iter: 25, regularization_time: 1.0e4, newton: mixed}
     pull: {directions: [+t, -t, +n1, -n1, +n2, -n2], levels: [0.5, 1, 2, ..., 10, 15, 20, 30, ..., 100],
@@ -24,7 +24,9 @@ Every key is optional except where noted; defaults are the paper's (model.md sec
            relax_steps: 2000, regularization_time: 1.0e4, newton: mixed, reuse_factors: false}
     (newton: mixed = the mixed-integration-point Newton of beamfem/mixed.py, or ordinary;
      reuse_factors: a converging Newton iterate's tangent is solved with the last factors refined
-     against it, factored only if that stalls: NewtonSettings.reuse_factorization)
+     against it, factored only if that stalls: NewtonSettings.reuse_factorization;
+     factor_precision: single = a float32 Cholesky of the tangent's symmetric part first, refined
+     against the tangent in double, the double chain after it: beamfem.linsolve.make_solver)
     campaign: {realizations: 2, jobs: null}
 
 Stage sections (``equilibrate``, ``pull``, ``campaign``) are documented in ``pipelines/equilibrate.py``,
@@ -53,7 +55,8 @@ DEFAULTS = {
                 "spot_spacing": 0.1, "max_per_spot": 1, "angle_window": None, "free_binding": "shell",
                 "material": {"E": 1.3e9, "nu": 0.3}, "section": {"A": 4.75e-6, "I": 4.49e-11, "Ip": 8.98e-11}},
     "assemble": {"time": 1.5, "dt": 0.01, "checkpoint_every": 10, "max_halvings": 10, "restore_after": 4,
-                 "tol_res": 1.0e-8, "max_iter": 25, "newton": "mixed", "reuse_factors": True},
+                 "tol_res": 1.0e-8, "max_iter": 25, "newton": "mixed", "reuse_factors": True,
+                 "factor_precision": "single"},
     "equilibrate": {"method": "static", "time": 1.0, "dt": 0.01, "tol": 1.0e-8, "growth": 4.0, "max_steps": 400,
                     "max_halvings": 12, "max_iter": 25, "regularization_time": 1.0e4, "refine": 0,
                     "refine_at": "start", "step_max_iter": 8, "newton": "mixed"},
@@ -176,7 +179,8 @@ def parse_scene(cfg):
                 "tol_res": get(a, "tol_res", "assemble", kind=positive),
                 "max_iter": integer(a["max_iter"], "assemble.max_iter", 1),
                 "newton": choice(a["newton"], "assemble.newton", NEWTON),
-                "reuse_factors": boolean(a["reuse_factors"], "assemble.reuse_factors")}
+                "reuse_factors": boolean(a["reuse_factors"], "assemble.reuse_factors"),
+                "factor_precision": choice(a["factor_precision"], "assemble.factor_precision", ("single", "double"))}
     I = c["section"].get("I", c["section"].get("Iy"))
     radius = fl["drag_radius"]
     radius = (4.0 * I / np.pi) ** 0.25 if radius is None else positive(radius, "fluid.drag_radius")

@@ -9,7 +9,8 @@ from scipy.sparse.linalg import spsolve
 from beamfem import linsolve as L
 
 N = 240
-AVAILABLE = L.available_backends()
+# the exact backends (single-precision ones serve only under refinement: their own tests below)
+AVAILABLE = [k for k in L.available_backends() if not getattr(L.BACKENDS[k](), "single", False)]
 
 
 def _spd(seed=0, n=N):
@@ -309,3 +310,45 @@ def test_dropped_pardiso_solvers_give_their_memory_back():
         gc.collect()
     grown = _rss_mb() - start
     assert grown < 2 * factor_mb, f"8 dropped solvers grew the process by {grown:.0f} MB (one factor {factor_mb:.0f} MB)"
+
+
+@pytest.mark.skipif("pardiso_chol32" not in L.available_backends(), reason="PARDISO not installed")
+def test_single_precision_cholesky_serves_under_refinement_and_hands_over_to_double():
+    """make_solver(..., single=True): the float32 Cholesky of (A + A^T)/2, refined against A in
+    double, meets the same backward-error bound as the double chain on a well-conditioned nearly
+    symmetric matrix; on an ill-conditioned one (cond ~4e10, beyond float32's 1/eps = 1.7e7) it fails
+    and the double Cholesky serves, not an LDL^T or LU."""
+    n = L.SMALL_N + 100
+    A0 = (_spd(31, n) + sp.eye(n)).tocsr()
+    near = _nonsym(A0, eps=1e-5)
+    b = np.random.default_rng(32).standard_normal(n)
+    s = L.make_solver("auto", symmetric="refine", check_tol=1e-12, single=True)
+    assert s.chain[0] == "pardiso_chol32"
+    s.factorize(near)
+    x = s.solve(b)
+    assert s.name == "pardiso_chol32" and s.fallbacks == 0 and s.refinements > 0
+    np.testing.assert_allclose(x, spsolve(near.tocsc(), b), rtol=1e-6, atol=1e-9 * np.abs(x).max())
+    D = sp.diags([np.ones(n - 1), -2.0 * np.ones(n), np.ones(n - 1)], [-1, 0, 1])
+    bad = (D @ D).tocsr()  # a clamped-free fourth difference: cond ~4e10, 2400 / eps of float32
+    bad.sort_indices()
+    s = L.make_solver("auto", symmetric="refine", single=True)  # the default backward-error bound, 1e-8
+    s.factorize(bad)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", L.LinearSolverFallback)
+        x = s.solve(b)
+    assert s.name == "pardiso_chol" and s.fallbacks >= 1
+    assert np.abs(bad @ x - b).max() <= 1e-6 * np.abs(b).max()
+    # cond ~1.6e7: the float32 Cholesky factors, its refinement stalls; the double one serves
+    stall = (D @ D + 1e-6 * sp.eye(n)).tocsr()
+    stall.sort_indices()
+    s = L.make_solver("auto", symmetric="refine", single=True)
+    s.factorize(stall)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", L.LinearSolverFallback)
+        x = s.solve(b)
+    assert s.name == "pardiso_chol" and s.fallbacks == 1
+    assert np.abs(stall @ x - b).max() <= L.REFINE_RTOL * np.abs(b).max()
+    with pytest.raises(ValueError, match="single precision"):
+        L.make_solver("pardiso_chol32", symmetric=True)
+    with pytest.raises(ValueError, match="refine"):
+        L.make_solver("auto", symmetric=True, single=True)
