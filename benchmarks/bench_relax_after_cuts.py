@@ -2,6 +2,8 @@
 
     python benchmarks/bench_relax_after_cuts.py RUN_DIR [RUN_DIR ...] [--values 4 1]
                                                 [--directions all] [--out FILE.md]
+    python benchmarks/bench_relax_after_cuts.py RUN_DIR ... --key max_iter --values 25 12
+                                                # any other key of the pull section (YAML values)
 
 A level that Newton cannot reach from the previous equilibrium is usually past a limit point
 (snap-through): smaller load steps do not help there, the relaxation does (``_reach_level`` in
@@ -23,6 +25,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -39,14 +42,14 @@ def pull_data(path):
                 int(f.attrs.get("refinement_rounds", 0)))
 
 
-def run(run_dir, directions, value, scratch):
+def run(run_dir, directions, key, value, scratch):
     work = Path(scratch) / f"{Path(run_dir).name}_{value}"
     work.mkdir(parents=True)
     shutil.copy2(Path(run_dir) / "equilibrated.h5", work / "equilibrated.h5")
     out = {}
     for d in directions:
         t0 = time.perf_counter()
-        pull(work, d, config={"pull": {"relax_after_cuts": value}}, progress=False)
+        pull(work, d, config={"pull": {key: value}}, progress=False)
         out[d] = (time.perf_counter() - t0,) + pull_data(work / output_name(d))
     return out
 
@@ -54,18 +57,19 @@ def run(run_dir, directions, value, scratch):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dirs", nargs="+", type=Path)
-    ap.add_argument("--values", type=int, nargs="+", default=[4, 1])
+    ap.add_argument("--key", default="relax_after_cuts", help="the pull key to vary")
+    ap.add_argument("--values", type=yaml.safe_load, nargs="+", default=[4, 1], help="its values (YAML)")
     ap.add_argument("--directions", default="all")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     dirs = list(DIRECTIONS) if args.directions == "all" else args.directions.split(",")
     v0 = args.values[0]
-    lines = ["| run | direction | " + " | ".join(f"relax_after_cuts={v}: its used / attempted, wall s" for v in args.values)
+    lines = ["| run | direction | " + " | ".join(f"{args.key}={v}: its used / attempted, wall s" for v in args.values)
              + " | max \\|du.f\\| against " + str(v0) + ", um |", "|---|---|" + "---|" * (len(args.values) + 1)]
     tot = {v: [0, 0, 0.0] for v in args.values}
     with tempfile.TemporaryDirectory(prefix="rac_") as scratch:
         for rd in args.run_dirs:
-            res = {v: run(rd, dirs, v, scratch) for v in args.values}
+            res = {v: run(rd, dirs, args.key, v, scratch) for v in args.values}
             for d in dirs:
                 cells, du = [], 0.0
                 for v in args.values:

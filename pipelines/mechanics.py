@@ -120,7 +120,7 @@ class Mechanics:
             if a.max() > self.worst_rotation.max(initial=0.0):
                 self.worst_rotation = a
 
-    def _newton(self, evaluate, scale, tol_res, max_iter):
+    def _newton(self, evaluate, scale, tol_res, max_iter, redo_ordinary=True):
         settings = NewtonSettings(tol_res=tol_res, tol_inc=1e-9, max_iter=max_iter,
                                   reuse_factorization=self.reuse_factors, reuse_below=REUSE_BELOW)
         if self.mixed:  # mixed first; on a stall or a failure, again from the start, ordinary
@@ -133,8 +133,10 @@ class Mechanics:
                 return R, K
             try:
                 return self._newton_once(watched, scale, settings, mixed=True)
-            except (MixedStall, NewtonFailure):
+            except (MixedStall, NewtonFailure) as err:
                 self.model.set_state(saved)
+                if not redo_ordinary:
+                    raise NewtonFailure(f"mixed Newton: {err}") from None
                 self.counters["mixed_restarts"] = self.counters.get("mixed_restarts", 0) + 1
         return self._newton_once(evaluate, scale, settings, mixed=False)
 
@@ -152,10 +154,13 @@ class Mechanics:
 
     # --- solvers -----------------------------------------------------------------------------
 
-    def newton_static(self, h, scale, tol_res, max_iter=25):
-        """Regularized Newton (iteration matrix K + C/h, residual R_static); iterations or NewtonFailure."""
+    def newton_static(self, h, scale, tol_res, max_iter=25, redo_ordinary=True):
+        """Regularized Newton (iteration matrix K + C/h, residual R_static); iterations or NewtonFailure.
+
+        ``redo_ordinary``: a failed mixed solve is redone with ordinary Newton from its start (else
+        its failure is the solve's)."""
         return self._newton(lambda tangent=True: self._evaluate(None, h, tangent, anchored=False),
-                            scale, tol_res, max_iter)
+                            scale, tol_res, max_iter, redo_ordinary)
 
     def step(self, dt, scale, tol_res, max_iter=25):
         """One implicit Euler step of the damped dynamics (no noise); iterations or NewtonFailure."""

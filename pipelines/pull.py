@@ -415,7 +415,7 @@ def _reach_level(setup, mech, f_unit, F_prev, F, label, guess=None):
         mech.external = trial * f_unit
         saved = setup.model.state()
         try:
-            iters += mech.newton_static(h, trial, tol, p["max_iter"])
+            iters += mech.newton_static(h, trial, tol, p["max_iter"], redo_ordinary=p["redo_ordinary"])
         except NewtonFailure as err:
             setup.model.set_state(saved)
             if guess is not None:

@@ -264,3 +264,31 @@ assemble: {time: 0.1, dt: 0.01, checkpoint_every: 5}
     print(f"fresh factorizations: {fo} without reuse, {fr} with ({int(ao['newton_iterations'])} / "
           f"{int(ar['newton_iterations'])} Newton iterations)")
     assert fr < fo
+
+
+def test_a_failed_mixed_solve_is_redone_ordinary_unless_told_not_to():
+    """``Mechanics._newton``: a mixed solve that stalls is redone with ordinary Newton from the
+    saved state (``redo_ordinary=True``, the default); with False the stall is the solve's failure
+    (a NewtonFailure, the state restored) and no ordinary solve runs."""
+    from types import SimpleNamespace
+
+    from beamfem.mixed import MixedStall
+    from beamfem.newton import NewtonFailure
+    from pipelines.mechanics import Mechanics
+    calls, state = [], {"x": 0}
+
+    def once(evaluate, scale, settings, mixed):
+        calls.append(mixed)
+        state["x"] += 1  # an iterate moved the state
+        if mixed:
+            raise MixedStall("no progress")
+        return 7
+    model = SimpleNamespace(state=lambda: dict(state), set_state=lambda s: state.update(s))
+    fake = SimpleNamespace(mixed=True, model=model, counters={}, reuse_factors=False, _newton_once=once,
+                           stresses=SimpleNamespace(watch=lambda r: None), free=slice(None))
+    assert Mechanics._newton(fake, lambda tangent=True: (np.zeros(1), None), 1.0, 1e-8, 25) == 7
+    assert calls == [True, False] and fake.counters["mixed_restarts"] == 1
+    calls.clear()
+    with pytest.raises(NewtonFailure, match="mixed"):
+        Mechanics._newton(fake, lambda tangent=True: (np.zeros(1), None), 1.0, 1e-8, 25, redo_ordinary=False)
+    assert calls == [True] and state["x"] == 1  # restored to the state before the mixed attempt
