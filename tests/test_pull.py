@@ -271,6 +271,10 @@ def test_bad_input_exit_2_names_the_key(run, tmp_path):
     assert r.exit_code == 2 and "pull.levels[1]" in r.output
     r = CliRunner().invoke(app, ["pull", str(run), "--direction", "+x", "-q"])
     assert r.exit_code == 2 and "'+x'" in r.output
+    for key, value in (("relax_step_max_iter", "0"), ("redo_ordinary", "sometimes"), ("reuse_factors", "1")):
+        bad.write_text(f"pull: {{{key}: {value}}}\n")
+        r = CliRunner().invoke(app, ["pull", str(run), "--config", str(bad), "-q", "-d", "+t", "--force"])
+        assert r.exit_code == 2 and f"pull.{key}" in r.output and value in r.output, r.output
     bad.write_text("pull: {shell: 5.0}\n")  # the whole box is shell: the loaded cluster is held...
     r = CliRunner().invoke(app, ["pull", str(run), "--config", str(bad), "-q", "-d", "+t", "--force"])
     assert r.exit_code == 2 and "pull.shell" in r.output
