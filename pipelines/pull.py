@@ -415,7 +415,8 @@ def _reach_level(setup, mech, f_unit, F_prev, F, label, guess=None):
         mech.external = trial * f_unit
         saved = setup.model.state()
         try:
-            iters += mech.newton_static(h, trial, tol, p["max_iter"], redo_ordinary=p["redo_ordinary"])
+            redo = p["redo_ordinary"] == "always" or (p["redo_ordinary"] == "first" and cuts == 0)
+            iters += mech.newton_static(h, trial, tol, p["max_iter"], redo_ordinary=redo)
         except NewtonFailure as err:
             setup.model.set_state(saved)
             if guess is not None:

@@ -22,12 +22,13 @@ Every key is optional except where noted; defaults are the paper's (model.md sec
            filament: null, s: null, shell: 0.5, shell_frame: wrapped, pin: positions, mode: static,
            ramp_time: 1.0, dt: 0.01, tol_res: 1.0e-10, max_iter: 25, max_cuts: 12,
            relax_steps: 2000, regularization_time: 1.0e4, newton: mixed, reuse_factors: false,
-           redo_ordinary: true, relax_step_max_iter: 8}
+           redo_ordinary: first, relax_step_max_iter: 8}
     (newton: mixed = the mixed-integration-point Newton of beamfem/mixed.py, or ordinary;
      reuse_factors: a converging Newton iterate's tangent is solved with the last factors refined
      against it, factored only if that stalls: NewtonSettings.reuse_factorization;
      pull.redo_ordinary: a load-continuation attempt whose mixed solve fails is redone with
-     ordinary Newton before the load step is cut; pull.relax_step_max_iter: Newton iterations
+     ordinary Newton before the load step is cut: always, first (only a level's first attempt,
+     not those after a cut) or never; pull.relax_step_max_iter: Newton iterations
      of one pseudo-time step of a hard level's relaxation (null: max_iter), as equilibrate.step_max_iter;
      factor_precision: single = a float32 Cholesky of the tangent's symmetric part first, refined
      against the tangent in double, the double chain after it: beamfem.linsolve.make_solver)
@@ -69,7 +70,7 @@ DEFAULTS = {
              "dt": 0.01, "tol_res": 1.0e-10, "max_iter": 25, "max_cuts": 12, "relax_steps": 2000,
              "regularization_time": 1.0e4, "prune": True,
              "refine_rounds": 3, "refine_psi": 1.0, "relax_after_cuts": 4, "prerefine": 0, "newton": "mixed",
-             "reuse_factors": False, "redo_ordinary": True, "relax_step_max_iter": 8},
+             "reuse_factors": False, "redo_ordinary": "first", "relax_step_max_iter": 8},
     "campaign": {"realizations": 2, "jobs": None},
 }
 SECTIONS = set(DEFAULTS) | {"central_filament", "name"}
@@ -288,7 +289,7 @@ def parse_pull(p):
             "prerefine": integer(p["prerefine"], "pull.prerefine", 0),
             "newton": choice(p["newton"], "pull.newton", NEWTON),
             "reuse_factors": boolean(p["reuse_factors"], "pull.reuse_factors"),
-            "redo_ordinary": boolean(p["redo_ordinary"], "pull.redo_ordinary"),
+            "redo_ordinary": choice(p["redo_ordinary"], "pull.redo_ordinary", ("always", "first", "never")),
             "relax_step_max_iter": None if p["relax_step_max_iter"] is None else
             integer(p["relax_step_max_iter"], "pull.relax_step_max_iter", 1)}
 
