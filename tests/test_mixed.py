@@ -201,6 +201,16 @@ def test_a_stalled_mixed_bd_step_is_redone_ordinary_and_its_iterations_count(cro
     assert its_r == its_o + 3  # the stalled attempts' iterations are added
 
 
+# 0.1 s of a paper-density 3 um box: 23 filaments, 1311 unknowns (the refine-mode PARDISO path)
+SMALL_ASSEMBLY = """
+seed: 7
+box: [3.0, 3.0, 3.0]
+filaments: {count: 23, length: 4.0, elements: 4}
+linkers: {count: 270, free_binding: sphere}
+assemble: {time: 0.1, dt: 0.01, checkpoint_every: 5}
+"""
+
+
 def test_the_newton_key_selects_the_variant_of_an_assembly(tmp_path):
     """``assemble.newton``: the same network (0.1 s of a paper-density 3 um box) in fewer Newton
     iterations with the mixed variant."""
@@ -209,13 +219,7 @@ def test_the_newton_key_selects_the_variant_of_an_assembly(tmp_path):
     from pipelines.config import loads_yaml
     runs = {}
     for variant in ("ordinary", "mixed"):
-        cfg = loads_yaml("""
-seed: 7
-box: [3.0, 3.0, 3.0]
-filaments: {count: 23, length: 4.0, elements: 4}
-linkers: {count: 270, free_binding: sphere}
-assemble: {time: 0.1, dt: 0.01, checkpoint_every: 5}
-""")
+        cfg = loads_yaml(SMALL_ASSEMBLY)
         cfg["assemble"]["newton"] = variant
         out = assemble(cfg, tmp_path / variant, 0, progress=False)
         runs[variant] = checkpoint.read(out, "assemble")
@@ -247,13 +251,7 @@ def test_reusing_factors_in_an_assembly_gives_the_same_network_with_fewer_factor
     monkeypatch.setattr(linsolve.CheckedSolver, "factorize", counted)
     runs = {}
     for reuse in (False, True):
-        cfg = loads_yaml("""
-seed: 7
-box: [3.0, 3.0, 3.0]
-filaments: {count: 23, length: 4.0, elements: 4}
-linkers: {count: 270, free_binding: sphere}
-assemble: {time: 0.1, dt: 0.01, checkpoint_every: 5}
-""")
+        cfg = loads_yaml(SMALL_ASSEMBLY)
         cfg["assemble"]["reuse_factors"] = reuse
         fresh["n"] = 0
         out = assemble(cfg, tmp_path / str(reuse), 0, progress=False)
