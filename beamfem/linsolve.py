@@ -101,6 +101,7 @@ class LinearSolver:
     name = "abstract"
     symmetric = False  # True: factors the symmetric part of A
     spd_only = False   # True: Cholesky, fails on indefinite matrices
+    single = False     # True: float32 factors, to serve only under refinement in double
 
     def __init__(self):
         self._pattern = None
@@ -607,7 +608,7 @@ class CheckedSolver(LinearSolver):
             except (ArithmeticError, RuntimeError, np.linalg.LinAlgError) as exc:
                 # one Cholesky failing on a matrix means the next Cholesky fails too: skip it (but
                 # a single-precision one may fail where its double twin does not)
-                spd = self._backend(i).spd_only and not getattr(self._backend(i), "single", False)
+                spd = self._backend(i).spd_only and not self._backend(i).single
                 self._fail(i, f"factorization: {exc}")
                 i += 1
                 while spd and i < len(self.chain) - 1 and self._backend(i).spd_only:
@@ -692,7 +693,7 @@ class CheckedSolver(LinearSolver):
             nxt = i + 1
             # the next symmetric factorization has the same S: go to the first LU (unless the
             # failed one was in single precision: then its double-precision twin comes next)
-            if refined and not getattr(backend, "single", False):
+            if refined and not backend.single:
                 while nxt < len(self.chain) - 1 and self._backend(nxt).symmetric:
                     nxt += 1
             self._factorize_from(nxt)
@@ -760,7 +761,7 @@ def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8, si
         except (ImportError, OSError) as exc:
             raise ImportError(f"linear solver kind {kind!r} is not installed here ({exc}); "
                               f"available: {available_backends()}") from exc
-        if getattr(b, "single", False):
+        if b.single:
             raise ValueError(f"linear solver kind {kind!r} factors in single precision and serves only under "
                              "refinement in double: use make_solver('auto', symmetric='refine', single=True)")
         if b.symmetric and not symmetric:

@@ -10,7 +10,7 @@ from beamfem import linsolve as L
 
 N = 240
 # the exact backends (single-precision ones serve only under refinement: their own tests below)
-AVAILABLE = [k for k in L.available_backends() if not getattr(L.BACKENDS[k](), "single", False)]
+AVAILABLE = [k for k in L.available_backends() if not L.BACKENDS[k]().single]
 
 
 def _spd(seed=0, n=N):
