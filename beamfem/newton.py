@@ -13,6 +13,15 @@ tangent at the current iterate otherwise (a modified Newton that falls back to f
 also avoids the zigzag of full Newton on slender beams, where a linear step's spurious stretch
 puts a large tension into the next tangent.
 
+Estimated increment (``estimate_increment``): the increment test looks at the *last* update, which
+measures the error of the iterate *before* it; once Newton converges quadratically the iterate after
+it is far closer, so a residual already below its target would otherwise pay one more tangent and
+factorization only to confirm it.  With this option an iterate whose residual passes but whose last
+increment does not is given one solve with the factors at hand, ``d = K_last^-1 (-R)`` (the
+quasi-Newton estimate of its remaining error, a solve costing ~1/10 of a factorization at paper
+scale); it is accepted if ``||d||_inf <= tol_inc``, and ``d`` is not applied.  Otherwise the
+iteration goes on as usual (the solve is lost).
+
 Round-off floor: the residual cannot drop below about ``eps * EA`` (the force terms cancel
 ``Lambda^T r' - Gamma_0``), which for stiff sections can exceed ``tol_res * scale``.  An iterate
 whose increment is at round-off level (``||du||_inf <= tol_stall * length``) with a residual within
@@ -71,6 +80,9 @@ class NewtonSettings:
     # ... but only when the last update cut the residual to at most this fraction of the one before
     # (a converging iterate, whose tangent is near the last factored one); inf: always
     reuse_below: float = float("inf")
+    # accept an iterate whose residual passes when one solve with the last factors estimates its
+    # remaining error below tol_inc (module docstring)
+    estimate_increment: bool = False
 
 
 def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSettings(), length=1.0,
@@ -99,6 +111,8 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
             if not np.isfinite(rn):
                 raise NewtonFailure(f"non-finite residual at iteration {it}")
             if rn <= target and (it == 0 or inc <= settings.tol_inc):
+                break
+            if rn <= target and settings.estimate_increment and tangents > 0 and _estimate_small(solver, R, settings.tol_inc):
                 break
             if inc <= settings.tol_stall * length and rn <= settings.stall_factor * target:
                 break
@@ -135,6 +149,15 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
             counters["iterations"] = counters.get("iterations", 0) + applied
             counters["tangents"] = counters.get("tangents", 0) + tangents
     return it
+
+
+def _estimate_small(solver, R, tol_inc):
+    """True if the quasi-Newton increment ``K_last^-1 (-R)`` is finite and within ``tol_inc``."""
+    try:
+        d = solver.solve(-R)
+    except np.linalg.LinAlgError:
+        return False
+    return bool(np.all(np.isfinite(d)) and np.abs(d).max(initial=0.0) <= tol_inc)
 
 
 def sweep_increments(model, evaluate, solve, R, du, sel, fixed, n):

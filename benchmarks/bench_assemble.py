@@ -118,6 +118,10 @@ def history(a):
         ns = p.settings.newton
         if a.tol_inc is not None:
             ns.tol_inc = a.tol_inc
+        if a.tol_res is not None:
+            ns.tol_res = a.tol_res
+        if a.estimate_increment is not None:
+            ns.estimate_increment = a.estimate_increment == "on"
         ns.rt_sweeps, ns.reuse_tangent, ns.refresh_ratio = a.rt_sweeps, a.reuse, a.refresh_ratio
         if a.reuse_factors is not None:
             ns.reuse_factorization = a.reuse_factors == "on"
@@ -163,6 +167,17 @@ def history(a):
         out = pa.assemble(scene(a.box, a.time, "sphere", 1), d, 0, progress=False)
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
         s = summarize(out)
+        if a.save_state:  # node positions and tangents at the end, to compare variants
+            import h5py
+            with h5py.File(out, "r") as f:
+                np.savez(a.save_state, r=f["filaments/node_position"][...], t=f["filaments/node_tangent"][...])
+        if a.compare_state:
+            ref = np.load(a.compare_state)
+            import h5py
+            with h5py.File(out, "r") as f:
+                dr = np.nanmax(np.abs(f["filaments/node_position"][...] - ref["r"]))
+                dt_ = np.nanmax(np.abs(f["filaments/node_tangent"][...] - ref["t"]))
+            print(f"end state against {a.compare_state}: max |dr| {dr:.2e} um, max |dt| {dt_:.2e}")
     h = hist[0]
     print("first step: ||R|| / target after each update: " + " ".join(f"{x / h['target']:.1e}" for x in h["R"]))
     print("            ||du||_inf of each update:         " + " ".join(f"{x:.1e}" for x in h["inc"]))
@@ -369,6 +384,12 @@ def main():
     ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--history", action="store_true", help="Newton history of one sub-box run (variant sphere)")
     ap.add_argument("--tol-inc", type=float, default=None)
+    ap.add_argument("--tol-res", type=float, default=None, help="Newton residual tolerance (default: the scene's)")
+    ap.add_argument("--save-state", help="--history: save the end state (npz) here")
+    ap.add_argument("--compare-state", help="--history: print the end state's distance to this npz")
+    ap.add_argument("--estimate-increment", choices=("on", "off"), default=None,
+                    help="accept a passing residual when one solve with the last factors estimates the error "
+                         "below tol_inc (default: the scene's)")
     ap.add_argument("--rt-sweeps", type=int, default=0)
     ap.add_argument("--reuse", action="store_true")
     ap.add_argument("--reuse-factors", choices=("on", "off"), default=None,

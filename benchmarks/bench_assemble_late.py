@@ -18,7 +18,10 @@ directory, once per variant, each in its own process (thread counts are process-
 * a trailing ``o`` (``sym1o``, ``sym2o``, ``lu1o``): ordinary Newton instead of the
   mixed-integration-point Newton (``StepSettings.mixed``, ``beamfem.mixed``), the default of
   every other variant; ``sym1m3`` / ``sym1mall``: mixed for 3 updates per solve / throughout
-  (the default: 4, ``beamfem.mixed.ITERATIONS``).
+  (the default: 4, ``beamfem.mixed.ITERATIONS``);
+* Newton tolerances after ``+``: ``sym1rs+e`` / ``+ne`` sets ``NewtonSettings.estimate_increment``
+  on / off; ``+tr6`` sets ``tol_res`` to 1e-6 (``sym1rs+e+tr6``); ``+mr0.5`` sets
+  ``StepSettings.max_rotation`` to 0.5 rad; unmarked, the scene's.
 
 Printed per variant: wall and CPU seconds per step, Newton iterations per step, the share of the
 wall time in the sparse factorizations (``CheckedSolver.factorize``, timed in the child), and
@@ -44,6 +47,30 @@ VARIANTS = {"lu1": (1, False, False, True), "lu2": (2, False, False, True), "sym
             "sym1rs": (1, "refine", True, True), "sym2rs": (2, "refine", True, True)}
 
 
+def _base(variant):
+    return variant.split("+")[0]
+
+
+def _newton_flags(variant):
+    """NewtonSettings overrides from a variant's ``+`` suffixes (module docstring)."""
+    out = {}
+    for flag in variant.split("+")[1:]:
+        if flag in ("e", "ne"):
+            out["estimate_increment"] = flag == "e"
+        elif flag.startswith("mr"):
+            continue  # a StepSettings flag (_step_flags)
+        elif flag.startswith("tr"):
+            out["tol_res"] = 10.0 ** -int(flag[2:])
+        else:
+            raise SystemExit(f"unknown variant flag {flag!r} in {variant!r}")
+    return out
+
+
+def _step_flags(variant):
+    """StepSettings overrides from a variant's ``+`` suffixes (``+mr0.5``: max_rotation)."""
+    return {"max_rotation": float(f[2:]) for f in variant.split("+")[1:] if f.startswith("mr")}
+
+
 def child(src, steps, out_json, variant):
     """Runs in the variant's process: continue the assembly, time it, dump JSON."""
     sys.path.insert(0, str(ROOT))
@@ -67,11 +94,11 @@ def child(src, steps, out_json, variant):
 
     linsolve.CheckedSolver.factorize = timed
     import pipelines.assemble as pa
-    mode, reuse, mixed = VARIANTS[variant][1:]
+    mode, reuse, mixed = VARIANTS[_base(variant)][1:]
     from beamfem.dynamics import StepSettings
     from beamfem.newton import NewtonSettings
-    pa.NewtonSettings = lambda **kw: NewtonSettings(**{**kw, "reuse_factorization": reuse})
-    pa.StepSettings = lambda **kw: StepSettings(**{**kw, "mixed": mixed is not False})
+    pa.NewtonSettings = lambda **kw: NewtonSettings(**{**kw, "reuse_factorization": reuse, **_newton_flags(variant)})
+    pa.StepSettings = lambda **kw: StepSettings(**{**kw, "mixed": mixed is not False, **_step_flags(variant)})
     if mixed is not True and mixed is not False:  # an int or None: mixed updates per solve
         from beamfem import mixed as bm
         bm.ITERATIONS = mixed
@@ -81,7 +108,7 @@ def child(src, steps, out_json, variant):
     made = []
 
     def make(kind="auto", **kw):
-        made.append(linsolve.make_solver(kind, symmetric=mode, single=variant.endswith("s")))
+        made.append(linsolve.make_solver(kind, symmetric=mode, single=_base(variant).endswith("s")))
         return made[-1]
 
     pa.make_solver = make
@@ -138,7 +165,7 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(args.repeats):
             for v in variants:
-                n = VARIANTS[v][0]
+                n = VARIANTS[_base(v)][0]
                 env = {**os.environ, **{k: str(n) for k in ("NUMBA_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS",
                                                             "OPENBLAS_NUM_THREADS")}}
                 js = Path(tmp) / f"{v}_{rep}.json"

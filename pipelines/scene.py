@@ -15,7 +15,7 @@ Every key is optional except where noted; defaults are the paper's (model.md sec
               spot_spacing: 0.1, max_per_spot: 1, angle_window: null,
               material: {E: 1.3e9, nu: 0.3}, section: {A: 4.75e-6, I: 4.49e-11, Ip: 8.98e-11}}
     assemble: {time: 1.5, dt: 0.01, checkpoint_every: 10, max_halvings: 10, restore_after: 4,
-               tol_res: 1.0e-8, max_iter: 25, newton: mixed, reuse_factors: true, factor_precision: single}
+               tol_res: 1.0e-6, max_iter: 25, newton: mixed, reuse_factors: true, factor_precision: single}
     equilibrate: {method: static, time: 1.0, dt: 0.01, tol: 1.0e-8, growth: 4.0, max_steps: 400,
                   max_halvings: 12, max_iter: 25, regularization_time: 1.0e4, newton: mixed}
     pull: {directions: [+t, -t, +n1, -n1, +n2, -n2], levels: [0.5, 1, 2, ..., 10, 15, 20, 30, ..., 100],
@@ -60,7 +60,7 @@ DEFAULTS = {
                 "spot_spacing": 0.1, "max_per_spot": 1, "angle_window": None, "free_binding": "shell",
                 "material": {"E": 1.3e9, "nu": 0.3}, "section": {"A": 4.75e-6, "I": 4.49e-11, "Ip": 8.98e-11}},
     "assemble": {"time": 1.5, "dt": 0.01, "checkpoint_every": 10, "max_halvings": 10, "restore_after": 4,
-                 "tol_res": 1.0e-8, "max_iter": 25, "newton": "mixed", "reuse_factors": True,
+                 "tol_res": 1.0e-6, "max_iter": 25, "newton": "mixed", "reuse_factors": True,
                  "factor_precision": "single"},
     "equilibrate": {"method": "static", "time": 1.0, "dt": 0.01, "tol": 1.0e-8, "growth": 4.0, "max_steps": 400,
                     "max_halvings": 12, "max_iter": 25, "regularization_time": 1.0e4, "refine": 0,

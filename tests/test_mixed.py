@@ -97,6 +97,9 @@ def crosslinked():
 def bd_steps(net, mixed, n=3, stall=None, restarts=None):
     bp = brownian_problem(net)
     bp.settings.mixed = mixed
+    # the tolerance the comparisons below are stated for (tighter than the assembly's default
+    # tol_res 1e-6 with its estimated increment, whose states agree only to ~tol_inc = 1e-6 um)
+    bp.settings.newton.tol_res, bp.settings.newton.estimate_increment = 1e-8, False
     if stall is not None:
         stall_after(bp.mixed, stall)
     saved = net.model.state()
@@ -220,7 +223,9 @@ def test_the_newton_key_selects_the_variant_of_an_assembly(tmp_path):
     runs = {}
     for variant in ("ordinary", "mixed"):
         cfg = loads_yaml(SMALL_ASSEMBLY)
-        cfg["assemble"]["newton"] = variant
+        # tol_res 1e-8 ||F_noise||: both variants' states within ~1e-9 um of the exact step (at the
+        # default 1e-6, within the estimated increment's tol_inc = 1e-6 um only)
+        cfg["assemble"].update(newton=variant, tol_res=1e-8)
         out = assemble(cfg, tmp_path / variant, 0, progress=False)
         runs[variant] = checkpoint.read(out, "assemble")
     (ao, go), (am, gm) = runs["ordinary"], runs["mixed"]

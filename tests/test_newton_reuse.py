@@ -34,6 +34,12 @@ def _solve(settings):
         factorizations.append(reuse)
         return orig(K, reuse=reuse)
     solver.factorize = factorize
+    solve, solver.n_solves = solver.solve, 0
+
+    def counted_solve(b):
+        solver.n_solves += 1
+        return solve(b)
+    solver.solve = counted_solve
 
     def evaluate(tangent):
         R = A @ u + c * u ** 3 - b
@@ -72,3 +78,28 @@ def test_reuse_below_gates_the_reuse_on_the_last_residual_reduction():
     assert s_all.reuses == tangents_all - 1  # every tangent after the first one was offered for reuse
     _, _, _, s_gate, r_gate = _solve(NewtonSettings(**kw, reuse_below=0.03))
     assert 0 < s_gate.reuses < s_all.reuses and r_gate <= 1e-10
+
+
+def test_estimated_increment_saves_the_confirming_iteration_and_keeps_the_error_within_tol_inc():
+    """estimate_increment: an iterate whose residual passes is accepted when one solve with the
+    last factors puts its remaining error below tol_inc.  Against a solve converged to round-off,
+    the accepted state is within tol_inc (the estimate is the quasi-Newton increment, accurate to
+    second order near the solution), and it needs fewer tangents than the increment test on the
+    last update, which confirms each converged iterate with one more factorization."""
+    exact, *_ = _solve(NewtonSettings(tol_res=1e-14, tol_inc=1e-14, max_iter=60, tol_stall=0.0))
+    kw = dict(tol_res=1e-6, tol_inc=1e-6, max_iter=40)
+    u0, its0, *_ = _solve(NewtonSettings(**kw))
+    ue, itse, *_ = _solve(NewtonSettings(**kw, estimate_increment=True))
+    assert itse < its0
+    assert np.abs(ue - exact).max() <= 1e-6
+    assert np.abs(u0 - exact).max() <= 1e-6
+
+
+def test_estimated_increment_refuses_an_iterate_whose_estimate_is_too_large():
+    """With tol_res 1e-2 the residual test passes while Newton is still far from the solution; the
+    estimate must refuse those iterates (solves beyond one per tangent are the refused estimates),
+    so the accepted state is still within tol_inc of the solution."""
+    exact, *_ = _solve(NewtonSettings(tol_res=1e-14, tol_inc=1e-14, max_iter=60, tol_stall=0.0))
+    ue, itse, _, solver, _ = _solve(NewtonSettings(tol_res=1e-2, tol_inc=1e-6, max_iter=40, estimate_increment=True))
+    assert solver.n_solves > itse + 1  # at least one estimate was made and refused before the accepted one
+    assert np.abs(ue - exact).max() <= 1e-6
