@@ -193,6 +193,7 @@ def history(a):
     if a.krylov:
         print("Newton-Krylov:", KRYLOV)
     print("mixed solves redone ordinary:", sum(p.mixed_restarts for p in problems))
+    print("tangents evaluated:", sum(r["tangents"] for r in hist))
     reused = sum(getattr(p.solver, "reuses", 0) for p in problems)
     print(f"tangents served by earlier factors: {reused - sum(getattr(p.solver, 'stale_failures', 0) for p in problems)} "
           f"(tried {reused})")
