@@ -6,10 +6,12 @@ The paper does not state its fit range; ``pipelines.analysis.decay`` fits from t
 where the mean falls below 2 % of F.  Prints a markdown table: xi (um) fitted over 0-2.5, 0-5 and
 0-10 um and over the default range, against the paper's values.
 """
-import sys, json
+import sys
 from pathlib import Path
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from pipelines.analysis.loading import load_campaign
 from pipelines.analysis.decay import tension_decay
 c = load_campaign(sys.argv[1])
