@@ -90,6 +90,13 @@ def run_variant(box, t_end, variant, seed):
         return {"variant": variant, "seed": seed, "wall_s": wall, **summarize(out)}
 
 
+def _end_state(path):
+    """Node positions and tangents of an assembled checkpoint (NaN where a node has none)."""
+    import h5py
+    with h5py.File(path, "r") as f:
+        return {"r": f["filaments/node_position"][...], "t": f["filaments/node_tangent"][...]}
+
+
 def history(a):
     """One sub-box assembly (``--box``, ``--time``, variant sphere, seed 1) with modified Newton
     settings; records ||R|| and ||du||_inf after every update of every step (sweeps included)."""
@@ -168,15 +175,10 @@ def history(a):
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
         s = summarize(out)
         if a.save_state:  # node positions and tangents at the end, to compare variants
-            import h5py
-            with h5py.File(out, "r") as f:
-                np.savez(a.save_state, r=f["filaments/node_position"][...], t=f["filaments/node_tangent"][...])
+            np.savez(a.save_state, **_end_state(out))
         if a.compare_state:
-            ref = np.load(a.compare_state)
-            import h5py
-            with h5py.File(out, "r") as f:
-                dr = np.nanmax(np.abs(f["filaments/node_position"][...] - ref["r"]))
-                dt_ = np.nanmax(np.abs(f["filaments/node_tangent"][...] - ref["t"]))
+            ref, now = np.load(a.compare_state), _end_state(out)
+            dr, dt_ = (float(np.nanmax(np.abs(now[k] - ref[k]))) for k in ("r", "t"))
             print(f"end state against {a.compare_state}: max |dr| {dr:.2e} um, max |dt| {dt_:.2e}")
     h = hist[0]
     print("first step: ||R|| / target after each update: " + " ".join(f"{x / h['target']:.1e}" for x in h["R"]))

@@ -51,24 +51,19 @@ def _base(variant):
     return variant.split("+")[0]
 
 
-def _newton_flags(variant):
-    """NewtonSettings overrides from a variant's ``+`` suffixes (module docstring)."""
-    out = {}
+def _flags(variant):
+    """(NewtonSettings, StepSettings) overrides from a variant's ``+`` suffixes (module docstring)."""
+    newton, step = {}, {}
     for flag in variant.split("+")[1:]:
         if flag in ("e", "ne"):
-            out["estimate_increment"] = flag == "e"
-        elif flag.startswith("mr"):
-            continue  # a StepSettings flag (_step_flags)
+            newton["estimate_increment"] = flag == "e"
         elif flag.startswith("tr"):
-            out["tol_res"] = 10.0 ** -int(flag[2:])
+            newton["tol_res"] = 10.0 ** -int(flag[2:])
+        elif flag.startswith("mr"):
+            step["max_rotation"] = float(flag[2:])
         else:
             raise SystemExit(f"unknown variant flag {flag!r} in {variant!r}")
-    return out
-
-
-def _step_flags(variant):
-    """StepSettings overrides from a variant's ``+`` suffixes (``+mr0.5``: max_rotation)."""
-    return {"max_rotation": float(f[2:]) for f in variant.split("+")[1:] if f.startswith("mr")}
+    return newton, step
 
 
 def child(src, steps, out_json, variant):
@@ -97,8 +92,9 @@ def child(src, steps, out_json, variant):
     mode, reuse, mixed = VARIANTS[_base(variant)][1:]
     from beamfem.dynamics import StepSettings
     from beamfem.newton import NewtonSettings
-    pa.NewtonSettings = lambda **kw: NewtonSettings(**{**kw, "reuse_factorization": reuse, **_newton_flags(variant)})
-    pa.StepSettings = lambda **kw: StepSettings(**{**kw, "mixed": mixed is not False, **_step_flags(variant)})
+    newton_flags, step_flags = _flags(variant)
+    pa.NewtonSettings = lambda **kw: NewtonSettings(**{**kw, "reuse_factorization": reuse, **newton_flags})
+    pa.StepSettings = lambda **kw: StepSettings(**{**kw, "mixed": mixed is not False, **step_flags})
     if mixed is not True and mixed is not False:  # an int or None: mixed updates per solve
         from beamfem import mixed as bm
         bm.ITERATIONS = mixed
