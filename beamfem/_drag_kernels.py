@@ -17,7 +17,7 @@ Rotational drag, lumped on the triad nodes (our choice; 4C integrates it at Gaus
 (l/6 per adjacent element for boundary nodes, 2l/3 for middle nodes).
 """
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from beamfem import _vec as V
 from beamfem.elements._hsr_kernels import _left_perturb
@@ -143,23 +143,44 @@ def _spin_moment(q, qn, c, dt):
     return V.scale(c * V.dot(g1, w) / dt, g1)
 
 
-@njit(cache=True)
+# below this many nodes or elements the serial loops run (thread start-up costs more than the work)
+PARALLEL_MIN = 256
+
+
 def rotational_drag_all(node_q, node_qn, coef, dt, want_tangent):
     """Lumped spin drag moments (nn, 3) and 3x3 tangents (complex step) of all triad nodes."""
     nn = node_q.shape[0]
     m = np.empty((nn, 3))
     K = np.zeros((nn if want_tangent else 0, 3, 3))
-    qc = np.empty(4, dtype=np.complex128)
-    for i in range(nn):
-        mi = _spin_moment(node_q[i], node_qn[i], coef[i], dt)
-        m[i, 0], m[i, 1], m[i, 2] = mi[0], mi[1], mi[2]
-        if want_tangent and coef[i] > 0.0:
-            for k in range(3):
-                _left_perturb(qc, node_q[i], k, 1e-30)
-                col = _spin_moment(qc, node_qn[i], coef[i], dt)
-                for j in range(3):
-                    K[i, j, k] = col[j].imag / 1e-30
+    kern = _rotational_parallel if nn >= PARALLEL_MIN else _rotational_serial
+    kern(node_q, node_qn, coef, dt, want_tangent, m, K)
     return m, K
+
+
+@njit(cache=True)
+def _rotational_one(i, node_q, node_qn, coef, dt, want_tangent, m, K):
+    mi = _spin_moment(node_q[i], node_qn[i], coef[i], dt)
+    m[i, 0], m[i, 1], m[i, 2] = mi[0], mi[1], mi[2]
+    if want_tangent and coef[i] > 0.0:
+        qc = np.empty(4, dtype=np.complex128)
+        for k in range(3):
+            _left_perturb(qc, node_q[i], k, 1e-30)
+            col = _spin_moment(qc, node_qn[i], coef[i], dt)
+            for j in range(3):
+                K[i, j, k] = col[j].imag / 1e-30
+
+
+@njit(cache=True)
+def _rotational_serial(node_q, node_qn, coef, dt, want_tangent, m, K):
+    for i in range(node_q.shape[0]):
+        _rotational_one(i, node_q, node_qn, coef, dt, want_tangent, m, K)
+
+
+@njit(cache=True, parallel=True)
+def _rotational_parallel(node_q, node_qn, coef, dt, want_tangent, m, K):
+    for i in prange(node_q.shape[0]):
+        # int64 index: the serial loop's signature of _rotational_one (prange gives uint64)
+        _rotational_one(np.int64(i), node_q, node_qn, coef, dt, want_tangent, m, K)
 
 
 @njit(cache=True)
@@ -172,19 +193,39 @@ def gather_x(node_r, node_t, nodes):
     return x
 
 
-@njit(cache=True)
 def translational_drag_all(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent):
+    """Translational drag forces (ne, 12) and tangents (ne, 12, 12) of all elements."""
     ne = elem_nodes.shape[0]
     f = np.empty((ne, 12))
     K = np.empty((ne if want_tangent else 0, 12, 12))
-    for e in range(ne):
-        x = gather_x(node_r, node_t, elem_nodes[e])
-        xn = gather_x(node_rn, node_tn, elem_nodes[e])
-        fe, Ke = translational_drag(x, xn, l[e], jd[e], gpar, gperp, dt, want_tangent)
-        f[e] = fe
-        if want_tangent:
-            K[e] = Ke
+    kern = _translational_parallel if ne >= PARALLEL_MIN else _translational_serial
+    kern(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent, f, K)
     return f, K
+
+
+@njit(cache=True)
+def _translational_one(e, node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent, f, K):
+    x = gather_x(node_r, node_t, elem_nodes[e])
+    xn = gather_x(node_rn, node_tn, elem_nodes[e])
+    fe, Ke = translational_drag(x, xn, l[e], jd[e], gpar, gperp, dt, want_tangent)
+    f[e] = fe
+    if want_tangent:
+        K[e] = Ke
+
+
+@njit(cache=True)
+def _translational_serial(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent, f, K):
+    for e in range(elem_nodes.shape[0]):
+        _translational_one(e, node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent,
+                           f, K)
+
+
+@njit(cache=True, parallel=True)
+def _translational_parallel(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent,
+                            f, K):
+    for e in prange(elem_nodes.shape[0]):
+        _translational_one(np.int64(e), node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt,
+                           want_tangent, f, K)
 
 
 @njit(cache=True)

@@ -149,7 +149,7 @@ class Assembler:
             self.positions.append(p)
         self.diag_pos = np.empty(n, ptype)
         _block_positions(self.diag_pos, eye, indptr, self.indices)
-        self.row_of_entry = np.repeat(np.arange(n), np.diff(indptr))
+        self._row_of_entry = None  # built on first use (35 ms at paper scale, once per pattern)
 
     def matrix(self, blocks):
         """CSR matrix from element blocks, one (ne, nd, nd) array per DOF map."""
@@ -157,7 +157,9 @@ class Assembler:
         for p, b in zip(self.positions, blocks):
             if p.size:
                 _scatter_add(data, p, _flat(b))
-        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.ndof, self.ndof), copy=False)
+        M = sp.csr_matrix((data, self.indices, self.indptr), shape=(self.ndof, self.ndof), copy=False)
+        M.has_canonical_format = True  # sorted, no duplicates by construction: spares scipy's checks
+        return M
 
     def vector(self, vecs):
         """Global vector from element vectors, one (ne, nd) array per DOF map."""
@@ -167,9 +169,18 @@ class Assembler:
                 _scatter_add(out, d.reshape(-1), _flat(v))
         return out
 
+    @property
+    def row_of_entry(self):
+        """The row of every stored entry (nnz,)."""
+        if self._row_of_entry is None:
+            self._row_of_entry = np.repeat(np.arange(self.ndof), np.diff(self.indptr))
+        return self._row_of_entry
+
     def dirichlet_masks(self, fixed):
         """(entries to zero, diagonal positions, fixed DOF ids) for a bool (ndof,) mask."""
         fixed = np.asarray(fixed, bool)
+        if not fixed.any():  # (a free problem, e.g. the periodic assembly: no pass over the entries)
+            return np.zeros(self.nnz, bool), self.diag_pos[:0], np.zeros(0, np.int64)
         zero = fixed[self.row_of_entry] | fixed[self.indices]
         return zero, self.diag_pos[fixed], np.nonzero(fixed)[0]
 

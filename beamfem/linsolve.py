@@ -77,6 +77,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
+from beamfem import _sparse_kernels as _sk
+
 __all__ = [
     "LinearSolver", "CheckedSolver", "make_solver", "available_backends", "BACKENDS",
     "LinearSolverError", "LinearSolverFallback",
@@ -109,10 +111,9 @@ class LinearSolver:
 
     def _same_pattern(self, A) -> bool:
         p = self._pattern
-        same = (p is not None and p[0].shape == A.indptr.shape and p[1].shape == A.indices.shape
-                and np.array_equal(p[0], A.indptr) and np.array_equal(p[1], A.indices))
+        same = p is not None and _same_arrays(p, A)
         if not same:
-            self._pattern = (A.indptr.copy(), A.indices.copy())
+            self._pattern = (A.indptr.copy(), A.indices.copy(), A.indptr, A.indices)
             self.analyses += 1
         return same
 
@@ -121,6 +122,25 @@ class LinearSolver:
 
     def solve(self, b: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
+
+
+def _same_memory(a, b):
+    """a and b are the same elements of the same buffer (the same array, or a full view of it)."""
+    return (a.dtype == b.dtype and a.shape == b.shape and a.strides == b.strides
+            and a.__array_interface__["data"][0] == b.__array_interface__["data"][0])
+
+
+def _same_arrays(p, A):
+    """True if (copied indptr, copied indices, source indptr, source indices) ``p`` is A's pattern.
+
+    Arrays over the same memory as the recorded sources (an ``Assembler``'s matrices share its
+    pattern arrays, scipy's constructors make views of them) are taken as the same pattern without
+    comparing 2.5 M entries: pattern arrays are never modified in place here, and the sources are
+    held, so their memory is not reused.  Other arrays are compared with the copies."""
+    if _same_memory(A.indptr, p[2]) and _same_memory(A.indices, p[3]):
+        return True
+    return (p[0].shape == A.indptr.shape and p[1].shape == A.indices.shape
+            and np.array_equal(p[0], A.indptr) and np.array_equal(p[1], A.indices))
 
 
 def _csr(A):
@@ -257,16 +277,15 @@ class PardisoSolver(LinearSolver):
         return np.ascontiguousarray(x, dtype=np.float64)
 
     def _upper(self, A):
-        """The upper triangle of A (CSR, sorted), with its index arrays cached per pattern."""
-        key = (A.indptr, A.indices)
+        """The upper triangle of A (CSR, sorted), with its index arrays cached per pattern; its
+        values already in the factorization's precision (float32 if ``single``)."""
         c = self._triu_cache
-        if c is None or not (np.array_equal(c[0], key[0]) and np.array_equal(c[1], key[1])):
-            rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
-            keep = A.indices >= rows
-            indptr = np.concatenate([[0], np.cumsum(np.bincount(rows[keep], minlength=A.shape[0]))])
-            c = self._triu_cache = (A.indptr.copy(), A.indices.copy(), keep, indptr.astype(np.int32),
-                                    np.ascontiguousarray(A.indices[keep], dtype=np.int32))
-        return sp.csr_matrix((A.data[c[2]], c[4], c[3]), shape=A.shape)
+        if c is None or not _same_arrays(c, A):
+            pos, indptr = _sk.upper_positions(A.indptr, A.indices)
+            c = self._triu_cache = (A.indptr.copy(), A.indices.copy(), A.indptr, A.indices, pos, indptr,
+                                    np.ascontiguousarray(A.indices[pos], dtype=np.int32))
+        data = (_sk.gather32 if self.single else _sk.gather)(np.ascontiguousarray(A.data, dtype=np.float64), c[4])
+        return sp.csr_matrix((data, c[6], c[5]), shape=A.shape)
 
     def _setup(self, A):
         A = _csr(A)
@@ -582,18 +601,19 @@ class CheckedSolver(LinearSolver):
 
     def _sym_fast(self, A):
         """(A + A^T)/2; for a structurally symmetric sorted pattern by one gather with the
-        transposition map cached per pattern (``_sym_part`` costs ~0.2 s at paper scale)."""
+        transposition map cached per pattern (``_sym_part`` costs ~0.2 s at paper scale; the
+        map is ``_sparse_kernels.transpose_positions``, the gather compiled)."""
         c = self._tpos
-        if c is None or not (np.array_equal(c[0], A.indptr) and np.array_equal(c[1], A.indices)):
+        if c is None or not _same_arrays(c, A):
             if not A.has_sorted_indices:
                 return _sym_part(A)
-            P = sp.csr_matrix((np.arange(A.nnz, dtype=np.float64), A.indices, A.indptr), shape=A.shape).T.tocsr()
-            P.sort_indices()
-            same = np.array_equal(P.indptr, A.indptr) and np.array_equal(P.indices, A.indices)
-            c = self._tpos = (A.indptr.copy(), A.indices.copy(), P.data.astype(np.int64) if same else None)
-        if c[2] is None:
+            tpos, ok = _sk.transpose_positions(A.indptr, A.indices)
+            c = self._tpos = (A.indptr.copy(), A.indices.copy(), A.indptr, A.indices, tpos if ok else None)
+        if c[4] is None:
             return _sym_part(A)
-        return sp.csr_matrix((0.5 * (A.data + A.data[c[2]]), A.indices, A.indptr), shape=A.shape)
+        S = sp.csr_matrix((_sk.symmetric_values(A.data, c[4]), A.indices, A.indptr), shape=A.shape)
+        S.has_sorted_indices = True  # A's pattern, sorted (checked above): spares scipy's check
+        return S
 
     def _refined(self, i):
         return self.refine_steps > 0 and self._backend(i).symmetric
@@ -621,7 +641,7 @@ class CheckedSolver(LinearSolver):
         if (reuse and self.refine_steps > 0 and self._A is not None and self._A.shape == A.shape
                 and sp.issparse(A)):
             self._A = _csr(A)
-            self._normA = float(abs(self._A).sum(axis=1).max()) if self._A.nnz else 0.0
+            self._normA = _sk.max_abs_row_sum(self._A.indptr, self._A.data)
             self._stale = True
             self.reuses += 1
             return
@@ -645,12 +665,15 @@ class CheckedSolver(LinearSolver):
             self.asymmetry = float(np.sqrt(np.dot(D.data, D.data)) / (2 * nA)) if nA > 0 else 0.0
             A = S
         self._A = A
-        self._normA = float(abs(A).sum(axis=1).max()) if A.nnz else 0.0
+        self._normA = _sk.max_abs_row_sum(A.indptr, A.data)
         self._factorize_from(0)
 
-    def solve(self, b):
+    def solve(self, b, rtol=None):
+        """x with A x = b; in refine mode refined until ||A x - b||_inf <= rtol ||b||_inf (default
+        ``refine_rtol``; a larger rtol is an inexact Newton step's forcing term)."""
         if self._A is None:
             raise RuntimeError("solve() before factorize()")
+        rtol = self.refine_rtol if rtol is None else max(float(rtol), self.refine_rtol)
         b = np.asarray(b, dtype=float)
         nb = np.abs(b).max() if b.size else 0.0
         i = self._level
@@ -674,7 +697,7 @@ class CheckedSolver(LinearSolver):
                 ok = rel <= self.check_tol
                 if refined:  # and the relative residual: refinement must reach refine_rtol
                     rr = np.abs(r).max() / nb if nb > 0 else 0.0
-                    ok = ok and rr <= self.refine_rtol
+                    ok = ok and rr <= rtol
                     if not ok and rr > 0.5 * last:
                         break  # contracting by less than 2x per solve: A is too far from S
                     last = rr

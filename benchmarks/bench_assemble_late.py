@@ -21,7 +21,8 @@ directory, once per variant, each in its own process (thread counts are process-
   (the default: 4, ``beamfem.mixed.ITERATIONS``);
 * Newton tolerances after ``+``: ``sym1rs+e`` / ``+ne`` sets ``NewtonSettings.estimate_increment``
   on / off; ``+tr6`` sets ``tol_res`` to 1e-6 (``sym1rs+e+tr6``); ``+mr0.5`` sets
-  ``StepSettings.max_rotation`` to 0.5 rad; unmarked, the scene's.
+  ``StepSettings.max_rotation`` to 0.5 rad; ``+f2`` sets ``NewtonSettings.forcing_max`` to 1e-2
+  (inexact Newton); unmarked, the scene's.
 
 Printed per variant: wall and CPU seconds per step, Newton iterations per step, the share of the
 wall time in the sparse factorizations (``CheckedSolver.factorize``, timed in the child), and
@@ -61,6 +62,8 @@ def _flags(variant):
             newton["tol_res"] = 10.0 ** -int(flag[2:])
         elif flag.startswith("mr"):
             step["max_rotation"] = float(flag[2:])
+        elif flag.startswith("f"):
+            newton["forcing_max"] = 10.0 ** -float(flag[1:])
         else:
             raise SystemExit(f"unknown variant flag {flag!r} in {variant!r}")
     return newton, step
@@ -69,6 +72,7 @@ def _flags(variant):
 def child(src, steps, out_json, variant):
     """Runs in the variant's process: continue the assembly, time it, dump JSON."""
     sys.path.insert(0, str(ROOT))
+    import beamfem  # noqa: F401  (first: its thread-runtime defaults precede numpy's import)
     import h5py
     import numpy as np
     from beamfem import linsolve
@@ -162,8 +166,7 @@ def main(argv=None):
         for rep in range(args.repeats):
             for v in variants:
                 n = VARIANTS[_base(v)][0]
-                env = {**os.environ, **{k: str(n) for k in ("NUMBA_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS",
-                                                            "OPENBLAS_NUM_THREADS")}}
+                env = {**os.environ, **{k: str(n) for k in ("NUMBA_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")}}
                 js = Path(tmp) / f"{v}_{rep}.json"
                 subprocess.run([sys.executable, __file__, str(args.assembled), "--steps", str(args.steps),
                                 "--child", v, str(js)], env=env, check=True)

@@ -93,3 +93,4 @@ def test_non_contiguous_blocks_and_dirichlet():
     for i in np.nonzero(fixed)[0]:
         assert D[i, i] == 3.0 and np.count_nonzero(D[i]) == 1 and np.count_nonzero(D[:, i]) == 1
     assert np.all(rhs[fixed] == 0.0)
+

@@ -690,17 +690,34 @@ def _evaluate_parallel(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf
     return res, kt
 
 
-@njit(cache=True)
 def strains_all(node_r, node_t, node_q, elem_nodes, l, jf, jm):
-    """Gamma (ne, 3, 3) at the force points and K (ne, 3, 3) at the moment points (serial: ~9 ms
-    at paper scale, and a parallel loop would cost more compile time than it saves)."""
+    """Gamma (ne, 3, 3) at the force points and K (ne, 3, 3) at the moment points (~10 ms serial at
+    paper scale, called twice per mixed Newton update: parallel from PARALLEL_MIN_ELEMENTS on)."""
     ne = elem_nodes.shape[0]
     G = np.empty((ne, 3, 3))
     Kp = np.empty((ne, 3, 3))
-    for e in range(ne):
-        x, q1, q2, q3 = gather(node_r, node_t, node_q, elem_nodes[e])
-        G[e], Kp[e] = reference_strains(x, q1, q2, q3, l[e], jf[e], jm[e])
+    kern = _strains_parallel if ne >= PARALLEL_MIN_ELEMENTS else _strains_serial
+    kern(node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp)
     return G, Kp
+
+
+@njit(cache=True)
+def _strains_one(e, node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp):
+    x, q1, q2, q3 = gather(node_r, node_t, node_q, elem_nodes[e])
+    G[e], Kp[e] = reference_strains(x, q1, q2, q3, l[e], jf[e], jm[e])
+
+
+@njit(cache=True)
+def _strains_serial(node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp):
+    for e in range(elem_nodes.shape[0]):
+        _strains_one(e, node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp)
+
+
+@njit(cache=True, parallel=True)
+def _strains_parallel(node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp):
+    for e in prange(elem_nodes.shape[0]):
+        # int64 index: the serial loop's signature of _strains_one (prange gives uint64)
+        _strains_one(np.int64(e), node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp)
 
 
 @njit(cache=True)

@@ -1,0 +1,105 @@
+"""Compiled CSR kernels for the solvers' bookkeeping: transposition map, symmetric part, upper
+triangle, row sums.
+
+scipy does these with temporaries and single-threaded loops: at paper scale (n = 47 538, nnz
+2.47 M) ``(A + A^T)/2`` by a cached transposition gather took 15 ms, the transposition itself
+(``tocsc``, once per pattern) 33 ms and ``abs(A).sum(axis=1).max()`` 7 ms, called thousands of
+times per assembly (cProfile of a whole paper-scale assembly, docs/benchmarks.md
+section 4); on one such tangent (nnz 3.4 M, idle machine) the kernels take 5.6 / 2.4 ms (1 / 2
+threads) for the symmetric part against numpy's 13 ms, 2.3 ms for the row sums against 8.8 ms.
+(A compiled ``A @ x`` was no faster than scipy's: 6.9 / 2.3 ms against 2.3 ms, memory-bound; not
+kept.)  The symmetric part and the gathers compute what numpy does, so they are equal bit for
+bit (``tests/test_sparse_kernels.py``); the parallel loops split entries or rows, never a sum.
+``max_abs_row_sum``, the scale of the solvers' backward-error test, sums each row in order where
+scipy sums pairwise: equal to round-off.
+"""
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True)
+def transpose_positions(indptr, indices):
+    """``(tpos, ok)``: ``tpos[k]`` = storage position of entry (j, i) for entry k = (i, j).
+
+    For a structurally symmetric pattern with sorted columns: row j holds its columns i in
+    increasing order, and rows i are visited in increasing order, so a cursor per row j walks it
+    once.  ``ok`` is False (``tpos`` incomplete) if the pattern is not symmetric or not sorted.
+    O(nnz).
+    """
+    n = indptr.size - 1
+    nxt = np.empty(n, np.int64)
+    for j in range(n):
+        nxt[j] = indptr[j]
+    tpos = np.empty(indices.size, np.int64)
+    for i in range(n):
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            p = nxt[j]
+            if p >= indptr[j + 1] or indices[p] != i:
+                return tpos, False
+            tpos[k] = p
+            nxt[j] = p + 1
+    return tpos, True
+
+
+@njit(cache=True, parallel=True)
+def symmetric_values(data, tpos):
+    """``0.5 * (data[k] + data[tpos[k]])``: the values of (A + A^T)/2 on A's symmetric pattern."""
+    out = np.empty(data.size)
+    for k in prange(data.size):
+        out[k] = 0.5 * (data[k] + data[tpos[k]])
+    return out
+
+
+@njit(cache=True)
+def upper_positions(indptr, indices):
+    """``(positions, indptr_upper)``: storage positions of the entries with column >= row, in
+    storage order, and the row pointers (int32) of the upper triangle they form."""
+    n = indptr.size - 1
+    count = 0
+    for i in range(n):
+        for k in range(indptr[i], indptr[i + 1]):
+            if indices[k] >= i:
+                count += 1
+    pos = np.empty(count, np.int64)
+    up = np.empty(n + 1, np.int32)
+    up[0] = 0
+    m = 0
+    for i in range(n):
+        for k in range(indptr[i], indptr[i + 1]):
+            if indices[k] >= i:
+                pos[m] = k
+                m += 1
+        up[i + 1] = m
+    return pos, up
+
+
+@njit(cache=True, parallel=True)
+def gather(data, pos):
+    """``data[pos]`` (float64)."""
+    out = np.empty(pos.size)
+    for k in prange(pos.size):
+        out[k] = data[pos[k]]
+    return out
+
+
+@njit(cache=True, parallel=True)
+def gather32(data, pos):
+    """``data[pos]`` rounded to float32 (as ``astype(np.float32)``: to nearest)."""
+    out = np.empty(pos.size, np.float32)
+    for k in prange(pos.size):
+        out[k] = np.float32(data[pos[k]])
+    return out
+
+
+@njit(cache=True)
+def max_abs_row_sum(indptr, data):
+    """``||A||_inf`` = max over rows of sum |a_ik| (0 for an empty matrix)."""
+    best = 0.0
+    for i in range(indptr.size - 1):
+        s = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            s += abs(data[k])
+        if s > best:
+            best = s
+    return best

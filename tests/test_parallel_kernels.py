@@ -1,0 +1,68 @@
+"""Every kernel with a parallel loop gives the serial loop's results bit for bit (each element or
+node is computed alone, so splitting the loop over threads must not change a digit); the public
+wrappers pick the parallel loop from 256 elements or nodes on."""
+import numpy as np
+
+from beamfem import _drag_kernels as dk
+from beamfem.elements import _hsr_kernels as hk
+
+NE = 300  # above both PARALLEL_MIN thresholds
+
+
+def _state(seed=0, ne=NE):
+    rng = np.random.default_rng(seed)
+    nn = 2 * ne + 1  # end nodes 0..ne, middle nodes ne+1..2ne
+    r = rng.normal(size=(nn, 3))
+    t = rng.normal(size=(nn, 3))
+    q = rng.normal(size=(nn, 4))
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    nodes = np.stack([np.arange(ne), np.arange(1, ne + 1), np.arange(ne + 1, 2 * ne + 1)], axis=1).astype(np.int64)
+    l = rng.uniform(0.5, 1.5, ne)
+    return rng, r, t, q, nodes, l
+
+
+def test_translational_drag_parallel_equals_serial():
+    rng, r, t, _, nodes, l = _state(1)
+    rn, tn = r + 0.01 * rng.normal(size=r.shape), t + 0.01 * rng.normal(size=t.shape)
+    jd = rng.uniform(0.4, 0.6, (NE, 4))
+    args = (r, t, rn, tn, nodes, l, jd, 1.3e-3, 2.6e-3, 0.01, True)
+    out = [(np.empty((NE, 12)), np.empty((NE, 12, 12))) for _ in range(2)]
+    dk._translational_serial(*args, *out[0])
+    dk._translational_parallel(*args, *out[1])
+    for a, b in zip(*out):
+        np.testing.assert_array_equal(a, b)
+    f, K = dk.translational_drag_all(*args)
+    np.testing.assert_array_equal(f, out[0][0])
+    np.testing.assert_array_equal(K, out[0][1])
+
+
+def test_rotational_drag_parallel_equals_serial():
+    rng, _, _, q, _, _ = _state(2)
+    qn = q + 0.05 * rng.normal(size=q.shape)
+    qn /= np.linalg.norm(qn, axis=1)[:, None]
+    coef = rng.uniform(0.0, 1e-3, q.shape[0])
+    coef[::7] = 0.0  # nodes without spin drag: no tangent block
+    nn = q.shape[0]
+    out = [(np.empty((nn, 3)), np.zeros((nn, 3, 3))) for _ in range(2)]
+    dk._rotational_serial(q, qn, coef, 0.01, True, *out[0])
+    dk._rotational_parallel(q, qn, coef, 0.01, True, *out[1])
+    for a, b in zip(*out):
+        np.testing.assert_array_equal(a, b)
+    m, K = dk.rotational_drag_all(q, qn, coef, 0.01, True)
+    np.testing.assert_array_equal(m, out[0][0])
+    np.testing.assert_array_equal(K, out[0][1])
+
+
+def test_strains_parallel_equals_serial():
+    rng, r, t, q, nodes, l = _state(3)
+    jf = rng.uniform(0.4, 0.6, (NE, 3))
+    jm = rng.uniform(0.4, 0.6, (NE, 3))
+    out = [(np.empty((NE, 3, 3)), np.empty((NE, 3, 3))) for _ in range(2)]
+    hk._strains_serial(r, t, q, nodes, l, jf, jm, *out[0])
+    hk._strains_parallel(r, t, q, nodes, l, jf, jm, *out[1])
+    for a, b in zip(*out):
+        np.testing.assert_array_equal(a, b)
+        assert np.all(np.isfinite(a))
+    G, Kp = hk.strains_all(r, t, q, nodes, l, jf, jm)
+    np.testing.assert_array_equal(G, out[0][0])
+    np.testing.assert_array_equal(Kp, out[0][1])

@@ -1,0 +1,77 @@
+"""The compiled CSR kernels (beamfem/_sparse_kernels.py) equal scipy's results bit for bit."""
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from beamfem import _sparse_kernels as sk
+
+
+def _symmetric_pattern(n=300, density=0.03, seed=0):
+    rng = np.random.default_rng(seed)
+    P = sp.random(n, n, density=density, random_state=rng, format="csr")
+    P = (P + P.T + sp.eye(n)).tocsr()
+    P.sort_indices()
+    # values are not symmetric: only the pattern is
+    A = sp.csr_matrix((rng.standard_normal(P.nnz) * 10.0 ** rng.uniform(-6, 6, P.nnz), P.indices, P.indptr),
+                      shape=P.shape)
+    return A
+
+
+def test_transpose_positions_and_symmetric_part():
+    A = _symmetric_pattern()
+    tpos, ok = sk.transpose_positions(A.indptr, A.indices)
+    assert ok
+    S_ref = ((A + A.T) * 0.5).tocsr()
+    S_ref.sort_indices()
+    S = sp.csr_matrix((sk.symmetric_values(A.data, tpos), A.indices, A.indptr), shape=A.shape)
+    assert np.array_equal(S_ref.indices, S.indices)
+    assert np.array_equal(S_ref.data, S.data)  # same formula, same rounding
+
+
+def test_transpose_positions_refuses_an_unsymmetric_pattern():
+    A = _symmetric_pattern().tolil()
+    A[0, A.shape[0] - 1] = 1.0  # (0, n-1) without (n-1, 0)
+    A[A.shape[0] - 1, 0] = 0.0
+    A = A.tocsr()
+    A.eliminate_zeros()
+    A.sort_indices()
+    _, ok = sk.transpose_positions(A.indptr, A.indices)
+    assert not ok
+
+
+def test_upper_triangle_gathers():
+    A = _symmetric_pattern()
+    pos, indptr = sk.upper_positions(A.indptr, A.indices)
+    U_ref = sp.triu(A, format="csr")
+    U_ref.sort_indices()
+    assert np.array_equal(indptr, U_ref.indptr)
+    assert np.array_equal(A.indices[pos], U_ref.indices)
+    assert np.array_equal(sk.gather(A.data, pos), U_ref.data)
+    assert np.array_equal(sk.gather32(A.data, pos), U_ref.data.astype(np.float32))
+
+
+@pytest.mark.parametrize("index_dtype", [np.int32, np.int64])
+def test_row_sum_norm_equals_scipy(index_dtype):
+    A = _symmetric_pattern(seed=1)
+    A = sp.csr_matrix((A.data, A.indices.astype(index_dtype), A.indptr.astype(index_dtype)), shape=A.shape)
+    # a norm for the backward-error test only: scipy sums rows pairwise (np.add.reduceat), the
+    # kernel in order, so they agree to round-off, not bit for bit
+    assert sk.max_abs_row_sum(A.indptr, A.data) == pytest.approx(float(abs(A).sum(axis=1).max()), rel=1e-13)
+
+
+def test_pattern_recognition_by_memory_and_by_value():
+    """LinearSolver._same_pattern: views of the recorded arrays and equal copies are the same
+    pattern (no new analysis); a changed pattern is not."""
+    from beamfem.linsolve import LinearSolver
+    A = _symmetric_pattern(n=50, seed=4)
+    s = LinearSolver()
+    assert not s._same_pattern(A) and s.analyses == 1
+    view = sp.csr_matrix((2 * A.data, A.indices, A.indptr), shape=A.shape)  # scipy: views of A's arrays
+    assert s._same_pattern(view)
+    copy = sp.csr_matrix((A.data, A.indices.copy(), A.indptr.copy()), shape=A.shape)
+    assert s._same_pattern(copy) and s.analyses == 1
+    B = A.tolil()
+    B[0, 49] = B[49, 0] = 1.0 if A[0, 49] == 0 else 0.0
+    B = B.tocsr()
+    B.eliminate_zeros()
+    assert not s._same_pattern(B) and s.analyses == 2
