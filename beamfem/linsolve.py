@@ -668,12 +668,9 @@ class CheckedSolver(LinearSolver):
         self._normA = _sk.max_abs_row_sum(A.indptr, A.data)
         self._factorize_from(0)
 
-    def solve(self, b, rtol=None):
-        """x with A x = b; in refine mode refined until ||A x - b||_inf <= rtol ||b||_inf (default
-        ``refine_rtol``; a larger rtol is an inexact Newton step's forcing term)."""
+    def solve(self, b):
         if self._A is None:
             raise RuntimeError("solve() before factorize()")
-        rtol = self.refine_rtol if rtol is None else max(float(rtol), self.refine_rtol)
         b = np.asarray(b, dtype=float)
         nb = np.abs(b).max() if b.size else 0.0
         i = self._level
@@ -697,7 +694,7 @@ class CheckedSolver(LinearSolver):
                 ok = rel <= self.check_tol
                 if refined:  # and the relative residual: refinement must reach refine_rtol
                     rr = np.abs(r).max() / nb if nb > 0 else 0.0
-                    ok = ok and rr <= rtol
+                    ok = ok and rr <= self.refine_rtol
                     if not ok and rr > 0.5 * last:
                         break  # contracting by less than 2x per solve: A is too far from S
                     last = rr

@@ -83,9 +83,6 @@ class NewtonSettings:
     # accept an iterate whose residual passes when one solve with the last factors estimates its
     # remaining error below tol_inc (module docstring)
     estimate_increment: bool = False
-    # inexact Newton (module docstring): refine a solve only to a relative residual of
-    # clip(0.9 (||R_k|| / ||R_k-1||)^2, solver default, forcing_max); None: always the default
-    forcing_max: "float | None" = None
 
 
 def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSettings(), length=1.0,
@@ -134,7 +131,7 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
                     solver.factorize(K, reuse=True)
                 else:
                     solver.factorize(K)
-            du = solver.solve(-R) if settings.forcing_max is None else solver.solve(-R, rtol=_forcing(settings, rn, r_last))
+            du = solver.solve(-R)
             r_last = rn
             if not np.all(np.isfinite(du)):
                 raise NewtonFailure(f"linear solve gave non-finite increment at iteration {it}")
@@ -153,14 +150,6 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
             counters["iterations"] = counters.get("iterations", 0) + applied
             counters["tangents"] = counters.get("tangents", 0) + tangents
     return it
-
-
-def _forcing(settings, rn, r_last):
-    """Eisenstat & Walker's (1996) second forcing term, 0.9 (||R_k|| / ||R_k-1||)^2, capped at
-    ``forcing_max`` (also the first update's); the solver raises it to its own floor."""
-    if not np.isfinite(r_last):
-        return settings.forcing_max
-    return min(settings.forcing_max, 0.9 * (rn / r_last) ** 2)
 
 
 def _estimate_small(solver, R, tol_inc):

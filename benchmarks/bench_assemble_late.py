@@ -21,8 +21,7 @@ directory, once per variant, each in its own process (thread counts are process-
   (the default: 4, ``beamfem.mixed.ITERATIONS``);
 * Newton tolerances after ``+``: ``sym1rs+e`` / ``+ne`` sets ``NewtonSettings.estimate_increment``
   on / off; ``+tr6`` sets ``tol_res`` to 1e-6 (``sym1rs+e+tr6``); ``+mr0.5`` sets
-  ``StepSettings.max_rotation`` to 0.5 rad; ``+f2`` sets ``NewtonSettings.forcing_max`` to 1e-2
-  (inexact Newton); unmarked, the scene's.
+  ``StepSettings.max_rotation`` to 0.5 rad; unmarked, the scene's.
 
 Printed per variant: wall and CPU seconds per step, Newton iterations per step, the share of the
 wall time in the sparse factorizations (``CheckedSolver.factorize``, timed in the child), and
@@ -62,8 +61,6 @@ def _flags(variant):
             newton["tol_res"] = 10.0 ** -int(flag[2:])
         elif flag.startswith("mr"):
             step["max_rotation"] = float(flag[2:])
-        elif flag.startswith("f"):
-            newton["forcing_max"] = 10.0 ** -float(flag[1:])
         else:
             raise SystemExit(f"unknown variant flag {flag!r} in {variant!r}")
     return newton, step
