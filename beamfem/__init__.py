@@ -1,4 +1,4 @@
 """beamfem: geometrically exact beam finite elements (numba), assembly, solvers, time integration."""
-from beamfem import _thread_env
+from beamfem import _runtime
 
-_thread_env.apply()
+_runtime.apply()
