@@ -92,14 +92,19 @@ def gather32(data, pos):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def max_abs_row_sum(indptr, data):
-    """``||A||_inf`` = max over rows of sum |a_ik| (0 for an empty matrix)."""
-    best = 0.0
-    for i in range(indptr.size - 1):
+    """``||A||_inf`` = max over rows of sum |a_ik| (0 for an empty matrix); the rows on all
+    threads, each summed in order (the max of exact row sums: the same whatever the split)."""
+    n = indptr.size - 1
+    sums = np.zeros(n)
+    for i in prange(n):
         s = 0.0
         for k in range(indptr[i], indptr[i + 1]):
             s += abs(data[k])
-        if s > best:
-            best = s
+        sums[i] = s
+    best = 0.0
+    for i in range(n):
+        if sums[i] > best:
+            best = sums[i]
     return best

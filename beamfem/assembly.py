@@ -13,9 +13,14 @@ Measured at paper scale (3336 HSR elements, drag, 3000 crosslinks; 47 538 DOFs, 
 7.1 M block entries; 1 thread, loaded 2-core machine, docs/benchmarks.md issue-3 section):
 building the pattern 668 -> ~60 ms CPU, ``matrix`` 60 -> ~20 ms, ``vector`` 10 -> ~1 ms.
 """
+import numba
 import numpy as np
 import scipy.sparse as sp
-from numba import njit
+from numba import njit, prange
+
+# block entries of a group from which ``matrix`` scatters it on all threads (row-partitioned,
+# ``_scatter_rows``); below, the thread start-up costs more than the work
+PARALLEL_MIN_ENTRIES = 200_000
 
 
 @njit(cache=True)
@@ -101,11 +106,53 @@ def _block_positions(pos, dofmap, indptr, indices):
                 pos[base + b] = where[dofmap[e, b]]
 
 
+@njit(cache=True, parallel=True)
+def _block_positions_chunked(pos, dofmap, indptr, indices, n_chunks):
+    """``_block_positions`` with the elements split into ``n_chunks`` ranges on the threads, each
+    with its own column table (the positions are written once each: the same array)."""
+    ne = dofmap.shape[0]
+    for c in prange(n_chunks):
+        lo, hi = (c * ne) // n_chunks, ((c + 1) * ne) // n_chunks
+        if hi > lo:
+            _block_positions(pos[lo * dofmap.shape[1] ** 2:hi * dofmap.shape[1] ** 2], dofmap[lo:hi], indptr, indices)
+
+
 @njit(cache=True)
 def _scatter_add(out, pos, vals):
     """out[pos[k]] += vals[k] for k in order (vals a flat view of a C-contiguous block array)."""
     for k in range(pos.size):
         out[pos[k]] += vals[k]
+
+
+@njit(cache=True, parallel=True)
+def _scatter_rows(out, pos, vals, dofmap, bounds, indptr, zero):
+    """``_scatter_add`` of one group's blocks, split by CSR row: chunk c adds the block rows whose
+    DOF lies in ``[bounds[c], bounds[c+1])``, in the serial order.  Every entry of ``out`` lies in
+    one row, hence one chunk, and receives its terms in the same order as the serial loop: the
+    result is the serial one bit for bit, whatever the number of chunks or threads.  ``zero``:
+    each chunk first zeroes its rows' entries (``out`` may then come from ``np.empty``: the
+    27 MB memset of a paper-scale tangent on the threads, not before them)."""
+    ne, nd = dofmap.shape
+    for c in prange(bounds.size - 1):
+        lo, hi = bounds[c], bounds[c + 1]
+        if zero:
+            for k in range(indptr[lo], indptr[hi]):
+                out[k] = 0.0
+        for e in range(ne):
+            for a in range(nd):
+                r = dofmap[e, a]
+                if r >= lo and r < hi:
+                    base = (e * nd + a) * nd
+                    for b in range(nd):
+                        out[pos[base + b]] += vals[base + b]
+
+
+def _row_chunks(counts, n_chunks):
+    """Row bounds (n_chunks + 1,) splitting rows into ranges of about equal block entries."""
+    cum = np.cumsum(counts)
+    total = cum[-1] if cum.size else 0
+    cuts = np.searchsorted(cum, total * np.arange(1, n_chunks) / n_chunks)
+    return np.concatenate([[0], cuts, [counts.size]]).astype(np.int64)
 
 
 def _flat(a):
@@ -144,22 +191,39 @@ class Assembler:
         self.positions = []
         for d in self.dofmaps:
             p = np.empty(d.shape[0] * d.shape[1] ** 2, ptype)
-            if p.size:
+            if p.size >= PARALLEL_MIN_ENTRIES and numba.get_num_threads() > 1:
+                _block_positions_chunked(p, d, indptr, self.indices, numba.get_num_threads())
+            elif p.size:
                 _block_positions(p, d, indptr, self.indices)
             self.positions.append(p)
+        # row ranges of about equal work for the threaded scatter (the split does not change a bit)
+        self._counts = counts
+        self._bounds = None
         self.diag_pos = np.empty(n, ptype)
         _block_positions(self.diag_pos, eye, indptr, self.indices)
         self._row_of_entry = None  # built on first use (35 ms at paper scale, once per pattern)
 
     def matrix(self, blocks):
         """CSR matrix from element blocks, one (ne, nd, nd) array per DOF map."""
-        data = np.zeros(self.nnz)
-        for p, b in zip(self.positions, blocks):
-            if p.size:
+        threaded = numba.get_num_threads() > 1
+        first = next((p.size for p in self.positions if p.size), 0)
+        zero = threaded and first >= PARALLEL_MIN_ENTRIES  # the first group zeroes on the threads
+        data = np.empty(self.nnz) if zero else np.zeros(self.nnz)
+        for d, p, b in zip(self.dofmaps, self.positions, blocks):
+            if threaded and p.size >= PARALLEL_MIN_ENTRIES:
+                _scatter_rows(data, p, _flat(b), d, self._row_bounds(), self.indptr, zero)
+                zero = False
+            elif p.size:
                 _scatter_add(data, p, _flat(b))
         M = sp.csr_matrix((data, self.indices, self.indptr), shape=(self.ndof, self.ndof), copy=False)
         M.has_canonical_format = True  # sorted, no duplicates by construction: spares scipy's checks
         return M
+
+    def _row_bounds(self):
+        t = numba.get_num_threads()
+        if self._bounds is None or self._bounds.size != t + 1:
+            self._bounds = _row_chunks(self._counts, t)
+        return self._bounds
 
     def vector(self, vecs):
         """Global vector from element vectors, one (ne, nd) array per DOF map."""

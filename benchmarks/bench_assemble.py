@@ -40,6 +40,8 @@ VARIANTS = {
     "dt005": {"assemble": {"dt": 0.005}},
     "dt0025": {"assemble": {"dt": 0.0025}},
     "sphere": {"linkers": {"free_binding": "sphere"}},
+    # the Newton tolerances before 2026-12-18 (the scene's since: tol_res 1e-5, tol_inc 1e-4)
+    "sphere_tight": {"linkers": {"free_binding": "sphere"}, "assemble": {"tol_res": 1e-6, "tol_inc": 1e-6}},
 }
 for _dt in ("02", "005", "0025", "001"):  # the paper scenes' rule at other time steps
     VARIANTS[f"sphere_dt{_dt}"] = {"linkers": {"free_binding": "sphere"}, "assemble": {"dt": float("0." + _dt)}}

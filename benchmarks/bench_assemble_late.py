@@ -21,7 +21,9 @@ directory, once per variant, each in its own process (thread counts are process-
   (the default: 4, ``beamfem.mixed.ITERATIONS``);
 * Newton tolerances after ``+``: ``sym1rs+e`` / ``+ne`` sets ``NewtonSettings.estimate_increment``
   on / off; ``+tr6`` sets ``tol_res`` to 1e-6 (``sym1rs+e+tr6``); ``+mr0.5`` sets
-  ``StepSettings.max_rotation`` to 0.5 rad; unmarked, the scene's.
+  ``StepSettings.max_rotation`` to 0.5 rad; ``+rb0.3`` ``NewtonSettings.reuse_below`` to 0.3;
+  ``+ti5`` ``NewtonSettings.tol_inc`` to 1e-5 um / rad;
+  unmarked, the scene's and the defaults.
 
 Printed per variant: wall and CPU seconds per step, Newton iterations per step, the share of the
 wall time in the sparse factorizations (``CheckedSolver.factorize``, timed in the child), and
@@ -52,10 +54,15 @@ def _base(variant):
 
 
 def _flags(variant):
-    """(NewtonSettings, StepSettings) overrides from a variant's ``+`` suffixes (module docstring)."""
-    newton, step = {}, {}
+    """(NewtonSettings, StepSettings, CheckedSolver) overrides from a variant's ``+`` suffixes
+    (module docstring)."""
+    newton, step, solver = {}, {}, {}
     for flag in variant.split("+")[1:]:
-        if flag in ("e", "ne"):
+        if flag.startswith("rb"):
+            newton["reuse_below"] = float(flag[2:])
+        elif flag.startswith("ti"):
+            newton["tol_inc"] = 10.0 ** -int(flag[2:])
+        elif flag in ("e", "ne"):
             newton["estimate_increment"] = flag == "e"
         elif flag.startswith("tr"):
             newton["tol_res"] = 10.0 ** -int(flag[2:])
@@ -63,7 +70,7 @@ def _flags(variant):
             step["max_rotation"] = float(flag[2:])
         else:
             raise SystemExit(f"unknown variant flag {flag!r} in {variant!r}")
-    return newton, step
+    return newton, step, solver
 
 
 def child(src, steps, out_json, variant):
@@ -93,7 +100,7 @@ def child(src, steps, out_json, variant):
     mode, reuse, mixed = VARIANTS[_base(variant)][1:]
     from beamfem.dynamics import StepSettings
     from beamfem.newton import NewtonSettings
-    newton_flags, step_flags = _flags(variant)
+    newton_flags, step_flags, solver_flags = _flags(variant)
     pa.NewtonSettings = lambda **kw: NewtonSettings(**{**kw, "reuse_factorization": reuse, **newton_flags})
     pa.StepSettings = lambda **kw: StepSettings(**{**kw, "mixed": mixed is not False, **step_flags})
     if mixed is not True and mixed is not False:  # an int or None: mixed updates per solve
@@ -106,6 +113,8 @@ def child(src, steps, out_json, variant):
 
     def make(kind="auto", **kw):
         made.append(linsolve.make_solver(kind, symmetric=mode, single=_base(variant).endswith("s")))
+        for k, v in solver_flags.items():
+            setattr(made[-1], k, v)
         return made[-1]
 
     pa.make_solver = make

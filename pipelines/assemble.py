@@ -42,14 +42,13 @@ def brownian_problem(net, temperature_on=True, solver=None):
     c = DragCoefficients.cylinder(s.viscosity, s.drag_radius, s.spin_drag_factor)
     noise = ThermalNoise(net.model, c, s.kT) if (temperature_on and s.kT > 0) else None
     a = s.assemble
-    # accuracy: a step is accepted when ||R|| <= tol_res ||F_noise|| (default 1e-6) and one solve
-    # with the last factors estimates the state's remaining error below tol_inc = 1e-6 um / rad
-    # (estimate_increment), against ~0.1 um of thermal displacement per step.  Against tol_res 1e-8
-    # with the increment test on the last update: 0.92x the Newton iterations late in a paper-scale
-    # assembly, end state within 7e-8 um after 8 steps, the same network on the sub-box over 1.5 s
-    # (end state within 1.4e-7 um); docs/benchmarks.md section 4
+    # accuracy: a step is accepted when ||R|| <= tol_res ||F_noise|| (default 1e-5) and one solve
+    # with the last factors estimates the state's remaining error below tol_inc (default 1e-4 um /
+    # rad; estimate_increment), against ~0.1 um of thermal displacement per step.  Late in a
+    # paper-scale assembly: 0.90x the Newton iterations of tol_res 1e-6 / tol_inc 1e-6, end state
+    # within 7e-7 um after 8 steps; docs/benchmarks.md section 4
     settings = StepSettings(max_halvings=a["max_halvings"], restore_after=a["restore_after"],
-                            newton=NewtonSettings(tol_res=a["tol_res"], tol_inc=1e-6, max_iter=a["max_iter"],
+                            newton=NewtonSettings(tol_res=a["tol_res"], tol_inc=a["tol_inc"], max_iter=a["max_iter"],
                                                   reuse_factorization=a["reuse_factors"], reuse_below=REUSE_BELOW,
                                                   estimate_increment=True),
                             mixed=a["newton"] == "mixed")

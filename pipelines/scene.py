@@ -15,7 +15,8 @@ Every key is optional except where noted; defaults are the paper's (model.md sec
               spot_spacing: 0.1, max_per_spot: 1, angle_window: null,
               material: {E: 1.3e9, nu: 0.3}, section: {A: 4.75e-6, I: 4.49e-11, Ip: 8.98e-11}}
     assemble: {time: 1.5, dt: 0.01, checkpoint_every: 10, max_halvings: 10, restore_after: 4,
-               tol_res: 1.0e-6, max_iter: 25, newton: mixed, reuse_factors: true, factor_precision: single}
+               tol_res: 1.0e-5, tol_inc: 1.0e-4, max_iter: 25, newton: mixed, reuse_factors: true,
+               factor_precision: single}
     equilibrate: {method: static, time: 1.0, dt: 0.01, tol: 1.0e-8, growth: 4.0, max_steps: 400,
                   max_halvings: 12, max_iter: 25, regularization_time: 1.0e4, newton: mixed}
     pull: {directions: [+t, -t, +n1, -n1, +n2, -n2], levels: [0.5, 1, 2, ..., 10, 15, 20, 30, ..., 100],
@@ -31,7 +32,9 @@ Every key is optional except where noted; defaults are the paper's (model.md sec
      not those after a cut) or never; pull.relax_step_max_iter: Newton iterations
      of one pseudo-time step of a hard level's relaxation (null: max_iter), as equilibrate.step_max_iter;
      factor_precision: single = a float32 Cholesky of the tangent's symmetric part first, refined
-     against the tangent in double, the double chain after it: beamfem.linsolve.make_solver)
+     against the tangent in double, the double chain after it: beamfem.linsolve.make_solver;
+     assemble.tol_res / tol_inc: a Brownian step is accepted when ||R|| <= tol_res ||F_noise|| and
+     one solve with the last factors estimates the state's remaining error below tol_inc, um / rad)
     campaign: {realizations: 2, jobs: null}
 
 Stage sections (``equilibrate``, ``pull``, ``campaign``) are documented in ``pipelines/equilibrate.py``,
@@ -60,7 +63,7 @@ DEFAULTS = {
                 "spot_spacing": 0.1, "max_per_spot": 1, "angle_window": None, "free_binding": "shell",
                 "material": {"E": 1.3e9, "nu": 0.3}, "section": {"A": 4.75e-6, "I": 4.49e-11, "Ip": 8.98e-11}},
     "assemble": {"time": 1.5, "dt": 0.01, "checkpoint_every": 10, "max_halvings": 10, "restore_after": 4,
-                 "tol_res": 1.0e-6, "max_iter": 25, "newton": "mixed", "reuse_factors": True,
+                 "tol_res": 1.0e-5, "tol_inc": 1.0e-4, "max_iter": 25, "newton": "mixed", "reuse_factors": True,
                  "factor_precision": "single"},
     "equilibrate": {"method": "static", "time": 1.0, "dt": 0.01, "tol": 1.0e-8, "growth": 4.0, "max_steps": 400,
                     "max_halvings": 12, "max_iter": 25, "regularization_time": 1.0e4, "refine": 0,
@@ -182,6 +185,7 @@ def parse_scene(cfg):
                 "max_halvings": integer(a["max_halvings"], "assemble.max_halvings", 0),
                 "restore_after": integer(a["restore_after"], "assemble.restore_after", 1),
                 "tol_res": get(a, "tol_res", "assemble", kind=positive),
+                "tol_inc": get(a, "tol_inc", "assemble", kind=positive),
                 "max_iter": integer(a["max_iter"], "assemble.max_iter", 1),
                 "newton": choice(a["newton"], "assemble.newton", NEWTON),
                 "reuse_factors": boolean(a["reuse_factors"], "assemble.reuse_factors"),

@@ -132,4 +132,7 @@ def test_bad_input_exits_2_naming_the_key_and_keeps_the_checkpoint(tmp_path):
     bad.write_text(TINY.replace("dt: 0.01", "dt: 0.01, reuse_factors: maybe"))
     r = runner.invoke(app, ["assemble", str(bad), "-o", str(tmp_path / "run"), "-q"])
     assert r.exit_code == 2 and "assemble.reuse_factors" in r.output and "maybe" in r.output
+    bad.write_text(TINY.replace("dt: 0.01", "dt: 0.01, tol_inc: -1.0e-4"))
+    r = runner.invoke(app, ["assemble", str(bad), "-o", str(tmp_path / "run"), "-q"])
+    assert r.exit_code == 2 and "assemble.tol_inc" in r.output and "-0.0001" in r.output
     assert (tmp_path / "run" / "assembled.h5").read_bytes() == before

@@ -94,3 +94,43 @@ def test_non_contiguous_blocks_and_dirichlet():
         assert D[i, i] == 3.0 and np.count_nonzero(D[i]) == 1 and np.count_nonzero(D[:, i]) == 1
     assert np.all(rhs[fixed] == 0.0)
 
+
+
+@pytest.mark.parametrize("chunks", [1, 2, 3, 7])
+def test_threaded_scatter_equals_serial_bit_for_bit(chunks, monkeypatch):
+    """The row-partitioned scatter (``_scatter_rows``) gives the serial scatter's data exactly,
+    whatever the split of the rows: every entry receives its terms in the serial order."""
+    from beamfem import assembly as am
+    rng = np.random.default_rng(11)
+    ndof = 211
+    maps = _maps(rng, ndof, [(90, 21), (60, 42), (40, 12)])
+    a = Assembler(ndof, maps)
+    blocks = [rng.normal(size=(d.shape[0], d.shape[1], d.shape[1])) * 10.0 ** rng.integers(-6, 7, (d.shape[0], 1, 1))
+              for d in maps]
+    serial = np.zeros(a.nnz)
+    for p, b in zip(a.positions, blocks):
+        am._scatter_add(serial, p, am._flat(b))
+    bounds = am._row_chunks(a._counts, chunks)
+    assert bounds[0] == 0 and bounds[-1] == ndof and np.all(np.diff(bounds) >= 0)
+    threaded = np.full(a.nnz, np.nan)  # the first group zeroes its chunks' entries
+    for g, (d, p, b) in enumerate(zip(a.dofmaps, a.positions, blocks)):
+        am._scatter_rows(threaded, p, am._flat(b), d, bounds, a.indptr, g == 0)
+    np.testing.assert_array_equal(threaded, serial)
+    monkeypatch.setattr(am, "PARALLEL_MIN_ENTRIES", 1)  # matrix() itself on the threaded path
+    np.testing.assert_array_equal(a.matrix(blocks).data, serial)
+
+
+def test_threaded_block_positions_equal_serial(monkeypatch):
+    from beamfem import assembly as am
+    rng = np.random.default_rng(12)
+    ndof = 150
+    maps = _maps(rng, ndof, [(70, 21), (33, 42)])
+    serial = Assembler(ndof, maps)
+    monkeypatch.setattr(am, "PARALLEL_MIN_ENTRIES", 1)
+    threaded = Assembler(ndof, maps)
+    for a, b in zip(serial.positions, threaded.positions):
+        np.testing.assert_array_equal(a, b)
+    for chunks in (1, 3, 5):
+        p = np.empty_like(serial.positions[1])
+        am._block_positions_chunked(p, serial.dofmaps[1], serial.indptr.astype(np.int64), serial.indices, chunks)
+        np.testing.assert_array_equal(p, serial.positions[1])

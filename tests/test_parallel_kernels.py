@@ -66,3 +66,19 @@ def test_strains_parallel_equals_serial():
     G, Kp = hk.strains_all(r, t, q, nodes, l, jf, jm)
     np.testing.assert_array_equal(G, out[0][0])
     np.testing.assert_array_equal(Kp, out[0][1])
+
+
+def test_spot_states_parallel_equals_serial():
+    from beamfem.elements import _link_kernels as lk
+    rng, r, t, q, nodes, l = _state(4)
+    n = lk.PARALLEL_MIN_SPOTS + 10
+    elem = rng.integers(0, NE, n).astype(np.int64)
+    xi = rng.uniform(-1, 1, n)
+    out = [(np.empty((n, 3)), np.empty((n, 3))) for _ in range(2)]
+    lk._spot_states_serial(r, t, q, nodes, l, elem, xi, *out[0])
+    lk._spot_states_parallel(r, t, q, nodes, l, elem, xi, *out[1])
+    for a, b in zip(*out):
+        np.testing.assert_array_equal(a, b)
+    pos, g1 = lk.spot_states_all(r, t, q, nodes, l, elem, xi)
+    np.testing.assert_array_equal(pos, out[0][0])
+    np.testing.assert_array_equal(g1, out[0][1])

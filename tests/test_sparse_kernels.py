@@ -75,3 +75,13 @@ def test_pattern_recognition_by_memory_and_by_value():
     B = B.tocsr()
     B.eliminate_zeros()
     assert not s._same_pattern(B) and s.analyses == 2
+
+
+def test_row_sum_norm_is_the_max_of_sequential_row_sums():
+    """The threaded ``max_abs_row_sum`` equals the max of the rows summed in order, exactly."""
+    rng = np.random.default_rng(9)
+    A = sp.random(500, 500, density=0.05, random_state=3, format="csr") * 1e3
+    A.data = A.data * rng.choice([-1.0, 1.0], A.nnz)
+    sums = [sum(abs(v) for v in A.data[A.indptr[i]:A.indptr[i + 1]]) for i in range(500)]
+    assert sk.max_abs_row_sum(A.indptr, A.data) == max(sums)
+    assert sk.max_abs_row_sum(np.zeros(1, np.int32), np.zeros(0)) == 0.0

@@ -657,16 +657,36 @@ def joint_rotation(q_spot, q_link):
 
 
 @njit(cache=True)
+def _spot_state_into(k, pos, g1, node_r, node_t, node_q, elem_nodes, elem_l, elem, xi):
+    x, q1, q2, q3 = hk.gather(node_r, node_t, node_q, elem_nodes[elem[k]])
+    p, q = spot_state(x, q1, q2, q3, elem_l[elem[k]], xi[k])
+    pos[k] = p
+    g1[k, 0] = 1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3])
+    g1[k, 1] = 2.0 * (q[1] * q[2] + q[0] * q[3])
+    g1[k, 2] = 2.0 * (q[1] * q[3] - q[0] * q[2])
+
+
+@njit(cache=True)
+def _spot_states_serial(node_r, node_t, node_q, elem_nodes, elem_l, elem, xi, pos, g1):
+    for k in range(elem.shape[0]):
+        _spot_state_into(k, pos, g1, node_r, node_t, node_q, elem_nodes, elem_l, elem, xi)
+
+
+@njit(cache=True, parallel=True)
+def _spot_states_parallel(node_r, node_t, node_q, elem_nodes, elem_l, elem, xi, pos, g1):
+    for k in prange(elem.shape[0]):
+        _spot_state_into(np.int64(k), pos, g1, node_r, node_t, node_q, elem_nodes, elem_l, elem, xi)
+
+
+PARALLEL_MIN_SPOTS = 4096  # the binding pass evaluates all 34 194 spots of the paper scene each step
+
+
 def spot_states_all(node_r, node_t, node_q, elem_nodes, elem_l, elem, xi):
-    """Positions (n, 3) and first base vectors g1 (n, 3) at points (elem[k], xi[k]) of HSR elements."""
+    """Positions (n, 3) and first base vectors g1 (n, 3) at points (elem[k], xi[k]) of HSR elements
+    (each point alone: the threaded loop, from ``PARALLEL_MIN_SPOTS`` on, equals the serial one)."""
     n = elem.shape[0]
     pos = np.empty((n, 3))
     g1 = np.empty((n, 3))
-    for k in range(n):
-        x, q1, q2, q3 = hk.gather(node_r, node_t, node_q, elem_nodes[elem[k]])
-        p, q = spot_state(x, q1, q2, q3, elem_l[elem[k]], xi[k])
-        pos[k] = p
-        g1[k, 0] = 1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3])
-        g1[k, 1] = 2.0 * (q[1] * q[2] + q[0] * q[3])
-        g1[k, 2] = 2.0 * (q[1] * q[3] - q[0] * q[2])
+    kern = _spot_states_parallel if n >= PARALLEL_MIN_SPOTS else _spot_states_serial
+    kern(node_r, node_t, node_q, elem_nodes, elem_l, elem, xi, pos, g1)
     return pos, g1

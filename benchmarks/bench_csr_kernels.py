@@ -1,0 +1,123 @@
+"""The CSR bookkeeping of one Newton iteration at paper scale, serial against threaded, side by side.
+
+    python benchmarks/bench_csr_kernels.py [runs/paper/r000/assembled.h5] [--repeats 31]
+
+On the tangent of an assembled network (realization 0 of ``configs/paper.yaml`` after 1.5 s: ~2900
+crosslinks, n = 47 538, nnz 3.4 M) times, interleaved, medians in ms:
+
+* ``Assembler.matrix``: the block scatter on one thread (``_scatter_add``, every group) against the
+  row-partitioned threaded scatter (``_scatter_rows`` for the large groups);
+* ``max_abs_row_sum`` (the backward-error scale), serial loop against the threaded one;
+* ``A @ x`` (scipy's CSR product, the refinement residual) against a threaded compiled product.
+
+Every threaded variant is checked equal to its serial twin bit for bit.
+"""
+import beamfem  # noqa: F401  (first: its runtime defaults precede numpy's import)
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@njit(cache=True)
+def _row_sum_serial(indptr, data):
+    best = 0.0
+    for i in range(indptr.size - 1):
+        s = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            s += abs(data[k])
+        if s > best:
+            best = s
+    return best
+
+
+@njit(cache=True, parallel=True)
+def _matvec_parallel(indptr, indices, data, x):
+    n = indptr.size - 1
+    y = np.empty(n)
+    for i in prange(n):
+        s = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            s += data[k] * x[indices[k]]
+        y[i] = s
+    return y
+
+
+def _median_ms(f, repeats):
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        f()
+        ts.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(ts))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("checkpoint", nargs="?", default=str(ROOT / "runs" / "paper" / "r000" / "assembled.h5"))
+    ap.add_argument("--repeats", type=int, default=31)
+    args = ap.parse_args(argv)
+    if not Path(args.checkpoint).exists():
+        raise SystemExit(f"checkpoint {args.checkpoint!r} not found: run `netforce assemble configs/paper.yaml -o runs/paper/r000` first")
+    sys.path.insert(0, str(ROOT))
+    from beamfem import _sparse_kernels as sk
+    from beamfem import assembly as am
+    from pipelines import checkpoint
+    from pipelines.assemble import brownian_problem
+    from pipelines.config import loads_yaml
+    from pipelines.network.state import Network
+    from pipelines.scene import parse_scene
+
+    attrs, _ = checkpoint.read(args.checkpoint, "assemble")
+    net, _, _ = Network.load(args.checkpoint, parse_scene(loads_yaml(attrs["config_yaml"])), "assemble")
+    bp = brownian_problem(net)
+    prev = bp.model.state()
+    _, kt = bp.model.evaluate(True)
+    _, db = bp.drag.evaluate(prev, 0.01, True)
+    _, xb = net.crosslinks.evaluate(True)
+    blocks = [kt] + db + xb
+    A = bp.assembler
+    threads = numba.get_num_threads()
+
+    def serial_matrix():
+        data = np.zeros(A.nnz)
+        for p, b in zip(A.positions, blocks):
+            if p.size:
+                am._scatter_add(data, p, am._flat(b))
+        return data
+
+    K = A.matrix(blocks)
+    x = np.random.default_rng(0).standard_normal(A.ndof)
+    checks = {
+        "matrix": np.array_equal(serial_matrix(), K.data),
+        "row sum": _row_sum_serial(K.indptr, K.data) == sk.max_abs_row_sum(K.indptr, K.data),
+        "A @ x": np.array_equal(K @ x, _matvec_parallel(K.indptr, K.indices, K.data, x)),
+    }
+    pairs = {"matrix": (serial_matrix, lambda: A.matrix(blocks)),
+             "row sum": (lambda: _row_sum_serial(K.indptr, K.data), lambda: sk.max_abs_row_sum(K.indptr, K.data)),
+             "A @ x": (lambda: K @ x, lambda: _matvec_parallel(K.indptr, K.indices, K.data, x))}
+    for a, b in pairs.values():  # compile and warm
+        a(), b()
+    times = {k: ([], []) for k in pairs}
+    for _ in range(args.repeats):  # interleaved: the machine's drift hits both alike
+        for k, (a, b) in pairs.items():
+            times[k][0].append(_median_ms(a, 1))
+            times[k][1].append(_median_ms(b, 1))
+    print(f"\n{args.checkpoint}: n = {A.ndof}, nnz = {A.nnz}, {net.crosslinks.n} crosslinks, "
+          f"{threads} threads, {args.repeats} interleaved repeats (medians)\n")
+    print("| part | serial ms | threaded ms | ratio | equal bit for bit |")
+    print("|---|---|---|---|---|")
+    for k, (a, b) in times.items():
+        ma, mb = float(np.median(a)), float(np.median(b))
+        print(f"| {k} | {ma:.2f} | {mb:.2f} | {mb / ma:.2f} | {'yes' if checks[k] else 'NO'} |")
+
+
+if __name__ == "__main__":
+    main()
