@@ -211,6 +211,40 @@ class SuperLUSolver(LinearSolver):
 
 
 # ---------------------------------------------------------------- PARDISO (MKL)
+# fill-reducing ordering of PARDISO's analyses: "nodes" (METIS 5 on the compressed graph,
+# beamfem._ordering: 0.77-0.88x the factorization time of PARDISO's own on paper-scale assembly
+# tangents) or "pardiso" (its own METIS on the DOF graph)
+ORDERING = "nodes"
+_ORDER_CACHE = [None]  # (pattern record as in _same_arrays, order) of the last pattern
+
+
+def _node_order(A):
+    """``_ordering.nested_dissection`` of A's pattern, cached for the last pattern (None if
+    unavailable)."""
+    c = _ORDER_CACHE[0]
+    if c is not None and _same_arrays(c[0], A):
+        return c[1]
+    from beamfem import _ordering
+    order = _ordering.nested_dissection(A.indptr, A.indices)
+    _ORDER_CACHE[0] = ((A.indptr.copy(), A.indices.copy(), A.indptr, A.indices), order)
+    return order
+
+
+def _locate_mkl_rt():
+    """Set $PYPARDISO_MKL_RT from the ``mkl`` wheel's file list (2 ms), if it has one: pypardiso
+    otherwise globs the whole of ``sys.prefix/lib`` for it (~1 s per process, measured)."""
+    try:
+        import importlib.metadata as md
+        for f in md.files("mkl") or ():
+            if f.name.startswith("libmkl_rt.so") or f.name in ("mkl_rt.dll", "mkl_rt.2.dll", "libmkl_rt.dylib"):
+                path = f.locate()
+                if os.path.exists(path):
+                    os.environ["PYPARDISO_MKL_RT"] = os.path.realpath(path)
+                    return
+    except Exception:  # noqa: BLE001  (no mkl wheel: pypardiso's own search applies)
+        pass
+
+
 class PardisoSolver(LinearSolver):
     """MKL PARDISO through pypardiso's ctypes binding, phases driven directly.
 
@@ -232,6 +266,8 @@ class PardisoSolver(LinearSolver):
         # double against the matrix (CheckedSolver's refine mode): 0.7x the factorization time
         self.single = bool(single)
         self.name = {11: "pardiso", 2: "pardiso_chol", -2: "pardiso_ldlt"}[mtype] + ("32" if single else "")
+        if "PYPARDISO_MKL_RT" not in os.environ:
+            _locate_mkl_rt()
         self._ps = PyPardisoSolver(mtype=mtype)
         # pypardiso walks site-packages for mkl_rt on every construction (~1 s): remember the path
         os.environ.setdefault("PYPARDISO_MKL_RT", self._ps.libmkl._name)
@@ -310,15 +346,31 @@ class PardisoSolver(LinearSolver):
         ps.set_iparm(28, 1 if self.single else 0)  # float32 arrays and factors
         return A, M
 
+    def _order(self, A):
+        """The fill-reducing order of the next analysis (phase 11): ``ORDERING`` "nodes", the
+        nested dissection of A's compressed graph (``beamfem._ordering``; shared by all solvers
+        through a one-pattern cache, as the chain's backends see the same pattern), handed to
+        PARDISO as a user permutation (``iparm(5)`` = 1); else, or if that is unavailable,
+        PARDISO's own METIS (``iparm(2)`` = 2)."""
+        ps = self._ps
+        perm = _node_order(A) if ORDERING == "nodes" else None
+        if perm is None:
+            ps.set_iparm(5, 0)
+        else:
+            ps.perm = perm
+            ps.set_iparm(5, 1)
+
     def analyze(self, A):
         """Phase 11 (reordering, symbolic factorization) for A's pattern."""
         A, M = self._setup(A)
         self._same_pattern(A)
+        self._order(A)
         self._call(11, M, np.zeros((A.shape[0], 1)))
 
     def factorize(self, A):
         A, M = self._setup(A)
         if not self._same_pattern(A):
+            self._order(A)
             self._call(11, M, np.zeros((A.shape[0], 1)))
         try:
             self._call(22, M, np.zeros((A.shape[0], 1)))

@@ -22,7 +22,8 @@ directory, once per variant, each in its own process (thread counts are process-
 * Newton tolerances after ``+``: ``sym1rs+e`` / ``+ne`` sets ``NewtonSettings.estimate_increment``
   on / off; ``+tr6`` sets ``tol_res`` to 1e-6 (``sym1rs+e+tr6``); ``+mr0.5`` sets
   ``StepSettings.max_rotation`` to 0.5 rad; ``+rb0.3`` ``NewtonSettings.reuse_below`` to 0.3;
-  ``+ti5`` ``NewtonSettings.tol_inc`` to 1e-5 um / rad;
+  ``+ti5`` ``NewtonSettings.tol_inc`` to 1e-5 um / rad; ``+pord`` PARDISO's own METIS ordering
+  (``beamfem.linsolve.ORDERING`` = "pardiso") instead of the compressed graph's;
   unmarked, the scene's and the defaults.
 
 Printed per variant: wall and CPU seconds per step, Newton iterations per step, the share of the
@@ -58,7 +59,9 @@ def _flags(variant):
     (module docstring)."""
     newton, step, solver = {}, {}, {}
     for flag in variant.split("+")[1:]:
-        if flag.startswith("rb"):
+        if flag == "pord":
+            solver["ordering"] = "pardiso"
+        elif flag.startswith("rb"):
             newton["reuse_below"] = float(flag[2:])
         elif flag.startswith("ti"):
             newton["tol_inc"] = 10.0 ** -int(flag[2:])
@@ -109,12 +112,12 @@ def child(src, steps, out_json, variant):
         init = bm.MixedStresses.__init__
         bm.MixedStresses.__init__ = lambda self, model, parts, patience=bm.PATIENCE, iterations=None: init(
             self, model, parts, patience, mixed)
+    if "ordering" in solver_flags:  # beamfem.linsolve.ORDERING: the analyses' fill-reducing order
+        linsolve.ORDERING = solver_flags["ordering"]
     made = []
 
     def make(kind="auto", **kw):
         made.append(linsolve.make_solver(kind, symmetric=mode, single=_base(variant).endswith("s")))
-        for k, v in solver_flags.items():
-            setattr(made[-1], k, v)
         return made[-1]
 
     pa.make_solver = make
