@@ -23,7 +23,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _late_network import DEFAULT, load_problem  # noqa: E402
 
 
 @njit(cache=True)
@@ -61,23 +62,12 @@ def _median_ms(f, repeats):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("checkpoint", nargs="?", default=str(ROOT / "runs" / "paper" / "r000" / "assembled.h5"))
+    ap.add_argument("checkpoint", nargs="?", default=str(DEFAULT))
     ap.add_argument("--repeats", type=int, default=31)
     args = ap.parse_args(argv)
-    if not Path(args.checkpoint).exists():
-        raise SystemExit(f"checkpoint {args.checkpoint!r} not found: run `netforce assemble configs/paper.yaml -o runs/paper/r000` first")
-    sys.path.insert(0, str(ROOT))
+    net, bp = load_problem(args.checkpoint)
     from beamfem import _sparse_kernels as sk
     from beamfem import assembly as am
-    from pipelines import checkpoint
-    from pipelines.assemble import brownian_problem
-    from pipelines.config import loads_yaml
-    from pipelines.network.state import Network
-    from pipelines.scene import parse_scene
-
-    attrs, _ = checkpoint.read(args.checkpoint, "assemble")
-    net, _, _ = Network.load(args.checkpoint, parse_scene(loads_yaml(attrs["config_yaml"])), "assemble")
-    bp = brownian_problem(net)
     prev = bp.model.state()
     _, kt = bp.model.evaluate(True)
     _, db = bp.drag.evaluate(prev, 0.01, True)
