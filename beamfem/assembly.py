@@ -12,6 +12,12 @@ group, in C order of the ``(ne, nd, nd)`` array -- the order in which the previo
 Measured at paper scale (3336 HSR elements, drag, 3000 crosslinks; 47 538 DOFs, nnz 2.47 M,
 7.1 M block entries; 1 thread, loaded 2-core machine, docs/benchmarks.md issue-3 section):
 building the pattern 668 -> ~60 ms CPU, ``matrix`` 60 -> ~20 ms, ``vector`` 10 -> ~1 ms.
+
+With more than one numba thread the large groups are scattered row-partitioned
+(``_scatter_rows``: each thread adds the block rows of its range of CSR rows, in the serial
+order, so the data are the serial ones bit for bit) and their block positions computed per
+element range: ``matrix`` 15.4 -> 8.6 ms at two threads on the paper-scale tangent
+(``benchmarks/bench_csr_kernels.py``).
 """
 import numba
 import numpy as np
