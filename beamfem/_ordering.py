@@ -143,8 +143,8 @@ def nested_dissection(indptr, indices):
     n = indptr.size - 1
     if n < 2:
         return None
-    indptr = np.ascontiguousarray(indptr, np.int64)
-    indices = np.ascontiguousarray(indices, np.int64)
+    indptr = np.ascontiguousarray(indptr)  # int32 or int64 as given: no 27 MB copy per pattern
+    indices = np.ascontiguousarray(indices)
     gid, ng = supervariables(indptr, indices)
     xadj, adj, size = _compressed_graph(indptr, indices, gid, ng)
     if ng < 2 or adj.size == 0:
