@@ -549,6 +549,7 @@ BACKENDS = {
     "pardiso_chol": lambda: PardisoSolver(2),
     "pardiso_ldlt": lambda: PardisoSolver(-2),
     "pardiso_chol32": lambda: PardisoSolver(2, single=True),
+    "pardiso_ldlt32": lambda: PardisoSolver(-2, single=True),
     "cholmod": CholmodSolver,
     "superlu_sym": lambda: SuperLUSolver("superlu_sym", "MMD_AT_PLUS_A", 0.0, True),
     "superlu": lambda: SuperLUSolver("superlu", "MMD_AT_PLUS_A", 0.01, True),
@@ -564,6 +565,7 @@ AUTO_CHAIN = {
     True: ["pardiso_chol", "cholmod", "pardiso_ldlt", "superlu_sym", "superlu"],
 }
 FALLBACK = ["superlu"]
+SINGLE_CHAIN = ["pardiso_chol32", "pardiso_ldlt32"]
 # symmetric="refine": symmetric factorizations of (A + A^T)/2 with refinement against A first,
 # then the LU chain on A itself
 REFINE_CHAIN = ["pardiso_chol", "cholmod", "pardiso_ldlt", "pardiso", "superlu_sym", "superlu"]
@@ -764,9 +766,14 @@ class CheckedSolver(LinearSolver):
                        f"refinement against A stopped at relative residual {rr:.2e} (backward error {rel:.2e})")
             nxt = i + 1
             # the next symmetric factorization has the same S: go to the first LU (unless the
-            # failed one was in single precision: then its double-precision twin comes next)
+            # failed one was in single precision: then the refinement stalled on float32's
+            # precision, which the other float32 factorization shares, and the double chain
+            # comes next)
             if refined and not backend.single:
                 while nxt < len(self.chain) - 1 and self._backend(nxt).symmetric:
+                    nxt += 1
+            elif refined:
+                while nxt < len(self.chain) - 1 and self._backend(nxt).single:
                     nxt += 1
             self._factorize_from(nxt)
             i = self._level
@@ -806,7 +813,12 @@ def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8, si
     check_tol: bound on the backward error ``||A x - b|| / (||A|| ||x|| + ||b||)`` (inf-norms)
     after each solve.  single (refine mode only): a single-precision Cholesky of the symmetric
     part first (``pardiso_chol32``, 0.7x the factorization time of the double one on a
-    paper-scale assembly tangent, the same refinement history), the double chain after it.
+    paper-scale assembly tangent, the same refinement history), then a single-precision LDL^T
+    (``pardiso_ldlt32``) for a symmetric part that is indefinite, then the double chain.  Late in a
+    paper-scale assembly ~3 % of the tangents have an indefinite symmetric part; the float32 LDL^T
+    factors them in 169 ms where the failed double Cholesky and the double LDL^T took 129 + 270 ms
+    (and an analysis each): 8 late steps 22.6 -> 21.4 s, the same Newton iterations.  A float32
+    refinement that stalls (float32's precision) goes straight to the double chain.
     """
     if single and symmetric != "refine":
         raise ValueError("single=True needs symmetric='refine' (single-precision factors are refined in double)")
@@ -818,7 +830,7 @@ def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8, si
         raise ValueError(f"symmetric must be False, True or 'refine', got {symmetric!r}")
     if kind == "auto":
         avail = set(available_backends())
-        order = (["pardiso_chol32"] if single else []) + (REFINE_CHAIN if refine else AUTO_CHAIN[bool(symmetric)])
+        order = (SINGLE_CHAIN if single else []) + (REFINE_CHAIN if refine else AUTO_CHAIN[bool(symmetric)])
         kinds = [k for k in order if k in avail and k in _allowed()]
         if not kinds:
             raise ValueError(f"{ALLOWED_ENV}={os.environ.get(ALLOWED_ENV)!r} leaves no installed backend of the "

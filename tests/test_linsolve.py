@@ -317,7 +317,8 @@ def test_single_precision_cholesky_serves_under_refinement_and_hands_over_to_dou
     """make_solver(..., single=True): the float32 Cholesky of (A + A^T)/2, refined against A in
     double, meets the same backward-error bound as the double chain on a well-conditioned nearly
     symmetric matrix; on an ill-conditioned one (cond ~4e10, beyond float32's 1/eps = 1.7e7) it fails
-    and the double Cholesky serves, not an LDL^T or LU."""
+    and the double Cholesky serves, not an LDL^T or LU; on an indefinite one the float32 LDL^T
+    serves."""
     n = L.SMALL_N + 100
     A0 = (_spd(31, n) + sp.eye(n)).tocsr()
     near = _nonsym(A0, eps=1e-5)
@@ -348,6 +349,20 @@ def test_single_precision_cholesky_serves_under_refinement_and_hands_over_to_dou
         x = s.solve(b)
     assert s.name == "pardiso_chol" and s.fallbacks == 1
     assert np.abs(stall @ x - b).max() <= L.REFINE_RTOL * np.abs(b).max()
+    # indefinite (3 negative eigenvalues, well conditioned): the float32 Cholesky fails, the
+    # float32 LDL^T serves under refinement, not the double chain (one analysis and one float32
+    # factorization instead of a failed double Cholesky, an analysis and a double LDL^T)
+    A0 = (_spd(33, n) + sp.eye(n)).tocsr()
+    flip = np.zeros(n)
+    flip[[5, 300, 600]] = 2 * A0.diagonal()[[5, 300, 600]] + 10  # eigenvalues -1072, -889, -708; cond 8e3
+    indef = _nonsym((A0 - sp.diags(flip)).tocsr(), eps=1e-6)
+    indef.sort_indices()
+    s = L.make_solver("auto", symmetric="refine", check_tol=1e-12, single=True)
+    s.factorize(indef)
+    x = s.solve(b)
+    assert s.name == "pardiso_ldlt32" and s.fallbacks == 1 and s.refinements > 0
+    assert np.abs(indef @ x - b).max() <= L.REFINE_RTOL * np.abs(b).max()
+    np.testing.assert_allclose(x, spsolve(indef.tocsc(), b), rtol=1e-6, atol=1e-8 * np.abs(x).max())
     with pytest.raises(ValueError, match="single precision"):
         L.make_solver("pardiso_chol32", symmetric=True)
     with pytest.raises(ValueError, match="refine"):
