@@ -68,6 +68,22 @@ def test_strains_parallel_equals_serial():
     np.testing.assert_array_equal(Kp, out[0][1])
 
 
+def test_strains_kernel_equals_the_array_implementation():
+    """The tuple-arithmetic strain kernel (used twice per mixed Newton update) against
+    ``reference_strains``, the array implementation that sets the stress-free strains: the same
+    formulas, so equal to round-off (1e-13 of the largest strain, on random states whose relative
+    rotations reach ~pi and whose tangents are far from unit length)."""
+    rng, r, t, q, nodes, l = _state(5)
+    jf = rng.uniform(0.4, 0.6, (NE, 3))
+    jm = rng.uniform(0.4, 0.6, (NE, 3))
+    G, Kp = hk.strains_all(r, t, q, nodes, l, jf, jm)
+    for e in range(NE):
+        x, q1, q2, q3 = hk.gather(r, t, q, nodes[e])
+        g0, k0 = hk.reference_strains(x, q1, q2, q3, l[e], jf[e], jm[e])
+        np.testing.assert_allclose(G[e], g0, rtol=0, atol=1e-13 * max(1.0, np.abs(g0).max()))
+        np.testing.assert_allclose(Kp[e], k0, rtol=0, atol=1e-13 * max(1.0, np.abs(k0).max()))
+
+
 def test_spot_states_parallel_equals_serial():
     from beamfem.elements import _link_kernels as lk
     rng, r, t, q, nodes, l = _state(4)

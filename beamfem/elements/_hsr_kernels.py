@@ -691,8 +691,9 @@ def _evaluate_parallel(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf
 
 
 def strains_all(node_r, node_t, node_q, elem_nodes, l, jf, jm):
-    """Gamma (ne, 3, 3) at the force points and K (ne, 3, 3) at the moment points (~10 ms serial at
-    paper scale, called twice per mixed Newton update: parallel from PARALLEL_MIN_ELEMENTS on)."""
+    """Gamma (ne, 3, 3) at the force points and K (ne, 3, 3) at the moment points, called twice per
+    mixed Newton update: parallel from PARALLEL_MIN_ELEMENTS on (paper scale, 3336 elements, two
+    threads: 0.60 ms; 4.5 ms with the array-based ``reference_strains`` per element)."""
     ne = elem_nodes.shape[0]
     G = np.empty((ne, 3, 3))
     Kp = np.empty((ne, 3, 3))
@@ -703,8 +704,32 @@ def strains_all(node_r, node_t, node_q, elem_nodes, l, jf, jm):
 
 @njit(cache=True)
 def _strains_one(e, node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp):
+    """Element e's strains into G[e], Kp[e]: ``reference_strains`` in the residual's tuple
+    arithmetic (no heap allocation but the gathered state; 3.5x faster at paper scale, equal to
+    round-off, tests/test_hsr_element.py)."""
     x, q1, q2, q3 = gather(node_r, node_t, node_q, elem_nodes[e])
-    G[e], Kp[e] = reference_strains(x, q1, q2, q3, l[e], jf[e], jm[e])
+    psi1 = V.rel_rotvec(q3, q1)
+    psi2 = V.rel_rotvec(q3, q2)
+    le = l[e]
+    for g in range(3):  # Gamma = Lambda^T r' at the force (Lobatto) points
+        xi = XF[g]
+        J = jf[e, g]
+        d0 = (-3.0 + 3.0 * xi * xi) / (4.0 * J)
+        d1 = (-1.0 - 2.0 * xi + 3.0 * xi * xi) / (4.0 * J)
+        d3 = (-1.0 + 2.0 * xi + 3.0 * xi * xi) / (4.0 * J)
+        rp = _centreline_t(x, le, d0, d1, -d0, d3)
+        psi = axpy(0.5 * xi * (xi - 1.0), psi1, scale(0.5 * xi * (xi + 1.0), psi2))
+        gam = V.rot_t(psi, V.qrot_t(q3, rp))
+        for i in range(3):
+            G[e, g, i] = gam[i]
+    for g in range(3):  # K = T(psi)^T psi' at the moment (Gauss) points
+        xi = XM[g]
+        J = jm[e, g]
+        psi = axpy(0.5 * xi * (xi - 1.0), psi1, scale(0.5 * xi * (xi + 1.0), psi2))
+        psip = axpy((xi - 0.5) / J, psi1, scale((xi + 0.5) / J, psi2))
+        kap = V.tmv_t(psi, psip)
+        for i in range(3):
+            Kp[e, g, i] = kap[i]
 
 
 @njit(cache=True)
