@@ -84,6 +84,28 @@ def test_strains_kernel_equals_the_array_implementation():
         np.testing.assert_allclose(Kp[e], k0, rtol=0, atol=1e-13 * max(1.0, np.abs(k0).max()))
 
 
+def test_link_strains_parallel_equals_serial():
+    from beamfem.elements import _link_kernels as lk
+    rng, r, t, q, nodes, l = _state(6)
+    nl = lk.PARALLEL_MIN_LINKS + 10
+    elem = rng.integers(0, NE, (nl, 2)).astype(np.int64)
+    xi = rng.uniform(-1, 1, (nl, 2))
+    Q = rng.normal(size=(nl, 2, 4))
+    Q /= np.linalg.norm(Q, axis=2)[:, :, None]
+    shift = rng.normal(size=(nl, 3))
+    L0 = rng.uniform(0.08, 0.12, nl)
+    args = (r, t, q, nodes, l, elem, xi, Q, shift, L0)
+    out = [(np.empty((nl, 3)), np.empty((nl, 3))) for _ in range(2)]
+    lk._link_strains_serial(*args, *out[0])
+    lk._link_strains_parallel(*args, *out[1])
+    for a, b in zip(*out):
+        np.testing.assert_array_equal(a, b)
+        assert np.all(np.isfinite(a))
+    G, Kp = lk.link_strains_all(*args)
+    np.testing.assert_array_equal(G, out[0][0])
+    np.testing.assert_array_equal(Kp, out[0][1])
+
+
 def test_spot_states_parallel_equals_serial():
     from beamfem.elements import _link_kernels as lk
     rng, r, t, q, nodes, l = _state(4)

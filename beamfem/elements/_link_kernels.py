@@ -565,32 +565,53 @@ def evaluate_links_mixed(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, 
                            link_L0, cf, cm, True, sF, sM, True)
 
 
-@njit(cache=True)
 def link_strains_all(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift, link_L0):
-    """R(Psi/2)^T rho (nl, 3) (= Gamma + E1) and K = Psi / L0 (nl, 3) of every linker."""
+    """R(Psi/2)^T rho (nl, 3) (= Gamma + E1) and K = Psi / L0 (nl, 3) of every linker (called twice
+    per mixed Newton update; on both threads from PARALLEL_MIN_LINKS on, the same numbers)."""
     nl = link_elem.shape[0]
     G = np.empty((nl, 3))
     Kp = np.empty((nl, 3))
-    z3 = (0.0, 0.0, 0.0)
-    for k in range(nl):
-        ea = link_elem[k, 0]
-        eb = link_elem[k, 1]
-        no_kg = link_L0[k] < 0.0  # False, not the literal: _evaluate_link's signature of _spot_full
-        pa, qa, _, _, _ = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], z3, no_kg)
-        pb, qb, _, _, _ = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], z3, no_kg)
-        qLa = V.quat_mul(qa, link_Q[k, 0])
-        qLb = V.quat_mul(qb, link_Q[k, 1])
-        sh = link_shift[k]
-        d = (pb[0] + sh[0] - pa[0], pb[1] + sh[1] - pa[1], pb[2] + sh[2] - pa[2])
-        psi = V.rel_rotvec(qLa, qLb)
-        rho = V.scale(1.0 / link_L0[k], V.m_tvec(V.m_quat(qLa), d))
-        gam = V.rot_t(V.scale(0.5, psi), rho)
-        for i in range(3):
-            G[k, i] = gam[i]
-            Kp[k, i] = psi[i] / link_L0[k]
+    kern = _link_strains_parallel if nl >= PARALLEL_MIN_LINKS else _link_strains_serial
+    kern(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift, link_L0, G, Kp)
     return G, Kp
 
 
+@njit(cache=True)
+def _link_strain_one(k, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                     link_L0, G, Kp):
+    z3 = (0.0, 0.0, 0.0)
+    ea = link_elem[k, 0]
+    eb = link_elem[k, 1]
+    no_kg = link_L0[k] < 0.0  # False, not the literal: _evaluate_link's signature of _spot_full
+    pa, qa, _, _, _ = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], z3, no_kg)
+    pb, qb, _, _, _ = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], z3, no_kg)
+    qLa = V.quat_mul(qa, link_Q[k, 0])
+    qLb = V.quat_mul(qb, link_Q[k, 1])
+    sh = link_shift[k]
+    d = (pb[0] + sh[0] - pa[0], pb[1] + sh[1] - pa[1], pb[2] + sh[2] - pa[2])
+    psi = V.rel_rotvec(qLa, qLb)
+    rho = V.scale(1.0 / link_L0[k], V.m_tvec(V.m_quat(qLa), d))
+    gam = V.rot_t(V.scale(0.5, psi), rho)
+    for i in range(3):
+        G[k, i] = gam[i]
+        Kp[k, i] = psi[i] / link_L0[k]
+
+
+@njit(cache=True)
+def _link_strains_serial(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                         link_L0, G, Kp):
+    for k in range(link_elem.shape[0]):
+        _link_strain_one(k, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                         link_L0, G, Kp)
+
+
+@njit(cache=True, parallel=True)
+def _link_strains_parallel(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                           link_L0, G, Kp):
+    for k in prange(link_elem.shape[0]):
+        # int64 index: the serial loop's signature of _link_strain_one (prange gives uint64)
+        _link_strain_one(np.int64(k), node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
+                         link_shift, link_L0, G, Kp)
 
 
 def evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
