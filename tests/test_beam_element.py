@@ -580,3 +580,27 @@ def _check_end_loads(m, res, force, moment, scale):
                 sign = 1.0 if node == last else -1.0
                 want = sign * {"r": force, "theta": moment, "t": np.zeros(3)}[fld]
             np.testing.assert_allclose(v, want, rtol=0, atol=tol, err_msg=f"node {node} {fld}")
+
+
+def test_node_rotation_kernel_equals_the_array_exp_map():
+    """``model._rotate_kernel`` (tuples, run on every Newton update) gives the digits of
+    q <- exp(th) q / |.| written with ``_rotations``' array functions, in both branches of the exp
+    map (series below |th|^2 = 1e-2)."""
+    from beamfem import _rotations as rot
+    from beamfem import model as bm
+    rng = np.random.default_rng(7)
+    q = rng.normal(size=(200, 4))
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    th = rng.normal(size=(200, 3)) * np.where(rng.random((200, 1)) < 0.5, 1e-3, 1.0)
+    from numba import njit
+
+    @njit
+    def array_version(node_q, th):  # the kernel before it was written in tuples
+        for i in range(node_q.shape[0]):
+            p = rot.quat_mul(rot.quat_from_rotvec(th[i]), node_q[i])
+            node_q[i] = p / np.sqrt(p[0] ** 2 + p[1] ** 2 + p[2] ** 2 + p[3] ** 2)
+    want = q.copy()
+    array_version(want, th)
+    got = q.copy()
+    bm._rotate_kernel(got, th)
+    np.testing.assert_array_equal(got, want)
