@@ -165,7 +165,7 @@ class BeamModel:
         return self.node_r.copy(), self.node_t.copy(), self.node_q.copy()
 
     def set_state(self, state):
-        self.node_r[:], self.node_t[:], self.node_q[:] = (a.copy() for a in state)
+        self.node_r[:], self.node_t[:], self.node_q[:] = state  # (copies into the model's arrays)
 
     def extrapolate(self, older, newer, a):
         """Set the state to ``newer + a (newer - older)`` (rotations: ``exp(a log(q_new q_old^-1)) q_new``)."""
@@ -236,21 +236,24 @@ def _gather_ref(model, e):
 
 
 def _apply_increment(model, du):
-    b = np.nonzero(model.node_boundary)[0]
-    d = model.node_dof[b]
-    model.node_r[b] += du[d[:, None] + np.arange(3)]
-    model.node_t[b] += du[d[:, None] + 6 + np.arange(3)]
-    th_off = np.where(model.node_boundary, 3, 0)
-    _rotate_kernel(model.node_q, du[(model.node_dof + th_off)[:, None] + np.arange(3)])
+    _increment_kernel(model.node_r, model.node_t, model.node_q, model.node_boundary, model.node_dof,
+                      np.ascontiguousarray(du, dtype=np.float64))
 
 
 @njit(cache=True)
-def _rotate_kernel(node_q, th):
-    """q_i <- exp(th_i) q_i, renormalised against drift.  In tuples (``beamfem._vec``, the same
-    operations as ``_rotations.quat_from_rotvec`` / ``quat_mul``, so the same digits) with no small
-    array per node: 1.2 -> 0.1 ms per Newton update at paper scale (7506 nodes)."""
+def _increment_kernel(node_r, node_t, node_q, boundary, node_dof, du):
+    """End nodes (DOFs r, theta, t): r += du_r, t += du_t; every node q <- exp(du_theta) q / |.|
+    in tuples (``beamfem._vec``: the operations of ``_rotations.quat_from_rotvec`` / ``quat_mul``,
+    so the same digits, with no small array per node); one pass, no index arrays: 1.8 -> 0.25 ms
+    per Newton update at paper scale (7506 nodes)."""
     for i in range(node_q.shape[0]):
-        q = V.quat_mul(V.quat_exp(th[i]), node_q[i])
+        d = node_dof[i]
+        if boundary[i]:
+            for k in range(3):
+                node_r[i, k] += du[d + k]
+                node_t[i, k] += du[d + 6 + k]
+            d += 3
+        q = V.quat_mul(V.quat_exp((du[d], du[d + 1], du[d + 2])), node_q[i])
         n = np.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
         for k in range(4):
             node_q[i, k] = q[k] / n

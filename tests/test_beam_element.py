@@ -582,25 +582,36 @@ def _check_end_loads(m, res, force, moment, scale):
             np.testing.assert_allclose(v, want, rtol=0, atol=tol, err_msg=f"node {node} {fld}")
 
 
-def test_node_rotation_kernel_equals_the_array_exp_map():
-    """``model._rotate_kernel`` (tuples, run on every Newton update) gives the digits of
-    q <- exp(th) q / |.| written with ``_rotations``' array functions, in both branches of the exp
-    map (series below |th|^2 = 1e-2)."""
-    from beamfem import _rotations as rot
-    from beamfem import model as bm
-    rng = np.random.default_rng(7)
-    q = rng.normal(size=(200, 4))
-    q /= np.linalg.norm(q, axis=1)[:, None]
-    th = rng.normal(size=(200, 3)) * np.where(rng.random((200, 1)) < 0.5, 1e-3, 1.0)
+def test_increment_kernel_equals_the_array_version():
+    """``model._increment_kernel`` (tuples, one pass, run on every Newton update) gives the digits
+    of the numpy version it replaced: r += du_r, t += du_t on end nodes, q <- exp(th) q / |.| with
+    ``_rotations``' array functions, in both branches of the exp map (series below |th|^2 = 1e-2)."""
     from numba import njit
 
+    from beamfem import model as bm
+
     @njit
-    def array_version(node_q, th):  # the kernel before it was written in tuples
+    def array_rotate(node_q, th):  # the kernel before it was written in tuples
         for i in range(node_q.shape[0]):
             p = rot.quat_mul(rot.quat_from_rotvec(th[i]), node_q[i])
             node_q[i] = p / np.sqrt(p[0] ** 2 + p[1] ** 2 + p[2] ** 2 + p[3] ** 2)
-    want = q.copy()
-    array_version(want, th)
-    got = q.copy()
-    bm._rotate_kernel(got, th)
-    np.testing.assert_array_equal(got, want)
+    rng = np.random.default_rng(7)
+    n = 200
+    boundary = rng.random(n) < 0.5
+    per_node = np.where(boundary, 9, 3)
+    node_dof = np.concatenate([[0], np.cumsum(per_node)[:-1]]).astype(np.int64)
+    r, t = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    du = rng.normal(size=int(per_node.sum()))
+    du[rng.random(du.size) < 0.5] *= 1e-3
+    want = [r.copy(), t.copy(), q.copy()]
+    b = np.nonzero(boundary)[0]
+    d = node_dof[b]
+    want[0][b] += du[d[:, None] + np.arange(3)]
+    want[1][b] += du[d[:, None] + 6 + np.arange(3)]
+    array_rotate(want[2], du[(node_dof + np.where(boundary, 3, 0))[:, None] + np.arange(3)])
+    got = [r.copy(), t.copy(), q.copy()]
+    bm._increment_kernel(*got, boundary, node_dof, du)
+    for g, w in zip(got, want):
+        np.testing.assert_array_equal(g, w)
