@@ -93,6 +93,25 @@ def gather32(data, pos):
 
 
 @njit(cache=True, parallel=True)
+def symmetric_gather(data, pos, tpos_of_pos):
+    """``0.5 * (data[pos] + data[tpos_of_pos])``: the values of (A + A^T)/2 at the positions ``pos``
+    (e.g. its upper triangle) in one pass, the digits of ``symmetric_values`` then ``gather``."""
+    out = np.empty(pos.size)
+    for k in prange(pos.size):
+        out[k] = 0.5 * (data[pos[k]] + data[tpos_of_pos[k]])
+    return out
+
+
+@njit(cache=True, parallel=True)
+def symmetric_gather32(data, pos, tpos_of_pos):
+    """``symmetric_gather`` rounded to float32 (as ``astype``): ``symmetric_values`` then ``gather32``."""
+    out = np.empty(pos.size, np.float32)
+    for k in prange(pos.size):
+        out[k] = np.float32(0.5 * (data[pos[k]] + data[tpos_of_pos[k]]))
+    return out
+
+
+@njit(cache=True, parallel=True)
 def max_abs_row_sum(indptr, data):
     """``||A||_inf`` = max over rows of sum |a_ik| (0 for an empty matrix); the rows on all
     threads, each summed in order (the max of exact row sums: the same whatever the split)."""

@@ -312,23 +312,31 @@ class PardisoSolver(LinearSolver):
             raise PyPardisoError(err.value)
         return np.ascontiguousarray(x, dtype=np.float64)
 
-    def _upper(self, A):
+    def _upper(self, A, tpos=None):
         """The upper triangle of A (CSR, sorted), with its index arrays cached per pattern; its
-        values already in the factorization's precision (float32 if ``single``)."""
+        values already in the factorization's precision (float32 if ``single``).  With ``tpos``
+        (A's transposition map): the upper triangle of (A + A^T)/2 instead, the same digits as
+        that of ``symmetric_values`` (``_sparse_kernels.symmetric_gather[32]``)."""
         c = self._triu_cache
         if c is None or not _same_arrays(c, A):
             pos, indptr = _sk.upper_positions(A.indptr, A.indices)
-            c = self._triu_cache = (A.indptr.copy(), A.indices.copy(), A.indptr, A.indices, pos, indptr,
-                                    np.ascontiguousarray(A.indices[pos], dtype=np.int32))
-        data = (_sk.gather32 if self.single else _sk.gather)(np.ascontiguousarray(A.data, dtype=np.float64), c[4])
-        return sp.csr_matrix((data, c[6], c[5]), shape=A.shape)
+            c = self._triu_cache = [A.indptr.copy(), A.indices.copy(), A.indptr, A.indices, pos, indptr,
+                                    np.ascontiguousarray(A.indices[pos], dtype=np.int32), None, None]
+        data = np.ascontiguousarray(A.data, dtype=np.float64)
+        if tpos is None:
+            vals = (_sk.gather32 if self.single else _sk.gather)(data, c[4])
+        else:
+            if c[7] is not tpos:  # the transposed partners of the upper entries, per map
+                c[7], c[8] = tpos, np.ascontiguousarray(tpos[c[4]])
+            vals = (_sk.symmetric_gather32 if self.single else _sk.symmetric_gather)(data, c[4], c[8])
+        return sp.csr_matrix((vals, c[6], c[5]), shape=A.shape)
 
-    def _setup(self, A):
+    def _setup(self, A, tpos=None):
         A = _csr(A)
         if not A.has_sorted_indices:
             A = A.copy()
             A.sort_indices()
-        M = self._upper(A) if self.symmetric else A
+        M = self._upper(A, tpos) if self.symmetric else A
         if self._index32 is None or self._index32[2] is not M.indices:
             self._index32 = (np.ascontiguousarray(M.indptr, dtype=np.int32),
                              np.ascontiguousarray(M.indices, dtype=np.int32), M.indices)
@@ -368,7 +376,16 @@ class PardisoSolver(LinearSolver):
         self._call(11, M, np.zeros((A.shape[0], 1)))
 
     def factorize(self, A):
-        A, M = self._setup(A)
+        self._factorize(*self._setup(A))
+
+    def factorize_symmetric_part(self, A, tpos):
+        """Factor S = (A + A^T)/2 (symmetric mtypes), its upper triangle gathered from A through
+        A's transposition map ``tpos``: the same factors as ``factorize(S)``."""
+        if not self.symmetric:
+            raise ValueError(f"{self.name} is not a symmetric factorization")
+        self._factorize(*self._setup(A, tpos))
+
+    def _factorize(self, A, M):
         if not self._same_pattern(A):
             self._order(A)
             self._call(11, M, np.zeros((A.shape[0], 1)))
@@ -653,21 +670,35 @@ class CheckedSolver(LinearSolver):
                           " (warned once; see .fallbacks)", LinearSolverFallback, stacklevel=3)
             self._warned = True
 
+    def _transposition(self, A):
+        """The transposition map of A's pattern (cached per pattern), or None if the pattern is
+        not structurally symmetric with sorted columns."""
+        if not A.has_sorted_indices:
+            return None
+        c = self._tpos
+        if c is None or not _same_arrays(c, A):
+            tpos, ok = _sk.transpose_positions(A.indptr, A.indices)
+            c = self._tpos = (A.indptr.copy(), A.indices.copy(), A.indptr, A.indices, tpos if ok else None)
+        return c[4]
+
     def _sym_fast(self, A):
         """(A + A^T)/2; for a structurally symmetric sorted pattern by one gather with the
         transposition map cached per pattern (``_sym_part`` costs ~0.2 s at paper scale; the
         map is ``_sparse_kernels.transpose_positions``, the gather compiled)."""
-        c = self._tpos
-        if c is None or not _same_arrays(c, A):
-            if not A.has_sorted_indices:
-                return _sym_part(A)
-            tpos, ok = _sk.transpose_positions(A.indptr, A.indices)
-            c = self._tpos = (A.indptr.copy(), A.indices.copy(), A.indptr, A.indices, tpos if ok else None)
-        if c[4] is None:
+        tpos = self._transposition(A)
+        if tpos is None:
             return _sym_part(A)
-        S = sp.csr_matrix((_sk.symmetric_values(A.data, c[4]), A.indices, A.indptr), shape=A.shape)
+        S = sp.csr_matrix((_sk.symmetric_values(A.data, tpos), A.indices, A.indptr), shape=A.shape)
         S.has_sorted_indices = True  # A's pattern, sorted (checked above): spares scipy's check
         return S
+
+    def _sym(self):
+        """S = (A + A^T)/2 of the current A, made when a backend first needs it: the PARDISO
+        backends take their upper triangle of S straight from A (``factorize_symmetric_part``:
+        one gather instead of S's 3.4 M values and then the gather, 5.4 -> ~2 ms at paper scale)."""
+        if self._S is None:
+            self._S = self._sym_fast(self._A)
+        return self._S
 
     def _refined(self, i):
         return self.refine_steps > 0 and self._backend(i).symmetric
@@ -675,7 +706,12 @@ class CheckedSolver(LinearSolver):
     def _factorize_from(self, i):
         while True:
             try:
-                self._backend(i).factorize(self._S if self._refined(i) else self._A)
+                b = self._backend(i)
+                tpos = self._transposition(self._A) if self._refined(i) and self._S is None else None
+                if tpos is not None and hasattr(b, "factorize_symmetric_part"):
+                    b.factorize_symmetric_part(self._A, tpos)
+                else:
+                    b.factorize(self._sym() if self._refined(i) else self._A)
                 self._level = i
                 self.name = self.chain[i]
                 return
@@ -711,7 +747,7 @@ class CheckedSolver(LinearSolver):
             raise ValueError(f"A must be a square scipy sparse matrix, got {type(A).__name__} {getattr(A, 'shape', '')}")
         A = _csr(A)
         if self.refine_steps > 0:
-            self._S = self._sym_fast(A)
+            self._S = None  # made by the first backend that needs it (``_sym``)
         elif self.symmetric:
             S = _sym_part(A)
             nA = np.sqrt(np.dot(A.data, A.data))

@@ -313,6 +313,34 @@ def test_dropped_pardiso_solvers_give_their_memory_back():
 
 
 @pytest.mark.skipif("pardiso_chol32" not in L.available_backends(), reason="PARDISO not installed")
+@pytest.mark.parametrize("kind", ["pardiso_chol32", "pardiso_chol", "pardiso_ldlt32"])
+def test_pardiso_factors_the_symmetric_part_gathered_from_A(kind):
+    """``factorize_symmetric_part(A, tpos)`` (the refine chain's path: S's upper triangle gathered
+    from A in one pass) gives the solution of ``factorize(S)`` digit for digit; a refine-mode
+    solver that used it solves A x = b, and makes S only for a backend without that path."""
+    n = L.SMALL_N + 100
+    A = _nonsym((_spd(34, n) + sp.eye(n)).tocsr(), eps=1e-5)
+    A.sort_indices()
+    S = ((A + A.T) * 0.5).tocsr()
+    S.sort_indices()
+    b = np.random.default_rng(35).standard_normal(n)
+    from beamfem import _sparse_kernels as sk
+    tpos, ok = sk.transpose_positions(A.indptr, A.indices)
+    assert ok
+    one, two = L.BACKENDS[kind](), L.BACKENDS[kind]()
+    one.factorize(S)
+    two.factorize_symmetric_part(A, tpos)
+    np.testing.assert_array_equal(one.solve(b), two.solve(b))
+    with pytest.raises(ValueError, match="not a symmetric"):
+        L.BACKENDS["pardiso"]().factorize_symmetric_part(A, tpos)
+    s = L.make_solver("auto", symmetric="refine", check_tol=1e-12, single=True)
+    s.factorize(A)
+    x = s.solve(b)
+    assert s.name == "pardiso_chol32" and s._S is None
+    assert np.abs(A @ x - b).max() <= 1e-12 * (L._sk.max_abs_row_sum(A.indptr, A.data) * np.abs(x).max() + np.abs(b).max())
+
+
+@pytest.mark.skipif("pardiso_chol32" not in L.available_backends(), reason="PARDISO not installed")
 def test_single_precision_cholesky_serves_under_refinement_and_hands_over_to_double():
     """make_solver(..., single=True): the float32 Cholesky of (A + A^T)/2, refined against A in
     double, meets the same backward-error bound as the double chain on a well-conditioned nearly

@@ -50,6 +50,22 @@ def test_upper_triangle_gathers():
     assert np.array_equal(sk.gather32(A.data, pos), U_ref.data.astype(np.float32))
 
 
+def test_symmetric_upper_gather_equals_symmetric_part_then_gather():
+    """The one-pass gather of (A + A^T)/2's upper triangle from A (the float32 Cholesky's input)
+    has the digits of the symmetric part followed by the upper-triangle gather, and scipy's."""
+    A = _symmetric_pattern(seed=3)
+    tpos, ok = sk.transpose_positions(A.indptr, A.indices)
+    assert ok
+    pos, _ = sk.upper_positions(A.indptr, A.indices)
+    S = sk.symmetric_values(A.data, tpos)
+    U_ref = sp.triu(((A + A.T) * 0.5).tocsr(), format="csr")
+    U_ref.sort_indices()
+    assert np.array_equal(sk.symmetric_gather(A.data, pos, tpos[pos]), sk.gather(S, pos))
+    assert np.array_equal(sk.symmetric_gather(A.data, pos, tpos[pos]), U_ref.data)
+    assert np.array_equal(sk.symmetric_gather32(A.data, pos, tpos[pos]), sk.gather32(S, pos))
+    assert np.array_equal(sk.symmetric_gather32(A.data, pos, tpos[pos]), U_ref.data.astype(np.float32))
+
+
 @pytest.mark.parametrize("index_dtype", [np.int32, np.int64])
 def test_row_sum_norm_equals_scipy(index_dtype):
     A = _symmetric_pattern(seed=1)
