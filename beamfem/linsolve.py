@@ -758,9 +758,15 @@ class CheckedSolver(LinearSolver):
         self._normA = _sk.max_abs_row_sum(A.indptr, A.data)
         self._factorize_from(0)
 
-    def solve(self, b):
+    def solve(self, b, rtol=None):
+        """x with A x = b, checked (module docstring).  ``rtol`` (refine mode): when it exceeds
+        ``refine_rtol``, a refined solution is returned as soon as ``||A x - b||_inf <= rtol
+        ||b||_inf`` (measured against A, so still a checked solution) without the backward-error
+        bound: for an estimate that needs no more (``beamfem.newton``'s increment estimate).
+        Otherwise, and for unrefined backends, it is ignored."""
         if self._A is None:
             raise RuntimeError("solve() before factorize()")
+        loose = rtol is not None and rtol > self.refine_rtol
         b = np.asarray(b, dtype=float)
         nb = np.abs(b).max() if b.size else 0.0
         i = self._level
@@ -784,7 +790,7 @@ class CheckedSolver(LinearSolver):
                 ok = rel <= self.check_tol
                 if refined:  # and the relative residual: refinement must reach refine_rtol
                     rr = np.abs(r).max() / nb if nb > 0 else 0.0
-                    ok = ok and rr <= self.refine_rtol
+                    ok = rr <= rtol if loose else ok and rr <= self.refine_rtol
                     if not ok and rr > 0.5 * last:
                         break  # contracting by less than 2x per solve: A is too far from S
                     last = rr

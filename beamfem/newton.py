@@ -19,7 +19,7 @@ it is far closer, so a residual already below its target would otherwise pay one
 factorization only to confirm it.  With this option an iterate whose residual passes but whose last
 increment does not is given one solve with the factors at hand, ``d = K_last^-1 (-R)`` (the
 quasi-Newton estimate of its remaining error, a solve costing ~1/10 of a factorization at paper
-scale); it is accepted if ``||d||_inf <= tol_inc``, and ``d`` is not applied.  Otherwise the
+scale, done only to a relative residual of ``ESTIMATE_RTOL``); it is accepted if ``||d||_inf <= tol_inc``, and ``d`` is not applied.  Otherwise the
 iteration goes on as usual (the solve is lost).
 
 Round-off floor: the residual cannot drop below about ``eps * EA`` (the force terms cancel
@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from beamfem.assembly import apply_dirichlet
+from beamfem.linsolve import CheckedSolver
 
 
 # the gate used by the pipelines' reuse of factors (``NewtonSettings.reuse_below``): on the
@@ -152,10 +153,17 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
     return it
 
 
+# relative residual of the estimate's solve (CheckedSolver.solve(rtol=...)): the estimate uses the
+# last factored tangent, of the iterate before, so it is itself a first-order approximation; one
+# float32 solve (residual ~1e-3 at paper scale) instead of ~3 refined ones (45 -> ~15 ms)
+ESTIMATE_RTOL = 1e-2
+
+
 def _estimate_small(solver, R, tol_inc):
-    """True if the quasi-Newton increment ``K_last^-1 (-R)`` is finite and within ``tol_inc``."""
+    """True if the quasi-Newton increment ``K_last^-1 (-R)`` is finite and within ``tol_inc``
+    (solved to ``ESTIMATE_RTOL`` where the solver takes a tolerance)."""
     try:
-        d = solver.solve(-R)
+        d = solver.solve(-R, rtol=ESTIMATE_RTOL) if isinstance(solver, CheckedSolver) else solver.solve(-R)
     except np.linalg.LinAlgError:
         return False
     return bool(np.all(np.isfinite(d)) and np.abs(d).max(initial=0.0) <= tol_inc)

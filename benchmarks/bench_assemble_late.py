@@ -124,8 +124,8 @@ def child(src, steps, out_json, variant):
     served = {}
     orig_solve = linsolve.CheckedSolver.solve
 
-    def solve(self, b):
-        x = orig_solve(self, b)
+    def solve(self, b, rtol=None):
+        x = orig_solve(self, b, rtol)
         served[self.name] = served.get(self.name, 0) + 1
         return x
 

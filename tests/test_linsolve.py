@@ -395,3 +395,23 @@ def test_single_precision_cholesky_serves_under_refinement_and_hands_over_to_dou
         L.make_solver("pardiso_chol32", symmetric=True)
     with pytest.raises(ValueError, match="refine"):
         L.make_solver("auto", symmetric=True, single=True)
+
+
+@pytest.mark.skipif("pardiso_chol32" not in L.available_backends(), reason="PARDISO not installed")
+def test_a_loose_tolerance_stops_the_refinement_early_and_is_still_met():
+    """``solve(b, rtol)`` in refine mode: the refinement stops at the first iterate with
+    ||A x - b|| <= rtol ||b|| (fewer solves than the default, which also needs the backward-error
+    bound), and that bound holds; an rtol below ``refine_rtol`` changes nothing."""
+    n = L.SMALL_N + 100
+    A = _nonsym((_spd(36, n) + sp.eye(n)).tocsr(), eps=1e-4)
+    A.sort_indices()
+    b = np.random.default_rng(37).standard_normal(n)
+    counts = {}
+    for rtol in (None, 1e-2, 1e-6):
+        s = L.make_solver("auto", symmetric="refine", single=True)
+        s.factorize(A)
+        x = s.solve(b, rtol=rtol)
+        counts[rtol] = s.refinements
+        bound = rtol if rtol is not None and rtol > L.REFINE_RTOL else L.REFINE_RTOL
+        assert np.abs(A @ x - b).max() <= bound * np.abs(b).max()
+    assert counts[1e-2] < counts[None] == counts[1e-6]

@@ -36,9 +36,9 @@ def _solve(settings):
     solver.factorize = factorize
     solve, solver.n_solves = solver.solve, 0
 
-    def counted_solve(b):
+    def counted_solve(b, rtol=None):
         solver.n_solves += 1
-        return solve(b)
+        return solve(b, rtol)
     solver.solve = counted_solve
 
     def evaluate(tangent):
