@@ -638,6 +638,7 @@ class CheckedSolver(LinearSolver):
         self.refine_rtol = REFINE_RTOL
         self._stale = False  # the factors are of an earlier matrix (factorize(reuse=True))
         self.reuses = 0  # factorizations replaced by refinement with earlier factors
+        self.rescues = 0  # stalled refinements that GMRES with the same factors completed
         self.stale_failures = 0  # ... of which ended in a factorization after all
         self._S = None
         self._tpos = None  # (indptr, indices, transposition map) of the last pattern (_sym_fast)
@@ -699,6 +700,28 @@ class CheckedSolver(LinearSolver):
         if self._S is None:
             self._S = self._sym_fast(self._A)
         return self._S
+
+    def _rescue(self, backend, x0, b, nb):
+        """After a stalled refinement: flexible GMRES on the correction ``A d = b - A x0``,
+        preconditioned by the same factors, at most ``RESCUE_SOLVES`` solves, to the refinement's
+        own tests.  Returns x0 + d, or None (then the chain goes on to the next backend)."""
+        from beamfem import _krylov
+        r0 = b - self._A @ x0
+
+        def accept(d, r):  # r = A d - r0 = A (x0 + d) - b
+            x = x0 + d
+            den = self._normA * np.abs(x).max() + nb
+            rel = np.abs(r).max() / den if den > 0 else np.abs(r).max()
+            rr = np.abs(r).max() / nb if nb > 0 else 0.0
+            return bool(np.isfinite(rel) and rel <= self.check_tol and rr <= self.refine_rtol)
+        d, r, solves, ok = _krylov.fgmres(self._A.__matmul__, backend.solve, r0, RESCUE_SOLVES, accept)
+        self.refinements += solves
+        if not ok:
+            return None
+        self.rescues += 1
+        x = x0 + d
+        self.last_residual = float(np.abs(r).max() / (self._normA * np.abs(x).max() + nb))
+        return x
 
     def _refined(self, i):
         return self.refine_steps > 0 and self._backend(i).symmetric
@@ -804,13 +827,18 @@ class CheckedSolver(LinearSolver):
                 self.factorize(A)
                 i = self._level
                 continue
+            if refined and RESCUE_SOLVES > 0 and np.all(np.isfinite(x)):
+                y = self._rescue(backend, x, b, nb)
+                if y is not None:
+                    self.name = self.chain[i]
+                    return y
             self._fail(i, f"backward error {rel:.2e} > {self.check_tol:.1e}" if not refined else
                        f"refinement against A stopped at relative residual {rr:.2e} (backward error {rel:.2e})")
             nxt = i + 1
             # the next symmetric factorization has the same S: go to the first LU (unless the
-            # failed one was in single precision: then the refinement stalled on float32's
-            # precision, which the other float32 factorization shares, and the double chain
-            # comes next)
+            # failed one was in single precision: then the refinement, and GMRES, stalled on
+            # float32's precision, which the other float32 factorization shares, and the double
+            # chain comes next)
             if refined and not backend.single:
                 while nxt < len(self.chain) - 1 and self._backend(nxt).symmetric:
                     nxt += 1
@@ -839,6 +867,10 @@ def _allowed():
 
 REFINE_STEPS = 8  # symmetric="refine": refinement solves before falling back to LU
 REFINE_RTOL = 1e-4  # and the relative residual they aim at
+# a refinement that stalls is first handed to flexible GMRES with the same factors, at most this
+# many solves (``beamfem._krylov``), before the chain moves on; hard steps of a paper-scale
+# assembly otherwise fell through to the double LU of A at 1.4-2.2 s per solve
+RESCUE_SOLVES = 20
 
 
 def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8, single=False) -> CheckedSolver:

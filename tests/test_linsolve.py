@@ -341,12 +341,13 @@ def test_pardiso_factors_the_symmetric_part_gathered_from_A(kind):
 
 
 @pytest.mark.skipif("pardiso_chol32" not in L.available_backends(), reason="PARDISO not installed")
-def test_single_precision_cholesky_serves_under_refinement_and_hands_over_to_double():
+def test_single_precision_cholesky_serves_under_refinement_and_hands_over_to_double(monkeypatch):
     """make_solver(..., single=True): the float32 Cholesky of (A + A^T)/2, refined against A in
     double, meets the same backward-error bound as the double chain on a well-conditioned nearly
-    symmetric matrix; on an ill-conditioned one (cond ~4e10, beyond float32's 1/eps = 1.7e7) it fails
-    and the double Cholesky serves, not an LDL^T or LU; on an indefinite one the float32 LDL^T
-    serves."""
+    symmetric matrix; on ill-conditioned ones (cond ~4e10 and 1.6e7, at and beyond float32's
+    1/eps = 1.7e7) its refinement stalls and GMRES with the float32 factors completes it, or,
+    without that rescue, the double Cholesky serves, not an LDL^T or LU; on an indefinite one the
+    float32 LDL^T serves."""
     n = L.SMALL_N + 100
     A0 = (_spd(31, n) + sp.eye(n)).tocsr()
     near = _nonsym(A0, eps=1e-5)
@@ -360,23 +361,31 @@ def test_single_precision_cholesky_serves_under_refinement_and_hands_over_to_dou
     D = sp.diags([np.ones(n - 1), -2.0 * np.ones(n), np.ones(n - 1)], [-1, 0, 1])
     bad = (D @ D).tocsr()  # a clamped-free fourth difference: cond ~4e10, 2400 / eps of float32
     bad.sort_indices()
-    s = L.make_solver("auto", symmetric="refine", single=True)  # the default backward-error bound, 1e-8
-    s.factorize(bad)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", L.LinearSolverFallback)
-        x = s.solve(b)
-    assert s.name == "pardiso_chol" and s.fallbacks >= 1
-    assert np.abs(bad @ x - b).max() <= 1e-6 * np.abs(b).max()
-    # cond ~1.6e7: the float32 Cholesky factors, its refinement stalls; the double one serves
-    stall = (D @ D + 1e-6 * sp.eye(n)).tocsr()
+    stall = (D @ D + 1e-6 * sp.eye(n)).tocsr()  # cond ~1.6e7: the float32 Cholesky factors, but its refinement stalls
     stall.sort_indices()
-    s = L.make_solver("auto", symmetric="refine", single=True)
-    s.factorize(stall)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", L.LinearSolverFallback)
-        x = s.solve(b)
-    assert s.name == "pardiso_chol" and s.fallbacks == 1
-    assert np.abs(stall @ x - b).max() <= L.REFINE_RTOL * np.abs(b).max()
+    for rescue in (0, L.RESCUE_SOLVES):
+        monkeypatch.setattr(L, "RESCUE_SOLVES", rescue)
+        s = L.make_solver("auto", symmetric="refine", single=True)  # the default backward-error bound, 1e-8
+        s.factorize(bad)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", L.LinearSolverFallback)
+            x = s.solve(b)
+        if rescue:  # GMRES with the float32 factors completes the stalled refinement
+            assert s.name.endswith("32") and s.rescues >= 1
+        else:  # the double Cholesky serves, not an LDL^T or LU
+            assert s.name == "pardiso_chol" and s.fallbacks >= 1 and s.rescues == 0
+        # (the solver's contract: relative residual <= REFINE_RTOL; the double Cholesky does better)
+        assert np.abs(bad @ x - b).max() <= (L.REFINE_RTOL if rescue else 1e-6) * np.abs(b).max()
+        s = L.make_solver("auto", symmetric="refine", single=True)
+        s.factorize(stall)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", L.LinearSolverFallback)
+            x = s.solve(b)
+        if rescue:
+            assert s.name == "pardiso_chol32" and s.fallbacks == 0 and s.rescues == 1
+        else:
+            assert s.name == "pardiso_chol" and s.fallbacks == 1
+        assert np.abs(stall @ x - b).max() <= L.REFINE_RTOL * np.abs(b).max()
     # indefinite (3 negative eigenvalues, well conditioned): the float32 Cholesky fails, the
     # float32 LDL^T serves under refinement, not the double chain (one analysis and one float32
     # factorization instead of a failed double Cholesky, an analysis and a double LDL^T)
@@ -415,3 +424,35 @@ def test_a_loose_tolerance_stops_the_refinement_early_and_is_still_met():
         bound = rtol if rtol is not None and rtol > L.REFINE_RTOL else L.REFINE_RTOL
         assert np.abs(A @ x - b).max() <= bound * np.abs(b).max()
     assert counts[1e-2] < counts[None] == counts[1e-6]
+
+
+@pytest.mark.skipif("pardiso_chol32" not in L.available_backends(), reason="PARDISO not installed")
+def test_gmres_completes_a_refinement_that_a_few_asymmetric_directions_stall(monkeypatch):
+    """A = S + (u v^T - v u^T) with a large rank-2 antisymmetric part: the stationary refinement
+    with the factors of S stalls (without the rescue the LU of A serves), while flexible GMRES
+    with the same factors converges in a few solves (S^-1 A is the identity plus rank 2), so the
+    float32 Cholesky serves and meets the refinement's tests."""
+    n = L.SMALL_N + 100
+    S = (_spd(38, n) + sp.eye(n)).tocsr()
+    rng = np.random.default_rng(39)
+    u, v = np.zeros(n), np.zeros(n)
+    cols = rng.choice(n, 6, replace=False)
+    u[cols[:3]], v[cols[3:]] = rng.standard_normal(3), rng.standard_normal(3)
+    N = 50.0 * (np.outer(u, v) - np.outer(v, u))
+    A = (S + sp.csr_matrix(N)).tocsr()  # N's pattern is symmetric, so A's is
+    A.sort_indices()
+    b = rng.standard_normal(n)
+    for rescue in (0, L.RESCUE_SOLVES):
+        monkeypatch.setattr(L, "RESCUE_SOLVES", rescue)
+        s = L.make_solver("auto", symmetric="refine", single=True)
+        s.factorize(A)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", L.LinearSolverFallback)
+            x = s.solve(b)
+        r = np.abs(A @ x - b).max()
+        assert r <= L.REFINE_RTOL * np.abs(b).max()
+        assert r <= 1e-8 * (L._sk.max_abs_row_sum(A.indptr, A.data) * np.abs(x).max() + np.abs(b).max())
+        if rescue:
+            assert s.name == "pardiso_chol32" and s.rescues == 1 and s.fallbacks == 0
+        else:
+            assert s.name == "pardiso" and s.rescues == 0
