@@ -18,8 +18,10 @@ and counts it in ``fallbacks``. If the last backend fails too it raises
 
 ``symmetric="refine"`` solves with A itself but factors only S = (A + A^T)/2
 (Cholesky, else LDL^T) and refines ``x <- x + S^{-1}(b - A x)`` until the backward
-error *against A* passes the check and ||A x - b|| <= ``REFINE_RTOL`` ||b||, falling
-back to LU of A when a refinement step contracts the residual by less than 2x.  On the
+error *against A* passes the check and ||A x - b|| <= ``REFINE_RTOL`` ||b||; when a refinement
+step contracts the residual by less than 2x, flexible GMRES with the same factors
+(``RESCUE_SOLVES``, ``beamfem._krylov``) gets the same tests, and only then does the chain fall
+back (single precision: to the double factorizations; double: to the LU of A).  On the
 paper-scale assembly tangent (asymmetry 1.4e-8, n = 47 538, nnz 3.4 M, 2906
 crosslinks; 1 thread, idle machine) PARDISO Cholesky of S took 0.51 s against
 0.90 s for LU of A (LDL^T 0.55 s, minimum-degree ordering 1.69 s, VBSR 0.91 s),
