@@ -26,11 +26,10 @@ XD, WD = np.polynomial.legendre.leggauss(4)
 
 
 @njit(cache=True)
-def _hermite_rows(xi, l, J):
-    """Shape values n (4,) and arc-length derivatives d (4,), tangent ones scaled by l/2."""
+def _hermite_into(n, d, xi, l, J):
+    """Shape values n (4,) and arc-length derivatives d (4,), tangent ones scaled by l/2 (written
+    into the given arrays: the kernels below run allocation-free)."""
     h = 0.5 * l
-    n = np.empty(4)
-    d = np.empty(4)
     n[0] = (2.0 - 3.0 * xi + xi ** 3) / 4.0
     n[1] = h * (1.0 - xi - xi ** 2 + xi ** 3) / 4.0
     n[2] = (2.0 + 3.0 * xi - xi ** 3) / 4.0
@@ -39,6 +38,14 @@ def _hermite_rows(xi, l, J):
     d[1] = h * (-1.0 - 2.0 * xi + 3.0 * xi ** 2) / (4.0 * J)
     d[2] = -d[0]
     d[3] = h * (-1.0 + 2.0 * xi + 3.0 * xi ** 2) / (4.0 * J)
+
+
+@njit(cache=True)
+def _hermite_rows(xi, l, J):
+    """``_hermite_into`` into new arrays (n, d)."""
+    n = np.empty(4)
+    d = np.empty(4)
+    _hermite_into(n, d, xi, l, J)
     return n, d
 
 
@@ -51,13 +58,21 @@ def _comb(x, c):
 
 
 @njit(cache=True)
-def translational_drag(x, xn, l, jd, gpar, gperp, dt, want_tangent):
-    """Drag forces (12,) on [r1, t1, r2, t2] and their tangent (12, 12) for one element."""
-    f = np.zeros(12)
-    K = np.zeros((12, 12))
+def _scratch():
+    """Work arrays of ``_drag_into``: shape rows n, d (4,) and 3x3 Zm, Dm, P."""
+    return np.empty(4), np.empty(4), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+
+
+@njit(cache=True)
+def _drag_into(f, K, x, xn, l, jd, gpar, gperp, dt, want_tangent, n, d, Zm, Dm, P):
+    """Drag forces f (12,) on [r1, t1, r2, t2] and, if asked, their tangent K (12, 12) of one
+    element, both overwritten; n, d, Zm, Dm, P: work arrays (``_scratch``)."""
+    f[:] = 0.0
+    if want_tangent:
+        K[:, :] = 0.0
     dg = gpar - gperp
     for g in range(4):
-        n, d = _hermite_rows(XD[g], l, jd[g])
+        _hermite_into(n, d, XD[g], l, jd[g])
         W = WD[g] * jd[g]
         r = _comb(x, n)
         rn = _comb(xn, n)
@@ -73,9 +88,6 @@ def translational_drag(x, xn, l, jd, gpar, gperp, dt, want_tangent):
         if not want_tangent:
             continue
         # Zm = Z/dt (d fv / d r) and Dm = d fv / d r' = dg (e v^T + (e.v) I)(I - e e^T)/a
-        Zm = np.empty((3, 3))
-        Dm = np.empty((3, 3))
-        P = np.empty((3, 3))
         for i in range(3):
             for j in range(3):
                 Zm[i, j] = (gperp * (i == j) + dg * e[i] * e[j]) / dt
@@ -93,6 +105,17 @@ def translational_drag(x, xn, l, jd, gpar, gperp, dt, want_tangent):
                 for i in range(3):
                     for j in range(3):
                         K[3 * A + i, 3 * B + j] += cz * Zm[i, j] + cd * Dm[i, j]
+
+
+@njit(cache=True)
+def translational_drag(x, xn, l, jd, gpar, gperp, dt, want_tangent):
+    """Drag forces (12,) on [r1, t1, r2, t2] and their tangent (12, 12) for one element."""
+    f = np.empty(12)
+    K = np.empty((12, 12))
+    n, d, Zm, Dm, P = _scratch()
+    _drag_into(f, K, x, xn, l, jd, gpar, gperp, dt, want_tangent, n, d, Zm, Dm, P)
+    if not want_tangent:
+        K[:, :] = 0.0
     return f, K
 
 
@@ -157,30 +180,36 @@ def rotational_drag_all(node_q, node_qn, coef, dt, want_tangent):
     return m, K
 
 
+# the threaded loops run over this many contiguous ranges (each with its own work arrays,
+# allocated once per range instead of once per element or node)
+N_RANGES = 16
+
+
 @njit(cache=True)
-def _rotational_one(i, node_q, node_qn, coef, dt, want_tangent, m, K):
-    mi = _spin_moment(node_q[i], node_qn[i], coef[i], dt)
-    m[i, 0], m[i, 1], m[i, 2] = mi[0], mi[1], mi[2]
-    if want_tangent and coef[i] > 0.0:
-        qc = np.empty(4, dtype=np.complex128)
-        for k in range(3):
-            _left_perturb(qc, node_q[i], k, 1e-30)
-            col = _spin_moment(qc, node_qn[i], coef[i], dt)
-            for j in range(3):
-                K[i, j, k] = col[j].imag / 1e-30
+def _rotational_range(lo, hi, node_q, node_qn, coef, dt, want_tangent, m, K):
+    qc = np.empty(4, dtype=np.complex128)
+    for i in range(lo, hi):
+        mi = _spin_moment(node_q[i], node_qn[i], coef[i], dt)
+        m[i, 0], m[i, 1], m[i, 2] = mi[0], mi[1], mi[2]
+        if want_tangent and coef[i] > 0.0:
+            for k in range(3):
+                _left_perturb(qc, node_q[i], k, 1e-30)
+                col = _spin_moment(qc, node_qn[i], coef[i], dt)
+                for j in range(3):
+                    K[i, j, k] = col[j].imag / 1e-30
 
 
 @njit(cache=True)
 def _rotational_serial(node_q, node_qn, coef, dt, want_tangent, m, K):
-    for i in range(node_q.shape[0]):
-        _rotational_one(i, node_q, node_qn, coef, dt, want_tangent, m, K)
+    _rotational_range(0, node_q.shape[0], node_q, node_qn, coef, dt, want_tangent, m, K)
 
 
 @njit(cache=True, parallel=True)
 def _rotational_parallel(node_q, node_qn, coef, dt, want_tangent, m, K):
-    for i in prange(node_q.shape[0]):
-        # int64 index: the serial loop's signature of _rotational_one (prange gives uint64)
-        _rotational_one(np.int64(i), node_q, node_qn, coef, dt, want_tangent, m, K)
+    nn = node_q.shape[0]
+    for c in prange(N_RANGES):
+        _rotational_range((c * nn) // N_RANGES, ((c + 1) * nn) // N_RANGES, node_q, node_qn, coef, dt,
+                          want_tangent, m, K)
 
 
 @njit(cache=True)
@@ -204,28 +233,41 @@ def translational_drag_all(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, 
 
 
 @njit(cache=True)
-def _translational_one(e, node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent, f, K):
-    x = gather_x(node_r, node_t, elem_nodes[e])
-    xn = gather_x(node_rn, node_tn, elem_nodes[e])
-    fe, Ke = translational_drag(x, xn, l[e], jd[e], gpar, gperp, dt, want_tangent)
-    f[e] = fe
-    if want_tangent:
-        K[e] = Ke
+def _gather_into(x, node_r, node_t, nodes):
+    x[0:3] = node_r[nodes[0]]
+    x[3:6] = node_t[nodes[0]]
+    x[6:9] = node_r[nodes[1]]
+    x[9:12] = node_t[nodes[1]]
+
+
+@njit(cache=True)
+def _translational_range(lo, hi, node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt,
+                         want_tangent, f, K):
+    """Elements lo..hi-1 of ``translational_drag_all``, with one set of work arrays."""
+    x = np.empty(12)
+    xn = np.empty(12)
+    Kd = np.empty((12, 12))  # stands in for K[e] when no tangent is asked (K has no rows then)
+    n, d, Zm, Dm, P = _scratch()
+    for e in range(lo, hi):
+        _gather_into(x, node_r, node_t, elem_nodes[e])
+        _gather_into(xn, node_rn, node_tn, elem_nodes[e])
+        Ke = K[e] if want_tangent else Kd
+        _drag_into(f[e], Ke, x, xn, l[e], jd[e], gpar, gperp, dt, want_tangent, n, d, Zm, Dm, P)
 
 
 @njit(cache=True)
 def _translational_serial(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent, f, K):
-    for e in range(elem_nodes.shape[0]):
-        _translational_one(e, node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent,
-                           f, K)
+    _translational_range(0, elem_nodes.shape[0], node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp,
+                         dt, want_tangent, f, K)
 
 
 @njit(cache=True, parallel=True)
 def _translational_parallel(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent,
                             f, K):
-    for e in prange(elem_nodes.shape[0]):
-        _translational_one(np.int64(e), node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt,
-                           want_tangent, f, K)
+    ne = elem_nodes.shape[0]
+    for c in prange(N_RANGES):
+        _translational_range((c * ne) // N_RANGES, ((c + 1) * ne) // N_RANGES, node_r, node_t, node_rn, node_tn,
+                             elem_nodes, l, jd, gpar, gperp, dt, want_tangent, f, K)
 
 
 @njit(cache=True)
