@@ -7,8 +7,9 @@ scipy does these with temporaries and single-threaded loops: at paper scale (n =
 times per assembly (cProfile of a whole paper-scale assembly, docs/benchmarks.md
 section 4); on one such tangent (nnz 3.4 M, idle machine) the kernels take 5.6 / 2.4 ms (1 / 2
 threads) for the symmetric part against numpy's 13 ms, 2.3 ms for the row sums against 8.8 ms.
-(A compiled ``A @ x`` was no faster than scipy's: 6.9 / 2.3 ms against 2.3 ms, memory-bound; not
-kept.)  The symmetric part and the gathers compute what numpy does, so they are equal bit for
+``residual`` (the refinement's ``A x - b`` and its inf-norm in one pass on the threads, each row
+summed in scipy's order, so bit for bit): 4.6 against scipy's 5.5 ms with the matrix out of
+cache, as it is after a factorization (2.4 / 2.6 ms in cache): memory-bound.  The symmetric part and the gathers compute what numpy does, so they are equal bit for
 bit (``tests/test_sparse_kernels.py``); the parallel loops split entries or rows, never a sum.
 ``max_abs_row_sum``, the scale of the solvers' backward-error test, sums each row in order where
 scipy sums pairwise: equal to round-off.
@@ -127,3 +128,22 @@ def max_abs_row_sum(indptr, data):
         if sums[i] > best:
             best = sums[i]
     return best
+
+
+@njit(cache=True, parallel=True)
+def residual(indptr, indices, data, x, b):
+    """``(r, max|r|)`` with ``r = A x - b`` for CSR A: each row summed in storage order from 0.0 and
+    then b subtracted, as scipy's ``A @ x - b`` (the same digits); rows split over the threads."""
+    n = indptr.size - 1
+    r = np.empty(n)
+    for i in prange(n):
+        s = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            s += data[k] * x[indices[k]]
+        r[i] = s - b[i]
+    m = 0.0
+    for i in range(n):
+        a = abs(r[i])
+        if a > m or a != a:  # a NaN propagates (as np.abs(r).max())
+            m = a
+    return r, m

@@ -154,6 +154,15 @@ def _csr(A):
     return A
 
 
+def _residual(A, x, b):
+    """``(A x - b, max |A x - b|)`` (CSR A): one compiled pass for vectors, the same digits as
+    scipy (``_sparse_kernels.residual``); several right-hand sides through scipy."""
+    if x.ndim == 1 and b.ndim == 1:
+        return _sk.residual(A.indptr, A.indices, A.data, x, b)
+    r = A @ x - b
+    return r, (np.abs(r).max() if r.size else 0.0)
+
+
 def _sym_part(A):
     """(A + A^T)/2 on the union pattern, CSR with sorted indices."""
     S = ((A + A.T) * 0.5).tocsr()
@@ -804,17 +813,17 @@ class CheckedSolver(LinearSolver):
                 if k > 0:
                     x = x - backend.solve(r)
                     self.refinements += 1
-                r = self._A @ x - b
+                r, rmax = _residual(self._A, x, b)
                 # normwise backward error: a backward-stable solve gives ~eps times the element growth
                 # whatever the conditioning, while ||r||/||b|| of a correct solve is ~eps * cond(A)
                 # (measured 1e-7 on a stiff cantilever tangent, cond ~1e10)
                 den = self._normA * np.abs(x).max() + nb
-                rel = np.abs(r).max() / den if den > 0 else np.abs(r).max()
+                rel = rmax / den if den > 0 else rmax
                 if not np.isfinite(rel):
                     break
                 ok = rel <= self.check_tol
                 if refined:  # and the relative residual: refinement must reach refine_rtol
-                    rr = np.abs(r).max() / nb if nb > 0 else 0.0
+                    rr = rmax / nb if nb > 0 else 0.0
                     ok = rr <= rtol if loose else ok and rr <= self.refine_rtol
                     if not ok and rr > 0.5 * last:
                         break  # contracting by less than 2x per solve: A is too far from S

@@ -101,3 +101,18 @@ def test_row_sum_norm_is_the_max_of_sequential_row_sums():
     sums = [sum(abs(v) for v in A.data[A.indptr[i]:A.indptr[i + 1]]) for i in range(500)]
     assert sk.max_abs_row_sum(A.indptr, A.data) == max(sums)
     assert sk.max_abs_row_sum(np.zeros(1, np.int32), np.zeros(0)) == 0.0
+
+
+@pytest.mark.parametrize("index_dtype", [np.int32, np.int64])
+def test_residual_equals_scipy_bit_for_bit(index_dtype):
+    """``residual`` (the refinement's A x - b) sums each row in scipy's order: the same digits, and
+    the inf-norm of them; a NaN in x reaches the norm."""
+    A = _symmetric_pattern(seed=5)
+    A = sp.csr_matrix((A.data, A.indices.astype(index_dtype), A.indptr.astype(index_dtype)), shape=A.shape)
+    rng = np.random.default_rng(6)
+    x, b = rng.standard_normal(A.shape[0]) * 1e3, rng.standard_normal(A.shape[0])
+    r, m = sk.residual(A.indptr, A.indices, A.data, x, b)
+    ref = A @ x - b
+    assert np.array_equal(r, ref) and m == np.abs(ref).max()
+    x[7] = np.nan
+    assert np.isnan(sk.residual(A.indptr, A.indices, A.data, x, b)[1])
