@@ -17,7 +17,8 @@ With more than one numba thread the large groups are scattered row-partitioned
 (``_scatter_rows``: each thread adds the block rows of its range of CSR rows, in the serial
 order, so the data are the serial ones bit for bit) and their block positions computed per
 element range: ``matrix`` 15.4 -> 8.6 ms at two threads on the paper-scale tangent
-(``benchmarks/bench_csr_kernels.py``).
+(``benchmarks/bench_csr_kernels.py``); the raw entries and their compaction likewise by row ranges
+(the same arrays): a paper-scale pattern (2924 crosslinks) 65-75 -> 41-45 ms.
 """
 import numba
 import numpy as np
@@ -89,6 +90,59 @@ def _unique_rows(cols, start, indptr):
             c = raw[j]
             out[fill[c]] = r
             fill[c] += 1
+    return out
+
+
+@njit(cache=True, parallel=True)
+def _fill_row_entries_threaded(cols, fill, dofmap, bounds):
+    """``_fill_row_entries`` with chunk c filling the rows in ``[bounds[c], bounds[c+1])`` (every
+    chunk scans the map, each row is written by one chunk in the serial order: the same array)."""
+    ne, nd = dofmap.shape
+    for c in prange(bounds.size - 1):
+        lo, hi = bounds[c], bounds[c + 1]
+        for e in range(ne):
+            for a in range(nd):
+                r = dofmap[e, a]
+                if r >= lo and r < hi:
+                    k = fill[r]
+                    for b in range(nd):
+                        cols[k + b] = dofmap[e, b]
+                    fill[r] = k + nd
+
+
+@njit(cache=True, parallel=True)
+def _unique_rows_threaded(cols, start, indptr, bounds):
+    """``_unique_rows`` on the threads, the same arrays: chunk c drops the duplicates of the rows
+    in ``[bounds[c], bounds[c+1])`` (its own marker array), then writes the output rows (= columns,
+    the pattern being symmetric) in that range, scanning all rows in increasing order."""
+    n = start.size - 1
+    cnt = np.empty(n, np.int64)
+    raw = np.empty(cols.size, np.int32)
+    for c in prange(bounds.size - 1):
+        mark = np.full(n, -1, np.int64)
+        for r in range(bounds[c], bounds[c + 1]):
+            k = start[r]
+            for j in range(start[r], start[r + 1]):
+                col = cols[j]
+                if mark[col] != r:
+                    mark[col] = r
+                    raw[k] = col
+                    k += 1
+            cnt[r] = k - start[r]
+    # the pattern is symmetric: the column counts of the transpose are the row counts
+    indptr[0] = 0
+    for r in range(n):
+        indptr[r + 1] = indptr[r] + cnt[r]
+    out = np.empty(indptr[n], np.int32)
+    for c in prange(bounds.size - 1):
+        lo, hi = bounds[c], bounds[c + 1]
+        fill = indptr[lo:hi].copy()
+        for r in range(n):
+            for j in range(start[r], start[r] + cnt[r]):
+                col = raw[j]
+                if col >= lo and col < hi:
+                    out[fill[col - lo]] = r
+                    fill[col - lo] += 1
     return out
 
 
@@ -186,10 +240,20 @@ class Assembler:
         np.cumsum(counts, out=start[1:])
         cols = np.empty(int(start[-1]), np.int32)
         fill = start[:-1].copy()
+        # the raw entries and their compaction on the threads, by row ranges of equal raw entries
+        # (the same arrays as the serial loops: 19.5 + 10 ms per pattern at paper scale, serial)
+        threads = numba.get_num_threads()
+        bounds = _row_chunks(counts, threads) if threads > 1 and cols.size >= PARALLEL_MIN_ENTRIES else None
         for d in maps:
-            _fill_row_entries(cols, fill, d)
+            if bounds is not None:
+                _fill_row_entries_threaded(cols, fill, d, bounds)
+            else:
+                _fill_row_entries(cols, fill, d)
         indptr = np.empty(n + 1, np.int64)
-        self.indices = _unique_rows(cols, start, indptr)
+        if bounds is not None:
+            self.indices = _unique_rows_threaded(cols, start, indptr, bounds)
+        else:
+            self.indices = _unique_rows(cols, start, indptr)
         self.nnz = int(indptr[-1])
         self.indptr = indptr.astype(np.int32)
         # int32 positions halve the memory traffic of the scatter (the pattern is < 2^31 entries)

@@ -1,6 +1,7 @@
 """The compiled CSR assembler against the previous NumPy implementation (np.unique + np.bincount)."""
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from beamfem.assembly import Assembler, apply_dirichlet
 
@@ -134,3 +135,34 @@ def test_threaded_block_positions_equal_serial(monkeypatch):
         p = np.empty_like(serial.positions[1])
         am._block_positions_chunked(p, serial.dofmaps[1], serial.indptr.astype(np.int64), serial.indices, chunks)
         np.testing.assert_array_equal(p, serial.positions[1])
+
+
+@pytest.mark.parametrize("chunks", [1, 2, 3, 7])
+def test_threaded_pattern_build_equals_serial(chunks):
+    """The threaded raw fill and compaction (``_fill_row_entries_threaded``,
+    ``_unique_rows_threaded``) give the serial loops' arrays exactly, whatever the row split."""
+    from beamfem import assembly as am
+    rng = np.random.default_rng(13)
+    ndof = 233
+    maps = _maps(rng, ndof, [(80, 21), (50, 42), (40, 12)]) + [np.arange(ndof, dtype=np.int64).reshape(-1, 1)]
+    counts = np.zeros(ndof, np.int64)
+    for d in maps:
+        am._count_row_entries(counts, d)
+    start = np.zeros(ndof + 1, np.int64)
+    np.cumsum(counts, out=start[1:])
+    bounds = am._row_chunks(counts, chunks)
+    cols = [np.empty(int(start[-1]), np.int32) for _ in range(2)]
+    fills = [start[:-1].copy() for _ in range(2)]
+    for d in maps:
+        am._fill_row_entries(cols[0], fills[0], d)
+        am._fill_row_entries_threaded(cols[1], fills[1], d, bounds)
+    np.testing.assert_array_equal(cols[0], cols[1])
+    np.testing.assert_array_equal(fills[0], fills[1])
+    ptrs = [np.empty(ndof + 1, np.int64) for _ in range(2)]
+    serial = am._unique_rows(cols[0], start, ptrs[0])
+    threaded = am._unique_rows_threaded(cols[1], start, ptrs[1], bounds)
+    np.testing.assert_array_equal(serial, threaded)
+    np.testing.assert_array_equal(ptrs[0], ptrs[1])
+    # and it is the pattern: sorted unique columns of every row, symmetric
+    A = sp.csr_matrix((np.ones(serial.size), serial, ptrs[0]), shape=(ndof, ndof))
+    assert A.has_sorted_indices and (A != A.T).nnz == 0
