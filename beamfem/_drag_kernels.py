@@ -171,7 +171,7 @@ PARALLEL_MIN = 256
 
 
 def rotational_drag_all(node_q, node_qn, coef, dt, want_tangent):
-    """Lumped spin drag moments (nn, 3) and 3x3 tangents (complex step) of all triad nodes."""
+    """Lumped spin drag moments (nn, 3) and their 3x3 tangents (closed form) of all triad nodes."""
     nn = node_q.shape[0]
     m = np.empty((nn, 3))
     K = np.zeros((nn if want_tangent else 0, 3, 3))
@@ -186,17 +186,50 @@ N_RANGES = 16
 
 
 @njit(cache=True)
-def _rotational_range(lo, hi, node_q, node_qn, coef, dt, want_tangent, m, K):
+def _spin_tangent_into(K, q, qn, c, dt):
+    """K (3, 3) = dm/dtheta of ``_spin_moment`` for the spatial rotation increment theta
+    (Lambda <- exp(theta^) Lambda), in closed form: with w = log(Lambda Lambda_n^T),
+    dg1 = theta x g1 and dw = T(w)^{-1} theta (T the left Jacobian),
+    ``K = (c/dt) [g1 (g1 x w + T(w)^{-T} g1)^T - (g1.w) skew(g1)]``
+    (tests: against the complex-step derivative ``_spin_tangent_complex_step``)."""
+    w = V.qrot(qn, V.rel_rotvec(qn, q))
+    g1 = (1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]), 2.0 * (q[1] * q[2] + q[0] * q[3]),
+          2.0 * (q[1] * q[3] - q[0] * q[2]))
+    a = V.add(V.cross(g1, w), V.tinv_t(w, g1))
+    s = c / dt
+    gw = V.dot(g1, w)
+    for j in range(3):
+        for k in range(3):
+            K[j, k] = s * g1[j] * a[k]
+    K[0, 1] += s * gw * g1[2]
+    K[0, 2] -= s * gw * g1[1]
+    K[1, 0] -= s * gw * g1[2]
+    K[1, 2] += s * gw * g1[0]
+    K[2, 0] += s * gw * g1[1]
+    K[2, 1] -= s * gw * g1[0]
+
+
+@njit(cache=True)
+def _spin_tangent_complex_step(q, qn, c, dt):
+    """dm/dtheta of ``_spin_moment`` by complex steps of the left perturbation (the reference of
+    ``_spin_tangent_into``; the kernel's tangent until 2026-12-18, 10x slower)."""
+    K = np.empty((3, 3))
     qc = np.empty(4, dtype=np.complex128)
+    for k in range(3):
+        _left_perturb(qc, q, k, 1e-30)
+        col = _spin_moment(qc, qn, c, dt)
+        for j in range(3):
+            K[j, k] = col[j].imag / 1e-30
+    return K
+
+
+@njit(cache=True)
+def _rotational_range(lo, hi, node_q, node_qn, coef, dt, want_tangent, m, K):
     for i in range(lo, hi):
         mi = _spin_moment(node_q[i], node_qn[i], coef[i], dt)
         m[i, 0], m[i, 1], m[i, 2] = mi[0], mi[1], mi[2]
         if want_tangent and coef[i] > 0.0:
-            for k in range(3):
-                _left_perturb(qc, node_q[i], k, 1e-30)
-                col = _spin_moment(qc, node_qn[i], coef[i], dt)
-                for j in range(3):
-                    K[i, j, k] = col[j].imag / 1e-30
+            _spin_tangent_into(K[i], node_q[i], node_qn[i], coef[i], dt)
 
 
 @njit(cache=True)
