@@ -689,7 +689,7 @@ class CheckedSolver(LinearSolver):
             return None
         c = self._tpos
         if c is None or not _same_arrays(c, A):
-            tpos, ok = _sk.transpose_positions(A.indptr, A.indices)
+            tpos, ok = _sk.transposition(A.indptr, A.indices)
             c = self._tpos = (A.indptr.copy(), A.indices.copy(), A.indptr, A.indices, tpos if ok else None)
         return c[4]
 

@@ -116,3 +116,20 @@ def test_residual_equals_scipy_bit_for_bit(index_dtype):
     assert np.array_equal(r, ref) and m == np.abs(ref).max()
     x[7] = np.nan
     assert np.isnan(sk.residual(A.indptr, A.indices, A.data, x, b)[1])
+
+
+@pytest.mark.parametrize("chunks", [1, 2, 3, 8])
+def test_threaded_transposition_equals_serial(chunks):
+    A = _symmetric_pattern(n=400, seed=7)
+    tpos, ok = sk.transpose_positions(A.indptr, A.indices)
+    bounds = np.unique(np.linspace(0, A.shape[0], chunks + 1).astype(np.int64))
+    tt, okt = sk.transpose_positions_threaded(A.indptr, A.indices, bounds)
+    assert ok and okt and np.array_equal(tpos, tt)
+    # an unsymmetric pattern is refused, as by the serial walk
+    B = A.tolil()
+    B[0, 399] = 1.0 if A[0, 399] == 0 else 0.0
+    B[399, 0] = 0.0
+    B = B.tocsr()
+    B.eliminate_zeros()
+    assert not sk.transpose_positions(B.indptr, B.indices)[1]
+    assert not sk.transpose_positions_threaded(B.indptr, B.indices, bounds)[1]
