@@ -197,6 +197,13 @@ def m_axpy(s, A, B):
 
 
 @njit(cache=True, inline="always")
+def m_scale(s, A):
+    """s A (``m_axpy(s, A, 0)`` without the additions of zero: the same values, but for the sign
+    of an exact zero)."""
+    return (s * A[0], s * A[1], s * A[2], s * A[3], s * A[4], s * A[5], s * A[6], s * A[7], s * A[8])
+
+
+@njit(cache=True, inline="always")
 def m_t(A):
     """A^T."""
     return (A[0], A[3], A[6], A[1], A[4], A[7], A[2], A[5], A[8])

@@ -240,7 +240,7 @@ def evaluate_links_reference(node_r, node_t, node_q, elem_nodes, elem_l, link_el
 
 @njit(cache=True, inline="always")
 def _neg(A):
-    return V.m_axpy(-1.0, A, V.m_eye(0.0))
+    return V.m_scale(-1.0, A)
 
 
 @njit(cache=True, inline="always")
@@ -294,12 +294,12 @@ def _link_blocks_core(pa, qa, pb, qb, Qa, Qb, shift, L0, cf, cm, sF, sM, given):
     Hrr = V.m_sandwich(Rm, cfv)
     Y = V.m_tmul(Tm, V.m_sub(V.m_skew(RF), hk._skew_mul(rho, Hrr)))
     Hf = V.m_add(V.m_odd_even_dir(phi, w, a1, a2, da1, da2), V.m_mul(hk._mul_skew(Y, rho), Tm))
-    Hyy = V.m_axpy(1.0 / L0, Hrr, V.m_eye(0.0))
+    Hyy = V.m_scale(1.0 / L0, Hrr)
     HPP = V.m_axpy(0.25 * L0, Hf, (cm[0] / L0, 0.0, 0.0, 0.0, cm[1] / L0, 0.0, 0.0, 0.0, cm[2] / L0))
     xP = V.dot(psi, psi)
     _, b1, b2, db1, db2, _, _ = coef_bundle(xP)
     Ti = V.m_odd_even(psi, -0.5, _c3(xP))
-    HPy = V.m_tmul(Ti, V.m_axpy(0.5, Y, V.m_eye(0.0)))
+    HPy = V.m_tmul(Ti, V.m_scale(0.5, Y))
     HyP = V.m_t(HPy)
     HPP = V.m_mul(V.m_tmul(Ti, HPP), Ti)
     gh = V.m_tvec(Ti, gpsi)  # local moment on b
@@ -352,7 +352,7 @@ def _link_block(B, r, c):
     ir = (0, 1, 0, 2)[r]
     ic = (0, 1, 0, 2)[c]
     sg = (-1.0 if r == 0 else 1.0) * (-1.0 if c == 0 else 1.0)  # d = p_b - p_a
-    return V.m_axpy(sg, B[3 * ir + ic], V.m_eye(0.0))
+    return V.m_scale(sg, B[3 * ir + ic])
 
 
 @njit(cache=True)
@@ -403,8 +403,8 @@ def _spot_full(node_r, node_t, node_q, nodes, l, xi, m, want_kg):
     Ti2 = V.m_odd_even(psi2, -0.5, _c3(x2))
     _, c1, c2, dc1, dc2, _, _ = coef_bundle(V.dot(psi, psi))
     Tm = V.m_odd_even(psi, c1, c2)
-    I1 = _rot_blk(L3, V.m_axpy(L1, V.m_mul(Tm, Ti1), V.m_eye(0.0)))
-    I2 = _rot_blk(L3, V.m_axpy(L2, V.m_mul(Tm, Ti2), V.m_eye(0.0)))
+    I1 = _rot_blk(L3, V.m_scale(L1, V.m_mul(Tm, Ti1)))
+    I2 = _rot_blk(L3, V.m_scale(L2, V.m_mul(Tm, Ti2)))
     I3 = V.m_sub(V.m_eye(1.0), V.m_add(I1, I2))
     Z = V.m_eye(0.0)
     kg = (Z, Z, Z, Z, Z, Z, Z, Z, Z)
@@ -420,10 +420,10 @@ def _spot_full(node_r, node_t, node_q, nodes, l, xi, m, want_kg):
         D2 = V.m_mul(V.m_tmul(Ti2, V.m_odd_even_dir(psi2, a2, -e1, e2, -de1, de2)), Ti2)
         P1 = V.m_tmul(Ti1, P)
         P2 = V.m_tmul(Ti2, P)
-        k11 = V.m_sub(V.m_axpy(L1 * L1, V.m_mul(P1, Ti1), Z), V.m_axpy(L1, D1, Z))
-        k12 = V.m_axpy(L1 * L2, V.m_mul(P1, Ti2), Z)
-        k21 = V.m_axpy(L2 * L1, V.m_mul(P2, Ti1), Z)
-        k22 = V.m_sub(V.m_axpy(L2 * L2, V.m_mul(P2, Ti2), Z), V.m_axpy(L2, D2, Z))
+        k11 = V.m_sub(V.m_scale(L1 * L1, V.m_mul(P1, Ti1)), V.m_scale(L1, D1))
+        k12 = V.m_scale(L1 * L2, V.m_mul(P1, Ti2))
+        k21 = V.m_scale(L2 * L1, V.m_mul(P2, Ti1))
+        k22 = V.m_sub(V.m_scale(L2 * L2, V.m_mul(P2, Ti2)), V.m_scale(L2, D2))
         E = hk._mul_skew(V.m_t(Tm), mu)  # T^T skew(mu)
         k13 = V.m_axpy(L1, V.m_sub(V.m_tmul(Ti1, E), V.m_skew(a1)), _neg(V.m_add(k11, k12)))
         k23 = V.m_axpy(L2, V.m_sub(V.m_tmul(Ti2, E), V.m_skew(a2)), _neg(V.m_add(k21, k22)))
@@ -502,9 +502,9 @@ def _pos_blocks(K, bi, bj, n, A, row):
     """Blocks n_a A at (position block a of row/column group bi, block bj) for a = 0..3."""
     for a in range(4):
         if row:
-            hk._blk_set(K, bi + _POSB[a], bj, V.m_axpy(n[a], A, V.m_eye(0.0)))
+            hk._blk_set(K, bi + _POSB[a], bj, V.m_scale(n[a], A))
         else:
-            hk._blk_set(K, bj, bi + _POSB[a], V.m_axpy(n[a], A, V.m_eye(0.0)))
+            hk._blk_set(K, bj, bi + _POSB[a], V.m_scale(n[a], A))
 
 
 @njit(cache=True, inline="always")
@@ -514,15 +514,15 @@ def _pair(K, bs, bt, ns, nt, Is, It, spp, Kpp, spr, Kpr, srp, Krp, Krr):
     [rot_i, rot_j] = I_i^T Krr I_j; spp, spr, srp: signs of Kpp, Kpr, Krp."""
     for a in range(4):
         for b in range(4):
-            hk._blk_set(K, bs + _POSB[a], bt + _POSB[b], V.m_axpy(spp * ns[a] * nt[b], Kpp, V.m_eye(0.0)))
+            hk._blk_set(K, bs + _POSB[a], bt + _POSB[b], V.m_scale(spp * ns[a] * nt[b], Kpp))
     I1, I2, I3 = It
     J1, J2, J3 = Is
-    _pos_blocks(K, bs, bt + 1, ns, V.m_axpy(spr, V.m_mul(Kpr, I1), V.m_eye(0.0)), True)
-    _pos_blocks(K, bs, bt + 4, ns, V.m_axpy(spr, V.m_mul(Kpr, I2), V.m_eye(0.0)), True)
-    _pos_blocks(K, bs, bt + 6, ns, V.m_axpy(spr, V.m_mul(Kpr, I3), V.m_eye(0.0)), True)
-    _pos_blocks(K, bt, bs + 1, nt, V.m_axpy(srp, V.m_tmul(J1, Krp), V.m_eye(0.0)), False)
-    _pos_blocks(K, bt, bs + 4, nt, V.m_axpy(srp, V.m_tmul(J2, Krp), V.m_eye(0.0)), False)
-    _pos_blocks(K, bt, bs + 6, nt, V.m_axpy(srp, V.m_tmul(J3, Krp), V.m_eye(0.0)), False)
+    _pos_blocks(K, bs, bt + 1, ns, V.m_scale(spr, V.m_mul(Kpr, I1)), True)
+    _pos_blocks(K, bs, bt + 4, ns, V.m_scale(spr, V.m_mul(Kpr, I2)), True)
+    _pos_blocks(K, bs, bt + 6, ns, V.m_scale(spr, V.m_mul(Kpr, I3)), True)
+    _pos_blocks(K, bt, bs + 1, nt, V.m_scale(srp, V.m_tmul(J1, Krp)), False)
+    _pos_blocks(K, bt, bs + 4, nt, V.m_scale(srp, V.m_tmul(J2, Krp)), False)
+    _pos_blocks(K, bt, bs + 6, nt, V.m_scale(srp, V.m_tmul(J3, Krp)), False)
     A1 = V.m_mul(Krr, I1)
     A2 = V.m_mul(Krr, I2)
     A3 = V.m_mul(Krr, I3)
