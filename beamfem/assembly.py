@@ -52,6 +52,19 @@ def _fill_row_entries(cols, fill, dofmap):
             fill[r] = k + nd
 
 
+@njit(cache=True, inline="always")
+def _dedupe_row(cols, lo, hi, r, mark, raw, k):
+    """Append the columns of ``cols[lo:hi]`` (row r's raw entries) not yet seen in row r to
+    ``raw[k:]``, in raw order (``mark[c] == r``: seen); returns the new end k."""
+    for j in range(lo, hi):
+        c = cols[j]
+        if mark[c] != r:
+            mark[c] = r
+            raw[k] = c
+            k += 1
+    return k
+
+
 @njit(cache=True)
 def _unique_rows(cols, start, indptr):
     """Sorted unique columns of each row segment ``cols[start[r]:start[r+1]]``, compacted.
@@ -70,12 +83,7 @@ def _unique_rows(cols, start, indptr):
     rp = np.empty(n + 1, np.int64)
     rp[0] = 0
     for r in range(n):
-        for j in range(start[r], start[r + 1]):
-            c = cols[j]
-            if mark[c] != r:
-                mark[c] = r
-                raw[k] = c
-                k += 1
+        k = _dedupe_row(cols, start[r], start[r + 1], r, mark, raw, k)
         rp[r + 1] = k
     # transpose: column counts, then rows appended in increasing order
     indptr[:] = 0
@@ -121,14 +129,7 @@ def _unique_rows_threaded(cols, start, indptr, bounds):
     for c in prange(bounds.size - 1):
         mark = np.full(n, -1, np.int64)
         for r in range(bounds[c], bounds[c + 1]):
-            k = start[r]
-            for j in range(start[r], start[r + 1]):
-                col = cols[j]
-                if mark[col] != r:
-                    mark[col] = r
-                    raw[k] = col
-                    k += 1
-            cnt[r] = k - start[r]
+            cnt[r] = _dedupe_row(cols, start[r], start[r + 1], r, mark, raw, start[r]) - start[r]
     # the pattern is symmetric: the column counts of the transpose are the row counts
     indptr[0] = 0
     for r in range(n):

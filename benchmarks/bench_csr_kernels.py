@@ -8,7 +8,8 @@ crosslinks, n = 47 538, nnz 3.4 M) times, interleaved, medians in ms:
 * ``Assembler.matrix``: the block scatter on one thread (``_scatter_add``, every group) against the
   row-partitioned threaded scatter (``_scatter_rows`` for the large groups);
 * ``max_abs_row_sum`` (the backward-error scale), serial loop against the threaded one;
-* ``A @ x`` (scipy's CSR product, the refinement residual) against a threaded compiled product.
+* ``A x - b`` (the refinement residual): scipy's ``A @ x - b`` against the threaded
+  ``_sparse_kernels.residual`` that the solvers use.
 
 Every threaded variant is checked equal to its serial twin bit for bit.
 """
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _late_network import DEFAULT, load_problem  # noqa: E402
@@ -37,18 +38,6 @@ def _row_sum_serial(indptr, data):
         if s > best:
             best = s
     return best
-
-
-@njit(cache=True, parallel=True)
-def _matvec_parallel(indptr, indices, data, x):
-    n = indptr.size - 1
-    y = np.empty(n)
-    for i in prange(n):
-        s = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            s += data[k] * x[indices[k]]
-        y[i] = s
-    return y
 
 
 def _median_ms(f, repeats):
@@ -85,14 +74,15 @@ def main(argv=None):
 
     K = A.matrix(blocks)
     x = np.random.default_rng(0).standard_normal(A.ndof)
+    rhs = np.random.default_rng(1).standard_normal(A.ndof)
     checks = {
         "matrix": np.array_equal(serial_matrix(), K.data),
         "row sum": _row_sum_serial(K.indptr, K.data) == sk.max_abs_row_sum(K.indptr, K.data),
-        "A @ x": np.array_equal(K @ x, _matvec_parallel(K.indptr, K.indices, K.data, x)),
+        "A x - b": np.array_equal(K @ x - rhs, sk.residual(K.indptr, K.indices, K.data, x, rhs)[0]),
     }
     pairs = {"matrix": (serial_matrix, lambda: A.matrix(blocks)),
              "row sum": (lambda: _row_sum_serial(K.indptr, K.data), lambda: sk.max_abs_row_sum(K.indptr, K.data)),
-             "A @ x": (lambda: K @ x, lambda: _matvec_parallel(K.indptr, K.indices, K.data, x))}
+             "A x - b": (lambda: K @ x - rhs, lambda: sk.residual(K.indptr, K.indices, K.data, x, rhs))}
     for a, b in pairs.values():  # compile and warm
         a(), b()
     times = {k: ([], []) for k in pairs}
