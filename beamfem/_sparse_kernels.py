@@ -9,8 +9,9 @@ section 4); on one such tangent (nnz 3.4 M, idle machine) the kernels take 5.6 /
 threads) for the symmetric part against numpy's 13 ms, 2.3 ms for the row sums against 8.8 ms.
 ``residual`` (the refinement's ``A x - b`` and its inf-norm in one pass on the threads, each row
 summed in scipy's order, so bit for bit): 4.6 against scipy's 5.5 ms with the matrix out of
-cache, as it is after a factorization (2.4 / 2.6 ms in cache): memory-bound.  The symmetric part and the gathers compute what numpy does, so they are equal bit for
-bit (``tests/test_sparse_kernels.py``); the parallel loops split entries or rows, never a sum.
+cache, as it is after a factorization (2.4 / 2.6 ms in cache): memory-bound.  The symmetric part
+and the gathers compute what numpy does, so they are equal bit for bit
+(``tests/test_sparse_kernels.py``); the parallel loops split entries or rows, never a sum.
 ``max_abs_row_sum``, the scale of the solvers' backward-error test, sums each row in order where
 scipy sums pairwise: equal to round-off.
 """
