@@ -245,14 +245,6 @@ def _rotational_parallel(node_q, node_qn, coef, dt, want_tangent, m, K):
                           want_tangent, m, K)
 
 
-@njit(cache=True)
-def gather_x(node_r, node_t, nodes):
-    x = np.empty(12)
-    x[0:3] = node_r[nodes[0]]
-    x[3:6] = node_t[nodes[0]]
-    x[6:9] = node_r[nodes[1]]
-    x[9:12] = node_t[nodes[1]]
-    return x
 
 
 def translational_drag_all(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent):
@@ -267,10 +259,19 @@ def translational_drag_all(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, 
 
 @njit(cache=True)
 def _gather_into(x, node_r, node_t, nodes):
+    """x (12,) <- [r1, t1, r2, t2] of an element's end nodes."""
     x[0:3] = node_r[nodes[0]]
     x[3:6] = node_t[nodes[0]]
     x[6:9] = node_r[nodes[1]]
     x[9:12] = node_t[nodes[1]]
+
+
+@njit(cache=True)
+def gather_x(node_r, node_t, nodes):
+    """``_gather_into`` into a new array."""
+    x = np.empty(12)
+    _gather_into(x, node_r, node_t, nodes)
+    return x
 
 
 @njit(cache=True)
