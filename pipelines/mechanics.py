@@ -30,6 +30,7 @@ from beamfem.newton import REUSE_BELOW, NewtonFailure, NewtonSettings, newton
 from pipelines.network.refine import element_rotation_angles
 
 
+
 class Mechanics:
     """Filaments + crosslinks + drag of a ``Network``, fixed DOFs, and a dead external force vector."""
 
@@ -120,8 +121,8 @@ class Mechanics:
             if a.max() > self.worst_rotation.max(initial=0.0):
                 self.worst_rotation = a
 
-    def _newton(self, evaluate, scale, tol_res, max_iter, redo_ordinary=True):
-        settings = NewtonSettings(tol_res=tol_res, tol_inc=1e-9, max_iter=max_iter,
+    def _newton(self, evaluate, scale, tol_res, max_iter, redo_ordinary=True, tol_inc=1e-9):
+        settings = NewtonSettings(tol_res=tol_res, tol_inc=tol_inc, max_iter=max_iter,
                                   reuse_factorization=self.reuse_factors, reuse_below=REUSE_BELOW)
         if self.mixed:  # mixed first; on a stall or a failure, again from the start, ordinary
             saved = self.model.state()
@@ -162,14 +163,17 @@ class Mechanics:
         return self._newton(lambda tangent=True: self._evaluate(None, h, tangent, anchored=False),
                             scale, tol_res, max_iter, redo_ordinary)
 
-    def step(self, dt, scale, tol_res, max_iter=25):
-        """One implicit Euler step of the damped dynamics (no noise); iterations or NewtonFailure."""
+    def step(self, dt, scale, tol_res, max_iter=25, tol_inc=1e-9):
+        """One implicit Euler step of the damped dynamics (no noise); iterations or NewtonFailure.
+
+        Converged when ||R|| <= tol_res * scale and the last increment is below ``tol_inc`` (um /
+        rad; inf: the residual test alone)."""
         previous = self.model.state()
         return self._newton(lambda tangent=True: self._evaluate(previous, dt, tangent, anchored=True),
-                            scale, tol_res, max_iter)
+                            scale, tol_res, max_iter, tol_inc=tol_inc)
 
     def relax(self, scale, tol_res, dt0=0.01, growth=4.0, h_newton=1.0e4, max_steps=400, max_halvings=12,
-              max_iter=25, on_step=None, step_tol_res=None, step_max_iter=None):
+              max_iter=25, on_step=None, step_tol_res=None, step_max_iter=None, step_rtol=None):
         """Pseudo-time relaxation to static equilibrium (||R_static|| <= tol_res * scale).
 
         Implicit Euler steps starting at dt0, multiplied by ``growth`` after every converged step
@@ -183,6 +187,11 @@ class Mechanics:
         step is a path towards it, so it may be solved loosely, and a step that needs many
         iterations is too long and better halved early; the final static residual is still
         checked against ``tol_res``.
+
+        ``step_rtol``: a pseudo-time step is converged once the residual of its implicit Euler
+        equation is below ``step_rtol`` times the static residual at its start (no increment test):
+        each step is solved to a relative accuracy, which the path to the equilibrium needs, instead
+        of to the absolute end tolerance.
         """
         step_tol = tol_res if step_tol_res is None else max(step_tol_res, tol_res)
         step_iter = max_iter if step_max_iter is None else step_max_iter
@@ -195,7 +204,10 @@ class Mechanics:
         while stats["steps"] < max_steps:
             saved = self.model.state()
             try:
-                stats["iterations"] += self.step(dt, scale, step_tol, step_iter)
+                if step_rtol is None:
+                    stats["iterations"] += self.step(dt, scale, step_tol, step_iter)
+                else:
+                    stats["iterations"] += self.step(dt, max(rn, 1e-300), step_rtol, step_iter, tol_inc=np.inf)
             except NewtonFailure:
                 self.model.set_state(saved)
                 fails += 1
