@@ -31,11 +31,19 @@ from pipelines.network.refine import element_rotation_angles
 
 
 
+def static_solver(single=False):
+    """The linear solver of the static stages: the tangent's symmetric part factored (Cholesky,
+    else LDL^T; float32 factors if ``single``) and refined against the tangent.  One solver can
+    serve several ``Mechanics`` of the same network (the pulls of one load point): its analysis
+    (ordering, symbolic factorization) is kept per sparsity pattern."""
+    return make_solver("auto", symmetric="refine", check_tol=1e-6, single=single)
+
+
 class Mechanics:
     """Filaments + crosslinks + drag of a ``Network``, fixed DOFs, and a dead external force vector."""
 
     def __init__(self, net, fixed=None, solver=None, max_rotation=0.3, element_kept=None, link_kept=None,
-                 mixed=True, reuse_factors=False):
+                 mixed=True, reuse_factors=False, single=False, estimate_increment=False):
         s = net.scene
         self.net = net
         self.model = m = net.model
@@ -49,7 +57,10 @@ class Mechanics:
         self.free = ~self.fixed
         # the symmetric part factored (Cholesky, else LDL^T), refined against the tangent: the
         # +t pull at paper scale in 0.81x the wall time of an LU (docs/benchmarks_pull.md)
-        self.solver = solver or make_solver("auto", symmetric="refine", check_tol=1e-6)
+        self.solver = solver or static_solver(single)
+        # accept an iterate whose residual passes when one solve with the last factors estimates
+        # its remaining error below the increment tolerance (NewtonSettings.estimate_increment)
+        self.estimate_increment = bool(estimate_increment)
         # a converging Newton iterate's tangent solved with the last factors, refined against it
         # (NewtonSettings.reuse_factorization, gated by REUSE_BELOW)
         self.reuse_factors = bool(reuse_factors)
@@ -123,7 +134,8 @@ class Mechanics:
 
     def _newton(self, evaluate, scale, tol_res, max_iter, redo_ordinary=True, tol_inc=1e-9):
         settings = NewtonSettings(tol_res=tol_res, tol_inc=tol_inc, max_iter=max_iter,
-                                  reuse_factorization=self.reuse_factors, reuse_below=REUSE_BELOW)
+                                  reuse_factorization=self.reuse_factors, reuse_below=REUSE_BELOW,
+                                  estimate_increment=self.estimate_increment)
         if self.mixed:  # mixed first; on a stall or a failure, again from the start, ordinary
             saved = self.model.state()
 
