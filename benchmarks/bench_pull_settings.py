@@ -1,6 +1,6 @@
 """Solver settings of a static pull, run time against answer: one pull per variant, side by side.
 
-    python benchmarks/bench_pull_settings.py RUN_DIR --direction D [--variants base,est,single,rtol,all]
+    python benchmarks/bench_pull_settings.py RUN_DIR --direction D [--variants absolute,base,est,single,all]
            [--levels 0.5,1,2,...] [--jobs 2]
 
 Every variant pulls ``RUN_DIR/equilibrated.h5`` along D through the config's levels (or
@@ -12,9 +12,9 @@ Variants (combine with ``+``, e.g. ``est+single+rtol``):
   the last factors estimates its remaining error below the increment tolerance);
 * ``single``: float32 Cholesky / LDL^T of the symmetric part, refined in double;
 * ``reuse``: factors reused within a Newton solve (``reuse_factors``);
-* ``rtol``: the hard levels' relaxation with pseudo-time steps solved to 0.1 of their start residual
-  (``Mechanics.relax(step_rtol=0.1)``);
-* ``all`` = ``est+single+rtol``.
+* ``absolute``: the hard levels' relaxation with every pseudo-time step converged to the end
+  tolerance (``Mechanics.relax(step_rtol=None)``) instead of to ``STEP_RTOL`` of its start residual;
+* ``all`` = ``est+single``.
 
 Prints per variant: wall and CPU s, Newton iterations (attempted), tangents factored, the largest
 relative difference of the load-point displacement along the force over all levels and of the
@@ -41,7 +41,7 @@ OPTIONS = {"est": {"estimate_increment": True}, "single": {"single": True}, "reu
 def _parts(name):
     parts = set(name.split("+"))
     if "all" in parts:
-        parts |= {"est", "single", "rtol"}
+        parts |= {"est", "single"}
     return parts - {"all", "base"}
 
 
@@ -61,8 +61,8 @@ def run_one(a, name, out):
         mech = Mechanics(setup.net, setup.fixed, element_kept=kept[0], link_kept=kept[1],
                          mixed=setup.p["newton"] == "mixed",
                          reuse_factors=opts.pop("reuse_factors", setup.p["reuse_factors"]), **opts)
-        if "rtol" in parts:
-            mech.relax = functools.partial(mech.relax, step_rtol=0.1)
+        if "absolute" in parts:
+            mech.relax = functools.partial(mech.relax, step_rtol=None)
         counted.append(mech)
         return mech
     counted = []
@@ -87,7 +87,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", type=Path)
     ap.add_argument("--direction", default="+t")
-    ap.add_argument("--variants", default="base,est,single,rtol,all")
+    ap.add_argument("--variants", default="absolute,base,est,single,all")
     ap.add_argument("--levels", default=None, help="comma-separated force levels, pN (default: the config's)")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--one", default=None, help=argparse.SUPPRESS)

@@ -39,6 +39,11 @@ def static_solver(single=False):
     return make_solver("auto", symmetric="refine", check_tol=1e-6, single=single)
 
 
+# a pseudo-time step of ``Mechanics.relax`` is converged once the residual of its implicit Euler
+# equation is below this fraction of the static residual at its start
+STEP_RTOL = 0.1
+
+
 class Mechanics:
     """Filaments + crosslinks + drag of a ``Network``, fixed DOFs, and a dead external force vector."""
 
@@ -175,17 +180,17 @@ class Mechanics:
         return self._newton(lambda tangent=True: self._evaluate(None, h, tangent, anchored=False),
                             scale, tol_res, max_iter, redo_ordinary)
 
-    def step(self, dt, scale, tol_res, max_iter=25, tol_inc=1e-9):
+    def step(self, dt, scale, tol_res, max_iter=25, tol_inc=1e-9, redo_ordinary=True):
         """One implicit Euler step of the damped dynamics (no noise); iterations or NewtonFailure.
 
         Converged when ||R|| <= tol_res * scale and the last increment is below ``tol_inc`` (um /
         rad; inf: the residual test alone)."""
         previous = self.model.state()
         return self._newton(lambda tangent=True: self._evaluate(previous, dt, tangent, anchored=True),
-                            scale, tol_res, max_iter, tol_inc=tol_inc)
+                            scale, tol_res, max_iter, redo_ordinary=redo_ordinary, tol_inc=tol_inc)
 
     def relax(self, scale, tol_res, dt0=0.01, growth=4.0, h_newton=1.0e4, max_steps=400, max_halvings=12,
-              max_iter=25, on_step=None, step_tol_res=None, step_max_iter=None, step_rtol=None):
+              max_iter=25, on_step=None, step_tol_res=None, step_max_iter=None, step_rtol=STEP_RTOL):
         """Pseudo-time relaxation to static equilibrium (||R_static|| <= tol_res * scale).
 
         Implicit Euler steps starting at dt0, multiplied by ``growth`` after every converged step
@@ -200,10 +205,13 @@ class Mechanics:
         iterations is too long and better halved early; the final static residual is still
         checked against ``tol_res``.
 
-        ``step_rtol``: a pseudo-time step is converged once the residual of its implicit Euler
-        equation is below ``step_rtol`` times the static residual at its start (no increment test):
-        each step is solved to a relative accuracy, which the path to the equilibrium needs, instead
-        of to the absolute end tolerance.
+        ``step_rtol`` (default ``STEP_RTOL``): a pseudo-time step is converged once the residual of
+        its implicit Euler equation is below ``step_rtol`` times the static residual at its start
+        (no increment test), and a step whose mixed Newton fails is halved at once (no ordinary
+        redo): each step is solved to the relative accuracy that the path to the equilibrium needs,
+        not to the end tolerance.  ``None``: every step converged to ``step_tol_res`` (default
+        ``tol_res``) with the increment test, a failed mixed solve redone ordinary (the measured
+        alternative of ``benchmarks/bench_relaxation.py``).
         """
         step_tol = tol_res if step_tol_res is None else max(step_tol_res, tol_res)
         step_iter = max_iter if step_max_iter is None else step_max_iter
@@ -219,7 +227,8 @@ class Mechanics:
                 if step_rtol is None:
                     stats["iterations"] += self.step(dt, scale, step_tol, step_iter)
                 else:
-                    stats["iterations"] += self.step(dt, max(rn, 1e-300), step_rtol, step_iter, tol_inc=np.inf)
+                    stats["iterations"] += self.step(dt, max(rn, 1e-300), step_rtol, step_iter, tol_inc=np.inf,
+                                                     redo_ordinary=False)
             except NewtonFailure:
                 self.model.set_state(saved)
                 fails += 1
