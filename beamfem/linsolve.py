@@ -267,6 +267,8 @@ class PardisoSolver(LinearSolver):
 
     def __init__(self, mtype=11, single=False):
         super().__init__()
+        if "PYPARDISO_MKL_RT" not in os.environ:  # before the import: pypardiso makes a solver there
+            _locate_mkl_rt()
         import pypardiso  # noqa: F401  (ImportError -> backend absent)
         from pypardiso.pardiso_wrapper import PyPardisoSolver
 
@@ -277,8 +279,6 @@ class PardisoSolver(LinearSolver):
         # double against the matrix (CheckedSolver's refine mode): 0.7x the factorization time
         self.single = bool(single)
         self.name = {11: "pardiso", 2: "pardiso_chol", -2: "pardiso_ldlt"}[mtype] + ("32" if single else "")
-        if "PYPARDISO_MKL_RT" not in os.environ:
-            _locate_mkl_rt()
         self._ps = PyPardisoSolver(mtype=mtype)
         # pypardiso walks site-packages for mkl_rt on every construction (~1 s): remember the path
         os.environ.setdefault("PYPARDISO_MKL_RT", self._ps.libmkl._name)
