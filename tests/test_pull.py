@@ -305,7 +305,7 @@ def test_failed_pull_does_not_corrupt_an_existing_checkpoint(run, pulls, tmp_pat
         shutil.copy(run / name, tmp_path / name)
     before = (tmp_path / "pull_+t.h5").read_bytes()
     bad = tmp_path / "fail.yaml"
-    bad.write_text("pull: {levels: [50.0], max_iter: 1, relax_step_max_iter: 1, max_cuts: 0, dt: 1.0e-9}\n")
+    bad.write_text("pull: {levels: [50.0], max_iter: 1, relax_step_max_iter: 1, max_cuts: 0, dt: 1.0e-9, relax_steps: 1}\n")
     r = CliRunner().invoke(app, ["pull", str(tmp_path), "-d", "+t", "--config", str(bad), "--force", "-q"])
     assert r.exit_code == 1, r.output
     assert (tmp_path / "pull_+t.h5").read_bytes() == before
