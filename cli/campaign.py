@@ -1,4 +1,4 @@
-"""`netforce campaign [CONFIG] -o DIR [--realizations N] [--jobs J]`."""
+"""`netforce campaign [CONFIG] -o DIR [--realizations N] [--jobs J] [--backend local|dask --scheduler ADDR]`."""
 from pathlib import Path
 
 import typer
@@ -6,15 +6,21 @@ import typer
 from cli.errors import user_errors
 
 
-def campaign(config: Path = typer.Argument(None, help="scene YAML (default: the built-in quick scene)"),
+def campaign(config: Path = typer.Argument(None, help="scene or sweep YAML (default: the built-in quick scene)"),
              out: Path = typer.Option(..., "-o", "--out", help="campaign directory (resumes what is there)"),
              realizations: int = typer.Option(None, "--realizations", "-n", help="number of realizations"),
-             jobs: int = typer.Option(None, "--jobs", "-j", help="worker processes (default: campaign.jobs or all cores)"),
+             jobs: int = typer.Option(None, "--jobs", "-j", help="local worker processes (default: campaign.jobs or all cores)"),
+             backend: str = typer.Option("local", "--backend", help="local (joblib processes) or dask (a dask.distributed scheduler)"),
+             scheduler: str = typer.Option(None, "--scheduler", help="Dask scheduler address, e.g. tcp://host:8786"),
+             threads: int = typer.Option(1, "--threads", help="numba/OpenMP/BLAS threads per worker process"),
              quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress line")):
-    """Assemble, equilibrate and pull (six directions) every realization; resumes a killed campaign."""
+    """Assemble, equilibrate and pull every realization of every sweep point; resumes a killed campaign.
+
+    `netforce sweep CONFIG -o DIR` prints what this would run."""
     from pipelines.campaign import campaign as run
     from pipelines.config import load_yaml
     with user_errors():
         cfg = load_yaml(config) if config else None
-        result = run(cfg, out, realizations, jobs, progress=not quiet)
-    typer.echo(f"{sum(len(v) for v in result.values())} pull files in {out}")
+        result = run(cfg, out, realizations, jobs, progress=not quiet, backend=backend, scheduler=scheduler,
+                     threads=threads)
+    typer.echo(f"{len(result)} pull files in {out}")

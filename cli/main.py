@@ -8,7 +8,7 @@ attached here, in one place.
 import typer
 
 from cli import assemble, beam, campaign, equilibrate, inspect, pull, theory
-from cli import analyze, render
+from cli import analyze, render, sweep
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="netforce: crosslinked semiflexible filament networks.")
@@ -17,6 +17,7 @@ app.command("assemble")(assemble.assemble)
 app.command("equilibrate")(equilibrate.equilibrate)
 app.command("pull")(pull.pull)
 app.command("campaign")(campaign.campaign)
+app.command("sweep")(sweep.sweep)
 app.command("inspect")(inspect.inspect)
 app.add_typer(theory.app, name="theory")
 app.command("analyze")(analyze.analyze)

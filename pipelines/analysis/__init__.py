@@ -13,4 +13,5 @@ number means):
 * ``render``        3D pictures (pyvista, off-screen) and ``.vtp`` files for ParaView
 * ``figures``       the matplotlib figures
 * ``summary``       ``analyze(DIR)``: ``summary.json`` and every figure
+* ``sweep_table``   a sweep (``sweep.json``): one table of every point's quantities, one figure per quantity
 """
