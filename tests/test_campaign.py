@@ -61,7 +61,8 @@ def test_campaign_outputs_and_worker_threads(reference):
         assert checkpoint.is_complete(d / "equilibrated.h5", "equilibrate")
         for dr in DIRS:
             assert checkpoint.is_complete(d / f"pull_{dr}.h5", "pull")
-    assert len(log) == 2 + 2 * len(DIRS)
+    # one assemble and one equilibrate task per realization, one pull task per (realization, direction)
+    assert sorted(t[0] for t in log) == sorted(["assemble"] * 2 + ["equilibrate"] * 2 + ["pull"] * 2 * len(DIRS))
     assert {t[3] for t in log} == {1}  # every worker ran with one numba thread
     # realizations differ (seeded per realization)
     assert not np.array_equal(positions(run_dir(out, 0) / "assembled.h5")[0],
@@ -72,8 +73,7 @@ def test_campaign_outputs_and_worker_threads(reference):
     import json
     lines = [json.loads(x) for x in (out / "campaign_log.jsonl").read_text().splitlines()]
     assert [x["kind"] for x in lines] == [t[0] for t in log] + ["run"]
-    assert [tuple(x["task"]) if isinstance(x["task"], list) else x["task"] for x in lines[:-1]] == \
-        [t[1] for t in log]
+    assert [x["task"] for x in lines[:-1]] == [t[1] for t in log]
     assert all(x["wall_s"] > 0 and x["jobs"] == 2 for x in lines)
     assert lines[-1]["tasks"] == len(log) and lines[-1]["wall_s"] >= max(x["wall_s"] for x in lines[:-1])
 
@@ -88,7 +88,9 @@ def test_alone_equals_inside_a_two_job_campaign(reference, tmp_path):
     shutil.rmtree(alone)
     alone.mkdir()
     shutil.copy(run_dir(out, 1) / "equilibrated.h5", alone / "equilibrated.h5")
-    for p in pull(alone, "all", progress=False):
+    # a campaign's equilibrated.h5 records the config that determines it (no pull section): the pull
+    # parameters come with the pull, as in the campaign's pull tasks
+    for p in pull(alone, "all", {"pull": CFG["pull"]}, progress=False):
         assert_same_pulls(p, run_dir(out, 1) / p.name)
 
 
@@ -111,6 +113,7 @@ def test_killed_campaign_restarts_with_identical_results(reference, tmp_path):
         proc.wait()
     assert target.exists(), "the campaign did not start assembling"
     assert not checkpoint.is_complete(run_dir(b, 0) / "assembled.h5", "assemble")
+    assert (b / "campaign.lock").is_file()  # left by the killed campaign: it must not block the next
     # debris a killed writer could leave: a temp file, and a foreign/partial file under a final name
     (run_dir(b, 1)).mkdir(parents=True, exist_ok=True)
     (run_dir(b, 1) / "pull_+t.h5").write_bytes(b"not an HDF5 file")
@@ -124,6 +127,29 @@ def test_killed_campaign_restarts_with_identical_results(reference, tmp_path):
                 np.testing.assert_array_equal(x, y)
         for d in DIRS:
             assert_same_pulls(run_dir(b, r) / f"pull_{d}.h5", run_dir(out, r) / f"pull_{d}.h5")
+
+
+def test_folder_in_use_is_refused(tmp_path):
+    """A live campaign's lock refuses a second campaign (exit 2, naming the holder); killed, it frees the folder."""
+    d = tmp_path / "busy"
+    d.mkdir()
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom pipelines.campaign_lock import campaign_lock\n"
+                               f"with campaign_lock({str(d)!r}):\n    print('locked', flush=True)\n    time.sleep(120)"],
+                              cwd=os.path.dirname(os.path.dirname(__file__)), stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        cfg_path = tmp_path / "cfg.yaml"
+        cfg_path.write_text(yaml.safe_dump(CFG))
+        r = CliRunner().invoke(app, ["campaign", str(cfg_path), "-o", str(d), "-q"])
+        assert r.exit_code == 2 and "in use by another netforce campaign" in r.output and f"pid {holder.pid}" in r.output
+        assert sorted(p.name for p in d.iterdir()) == ["campaign.lock"]  # nothing else was written
+    finally:
+        holder.kill()
+        holder.wait(timeout=30)
+    assert "pid" in (d / "campaign.lock").read_text()  # the killed holder's record is still there
+    from pipelines.campaign_lock import campaign_lock
+    with campaign_lock(d):
+        pass
 
 
 def test_finished_campaign_is_skipped(reference):
