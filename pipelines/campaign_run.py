@@ -153,6 +153,7 @@ def execute(tasks, backend, on_result, progress=True, timeout=None):
         bar.running = len(running)
         if not running:
             break
+        bar.show()
         for fut in backend.wait(list(running), POLL_S):
             t = running.pop(fut)
             rec = backend.result(fut, t)
