@@ -1,0 +1,104 @@
+"""Campaigns on a Dask cluster (``--backend dask``): a ``LocalCluster`` of 2 worker processes on 127.0.0.1.
+
+The same tiny scene as tests/test_campaign.py (23 filaments in a 3 um box), 2 realizations, two
+pull directions at two levels.  "Identical files" means ``h5_compare.assert_same_content``: every
+dataset and attribute equal, except the write time ``created`` and measured wall times.  Every
+wait is bounded: the cluster's start, the campaign (``timeout``) and the killer thread.
+"""
+import json
+import logging
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+from h5_compare import assert_same_content
+from pipelines.campaign import campaign
+
+distributed = pytest.importorskip("distributed")  # the `test` extra installs it
+
+CFG = {"name": "tiny-dask", "seed": 5, "box": [3.0, 3.0, 3.0],
+       "filaments": {"count": 23, "length": 4.0, "elements": 4}, "linkers": {"count": 270},
+       "assemble": {"time": 0.2, "dt": 0.01, "checkpoint_every": 2},
+       "pull": {"levels": [1.0, 10.0], "directions": ["+t", "+n2"]},
+       "campaign": {"realizations": 2}}
+TIMEOUT = 150  # s, one campaign on the cluster
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None, silence_logs=logging.ERROR) as lc, \
+            distributed.Client(lc, timeout=60) as client:
+        client.wait_for_workers(2, timeout=60)
+        yield lc, client
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("local") / "ref"
+    campaign(CFG, out, jobs=2, progress=False)
+    return out
+
+
+def checkpoints(out):
+    return sorted(str(p.relative_to(out)) for p in out.rglob("*.h5"))
+
+
+def assert_identical(out, ref):
+    assert checkpoints(out) == checkpoints(ref) and len(checkpoints(ref)) == 2 * (2 + 2)
+    for name in checkpoints(ref):
+        assert_same_content(out / name, ref / name)
+
+
+def _blas_threads():
+    from threadpoolctl import threadpool_info
+    return max([p["num_threads"] for p in threadpool_info()] or [1])
+
+
+def test_dask_backend_writes_the_local_files(cluster, reference, tmp_path):
+    lc, client = cluster
+    out = tmp_path / "dask"
+    log = []
+    files = campaign(CFG, out, backend="dask", scheduler=lc.scheduler_address, progress=False, log=log,
+                     timeout=TIMEOUT)
+    assert len(files) == 4 and len(log) == 8
+    assert {t[3] for t in log} == {1}  # numba threads in each task (numba's count is per thread)
+    assert_identical(out, reference)
+    lines = [json.loads(x) for x in (out / "campaign_log.jsonl").read_text().splitlines()]
+    assert {x["backend"] for x in lines} == {"dask"} and {x["jobs"] for x in lines} == {2}
+    # one thread in every OpenMP/BLAS pool of each worker process (a process-wide limit)
+    assert set(client.run(_blas_threads).values()) == {1}
+
+
+def test_worker_killed_mid_task_still_gives_the_same_campaign(cluster, reference, tmp_path):
+    lc, client = cluster
+    out = tmp_path / "killed"
+    pids = client.run(os.getpid)
+    killed = {}
+
+    def kill_one_mid_assembly():
+        t_end = time.monotonic() + TIMEOUT
+        while time.monotonic() < t_end:
+            for worker, keys in client.processing().items():
+                for key in map(str, keys):
+                    if not key.startswith("assemble-"):
+                        continue
+                    run = out / f"r{key.split('/r')[1][:3]}"
+                    if (run / "assembling.h5").exists() and not (run / "assembled.h5").exists():
+                        os.kill(pids[worker], signal.SIGKILL)
+                        killed.update(worker=worker, task=key, run=run.name)
+                        return
+            time.sleep(0.02)
+
+    killer = threading.Thread(target=kill_one_mid_assembly, daemon=True)
+    killer.start()
+    log = []
+    campaign(CFG, out, backend="dask", scheduler=client, progress=False, log=log, timeout=TIMEOUT)
+    killer.join(timeout=10)
+    assert killed, "no worker was killed in the middle of an assembly"
+    # the killed task ran again to completion (on a live worker) and everything matches
+    assert [t[0] for t in log].count("assemble") == 2 and len(log) == 8
+    assert_identical(out, reference)
