@@ -192,20 +192,21 @@ def _log_line(out, record):
         f.write(json.dumps(record) + "\n")
 
 
-def _backend(backend, jobs, scheduler, threads, out, scene):
+def _backend(backend, jobs, scheduler, threads, scene):
+    """A function making the backend (its arguments checked now, before any work)."""
     from pipelines.campaign_run import DaskBackend, LocalBackend
     if threads < 1:
         raise ConfigError(f"threads must be >= 1, got {threads}")
     if backend == "dask":
         if scheduler is None:
-            raise ConfigError("--backend dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
-        return DaskBackend(scheduler, out, threads)
+            raise ConfigError("--backend dask needs --scheduler ADDRESS (e.g. tcp://host:8786) or a scheduler file")
+        return lambda: DaskBackend(scheduler, threads)
     if backend != "local":
         raise ConfigError(f"backend must be local or dask, got {backend!r}")
     jobs = jobs if jobs is not None else (scene.campaign["jobs"] or os.cpu_count() or 1)
     if jobs < 1:
         raise ConfigError(f"jobs must be >= 1, got {jobs}")
-    return LocalBackend(jobs, threads)
+    return lambda: LocalBackend(jobs, threads)
 
 
 def campaign(config=None, out="runs/campaign", realizations=None, jobs=None, progress=True, log=None,
@@ -218,10 +219,10 @@ def campaign(config=None, out="runs/campaign", realizations=None, jobs=None, pro
     """
     from pipelines.campaign_run import execute
     p = plan(config, out, realizations)
-    scene = parse_scene(p.points[0].config)
+    make_backend = _backend(backend, jobs, scheduler, threads, parse_scene(p.points[0].config))
     p.out.mkdir(parents=True, exist_ok=True)
     with campaign_lock(p.out):
-        be = _backend(backend, jobs, scheduler, threads, p.out, scene)
+        be = make_backend()
         workers = be.capacity()
         try:
             _check_config(p)

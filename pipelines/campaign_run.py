@@ -7,8 +7,10 @@ finish, never runs a task whose input failed, and shows tasks done, running, fai
 
 * ``LocalBackend(jobs, threads)``: joblib's process-based loky executor, ``jobs`` workers started
   with ``threads`` numba/OpenMP/MKL/OpenBLAS threads each (environment variables of the workers);
-* ``DaskBackend(scheduler, threads)``: a ``dask.distributed`` client of a running scheduler
-  (address or ``Client``); the workers must see the campaign folder under the same path.  The
+* ``DaskBackend(scheduler, out, threads)``: a ``dask.distributed`` client of a running scheduler
+  (its address, a scheduler file ``*.json`` written by ``dask scheduler --scheduler-file``, or a
+  ``Client``); the workers must see the campaign folder under the same path (a task on a worker
+  that does not refuses to run: ``tasks.run_task``).  Workers may join and leave at any time.  The
   scheduler runs again a task whose worker was lost (``distributed.scheduler.allowed-failures``
   times, 3 by default); the task's atomic, idempotent writes make that safe.
 
@@ -55,24 +57,18 @@ class LocalBackend:
 class DaskBackend:
     name = "dask"
 
-    def __init__(self, scheduler, out, threads=1, connect_timeout=30):
+    def __init__(self, scheduler, threads=1, connect_timeout=30):
         try:
             from distributed import Client
         except ImportError:
             raise ConfigError("--backend dask needs dask.distributed (pip install 'netforce[cluster]')") from None
         self.threads = threads
         self.own = not isinstance(scheduler, Client)
+        where = {"scheduler_file": scheduler} if str(scheduler).endswith(".json") else {"address": scheduler}
         try:
-            self.client = Client(scheduler, timeout=connect_timeout) if self.own else scheduler
+            self.client = Client(**where, timeout=connect_timeout) if self.own else scheduler
         except (OSError, TimeoutError, ValueError) as err:
             raise ConfigError(f"--scheduler {scheduler!r}: cannot connect ({err})") from None
-        self.client.wait_for_workers(1, timeout=connect_timeout)
-        seen = self.client.run(os.path.isdir, str(out))
-        blind = sorted(w for w, ok in seen.items() if not ok)
-        if blind:
-            self.close()
-            raise ConfigError(f"campaign directory {str(out)!r} is not visible to the Dask worker(s) {blind}: "
-                              "the workers need a shared folder under the same path")
 
     def capacity(self):
         return max(1, sum(self.client.nthreads().values()))

@@ -23,6 +23,7 @@ without a sweep (``layout="run"``).
 """
 import hashlib
 import json
+import os
 import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -162,6 +163,10 @@ def run_task(task, threads=1):
     """Run ``task`` here (kept if complete); (kind or "failed", id, wall s, numba threads[, error])."""
     from beamfem.dynamics import StepError
     from beamfem.static import ConvergenceError
+    from pipelines.config import ConfigError
+    if not task.folder.is_dir():  # laid out by the coordinator: a worker without the shared folder
+        raise ConfigError(f"task {task.id}: folder {str(task.folder)!r} does not exist on this worker "
+                          f"(host {os.uname().nodename}); the workers need the campaign folder under the same path")
     n = limit_threads(threads)
     t0 = _time.perf_counter()
     try:

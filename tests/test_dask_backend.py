@@ -13,7 +13,10 @@ import threading
 import time
 
 import pytest
+import yaml
+from typer.testing import CliRunner
 
+from cli.main import app
 from h5_compare import assert_same_content
 from pipelines.campaign import campaign
 
@@ -59,18 +62,41 @@ def _blas_threads():
 
 
 def test_dask_backend_writes_the_local_files(cluster, reference, tmp_path):
+    """``netforce campaign CONFIG -o DIR --backend dask --scheduler ADDRESS``."""
     lc, client = cluster
     out = tmp_path / "dask"
-    log = []
-    files = campaign(CFG, out, backend="dask", scheduler=lc.scheduler_address, progress=False, log=log,
-                     timeout=TIMEOUT)
-    assert len(files) == 4 and len(log) == 8
-    assert {t[3] for t in log} == {1}  # numba threads in each task (numba's count is per thread)
+    cfg_path = tmp_path / "cfg.yaml"
+    cfg_path.write_text(yaml.safe_dump(CFG))
+    r = CliRunner().invoke(app, ["campaign", str(cfg_path), "-o", str(out), "--backend", "dask",
+                                 "--scheduler", lc.scheduler_address, "-q"])
+    assert r.exit_code == 0, r.output
+    assert "4 pull files" in r.output
     assert_identical(out, reference)
     lines = [json.loads(x) for x in (out / "campaign_log.jsonl").read_text().splitlines()]
+    assert [x["kind"] for x in lines].count("run") == 1 and len(lines) == 8 + 1
     assert {x["backend"] for x in lines} == {"dask"} and {x["jobs"] for x in lines} == {2}
+    # numba threads in each task (numba's count is per thread, so measured in the task)
+    assert {x["threads"] for x in lines if x["kind"] != "run"} == {1}
     # one thread in every OpenMP/BLAS pool of each worker process (a process-wide limit)
     assert set(client.run(_blas_threads).values()) == {1}
+
+
+def test_scheduler_file_and_bad_backend_arguments(cluster, tmp_path):
+    from pipelines.campaign_run import DaskBackend
+    lc, _ = cluster
+    sched = tmp_path / "scheduler.json"  # as `dask scheduler --scheduler-file` writes it
+    sched.write_text(json.dumps({"type": "Scheduler", "address": lc.scheduler_address}))
+    backend = DaskBackend(str(sched))
+    try:
+        assert backend.capacity() == 2
+    finally:
+        backend.close()
+    for args, message in ((["--backend", "dask"], "--backend dask needs --scheduler"),
+                          (["--backend", "mpi"], "backend must be local or dask, got 'mpi'"),
+                          (["--threads", "0"], "threads must be >= 1")):
+        r = CliRunner().invoke(app, ["campaign", "-o", str(tmp_path / "never"), "-q", *args])
+        assert r.exit_code == 2 and message in r.output
+    assert not (tmp_path / "never").exists()
 
 
 def test_worker_killed_mid_task_still_gives_the_same_campaign(cluster, reference, tmp_path):

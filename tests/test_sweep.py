@@ -89,6 +89,15 @@ def test_netforce_sweep_prints_points_and_tasks(tmp_path):
     assert not (tmp_path / "d").exists()
 
 
+def test_a_task_refuses_a_folder_it_cannot_see(tmp_path):
+    """A worker without the shared campaign folder: the task stops with a message, writes nothing."""
+    from pipelines.tasks import graph, run_task
+    tasks, _ = graph(tmp_path / "elsewhere", [(tmp_path / "elsewhere", expand(TINY)[0].config)], 1, "run")
+    with pytest.raises(ConfigError, match="does not exist on this worker"):
+        run_task(tasks[0])
+    assert not (tmp_path / "elsewhere").exists()
+
+
 def stage_folders(out, kind):
     return sorted((out / "stages").glob(f"{kind}-*"))
 
