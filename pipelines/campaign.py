@@ -169,11 +169,19 @@ def _link(link, target):
 
 
 def lay_out(p):
-    """Create the folders, the links and the point configs of a plan."""
+    """Create the folders, the links and the point configs of a plan.
+
+    A link of a point's run folder that the plan does not make (a direction dropped, a file of
+    another key) is removed: a run folder shows exactly its point's stage files."""
     for t in p.tasks:
         t.folder.mkdir(parents=True, exist_ok=True)
     for link, target in p.links:
         _link(link, target)
+    planned = {link for link, _ in p.links}
+    for folder in p.folders if p.sweep else []:
+        for f in folder.glob("r[0-9][0-9][0-9]/*.h5"):
+            if f.is_symlink() and f not in planned:
+                f.unlink()
     if p.sweep:
         for pt, folder in zip(p.points, p.folders):
             _write(folder / "config.yaml", _yaml(pt.config))

@@ -98,6 +98,21 @@ def test_a_task_refuses_a_folder_it_cannot_see(tmp_path):
     assert not (tmp_path / "elsewhere").exists()
 
 
+def test_lay_out_links_run_folders_to_their_stage_files(tmp_path):
+    from pipelines.campaign import lay_out
+    from pipelines.tasks import stage_keys
+    p = plan(SHARED, tmp_path / "d")
+    lay_out(p)
+    run = p.folders[1] / "r000"
+    keys = stage_keys(p.points[1].config)
+    for kind, name in (("assemble", "assembled.h5"), ("equilibrate", "equilibrated.h5"), ("pull", "pull_+t.h5")):
+        assert os.readlink(run / name) == f"../../../stages/{kind}-{keys[kind]}/r000/{name}"
+    stale = run / "pull_-t.h5"  # a direction the point no longer has
+    os.symlink("../../../stages/nowhere/pull_-t.h5", stale)
+    lay_out(p)
+    assert not stale.is_symlink() and (run / "pull_+t.h5").is_symlink()
+
+
 def stage_folders(out, kind):
     return sorted((out / "stages").glob(f"{kind}-*"))
 
