@@ -61,7 +61,7 @@ from pipelines import checkpoint
 from pipelines.campaign_lock import campaign_lock
 from pipelines.config import ConfigError, loads_yaml
 from pipelines.scene import merged, parse_scene
-from pipelines.sweep import expand, is_sweep
+from pipelines.sweep import MANIFEST, expand, is_sweep
 from pipelines.tasks import graph, is_done
 
 # The paper's densities (834 filaments and 1e4 linkers per 1000 um^3) in a 4 um periodic cube:
@@ -77,7 +77,6 @@ QUICK_SCENE = {
     "campaign": {"realizations": 2},
 }
 LOG = "campaign_log.jsonl"
-MANIFEST = "sweep.json"
 
 
 def run_dir(out, r):

@@ -34,6 +34,7 @@ from pipelines.config import ConfigError, no_unknown
 from pipelines.scene import merged, parse_scene
 
 KINDS = ("grid", "zip")
+MANIFEST = "sweep.json"  # a sweep folder's list of points (pipelines/campaign.py)
 NOT_SWEPT = ("campaign", "name", "sweep")
 
 

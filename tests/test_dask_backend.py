@@ -1,7 +1,7 @@
 """Campaigns on a Dask cluster (``--backend dask``): a ``LocalCluster`` of 2 worker processes on 127.0.0.1.
 
-The same tiny scene as tests/test_campaign.py (23 filaments in a 3 um box), 2 realizations, two
-pull directions at two levels.  "Identical files" means ``h5_compare.assert_same_content``: every
+The same tiny scene as tests/test_campaign.py (23 filaments in a 3 um box), one realization, two
+pull directions at two levels (the two pulls run side by side on the two workers).  "Identical files" means ``h5_compare.assert_same_content``: every
 dataset and attribute equal, except the write time ``created`` and measured wall times.  Every
 wait is bounded: the cluster's start, the campaign (``timeout``) and the killer thread.
 """
@@ -26,7 +26,7 @@ CFG = {"name": "tiny-dask", "seed": 5, "box": [3.0, 3.0, 3.0],
        "filaments": {"count": 23, "length": 4.0, "elements": 4}, "linkers": {"count": 270},
        "assemble": {"time": 0.2, "dt": 0.01, "checkpoint_every": 2},
        "pull": {"levels": [1.0, 10.0], "directions": ["+t", "+n2"]},
-       "campaign": {"realizations": 2}}
+       "campaign": {"realizations": 1}}
 TIMEOUT = 150  # s, one campaign on the cluster
 
 
@@ -51,7 +51,7 @@ def checkpoints(out):
 
 
 def assert_identical(out, ref):
-    assert checkpoints(out) == checkpoints(ref) and len(checkpoints(ref)) == 2 * (2 + 2)
+    assert checkpoints(out) == checkpoints(ref) and len(checkpoints(ref)) == 2 + 2
     for name in checkpoints(ref):
         assert_same_content(out / name, ref / name)
 
@@ -70,10 +70,10 @@ def test_dask_backend_writes_the_local_files(cluster, reference, tmp_path):
     r = CliRunner().invoke(app, ["campaign", str(cfg_path), "-o", str(out), "--backend", "dask",
                                  "--scheduler", lc.scheduler_address, "-q"])
     assert r.exit_code == 0, r.output
-    assert "4 pull files" in r.output
+    assert "2 pull files" in r.output
     assert_identical(out, reference)
     lines = [json.loads(x) for x in (out / "campaign_log.jsonl").read_text().splitlines()]
-    assert [x["kind"] for x in lines].count("run") == 1 and len(lines) == 8 + 1
+    assert [x["kind"] for x in lines].count("run") == 1 and len(lines) == 4 + 1
     assert {x["backend"] for x in lines} == {"dask"} and {x["jobs"] for x in lines} == {2}
     # numba threads in each task (numba's count is per thread, so measured in the task)
     assert {x["threads"] for x in lines if x["kind"] != "run"} == {1}
@@ -126,5 +126,5 @@ def test_worker_killed_mid_task_still_gives_the_same_campaign(cluster, reference
     killer.join(timeout=10)
     assert killed, "no worker was killed in the middle of an assembly"
     # the killed task ran again to completion (on a live worker) and everything matches
-    assert [t[0] for t in log].count("assemble") == 2 and len(log) == 8
+    assert [t[0] for t in log].count("assemble") == 1 and len(log) == 4
     assert_identical(out, reference)

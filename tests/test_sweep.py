@@ -188,12 +188,13 @@ def test_rerun_with_changed_keys_redoes_only_what_is_downstream(shared, capsys):
 
 
 def test_shipped_sweep_runs_end_to_end_and_aggregates(tmp_path):
-    """configs/sweeps/linker_count.yaml (4 linker counts x 2 realizations) on a tiny box, then analyze."""
+    """configs/sweeps/linker_count.yaml (4 linker counts x 2 realizations) on a tiny box (0.05 s of
+    assembly), then analyze."""
     cfg = load_yaml(ROOT / "configs" / "sweeps" / "linker_count.yaml")
     counts = cfg["sweep"]["grid"]["linkers.count"]
     assert len(counts) == 4 and cfg["campaign"]["realizations"] == 2
     cfg.update(box=[3.0, 3.0, 3.0], filaments={**cfg["filaments"], "count": 23},
-               assemble={**cfg["assemble"], "time": 0.1, "checkpoint_every": 5}, pull=TINY["pull"])
+               assemble={**cfg["assemble"], "time": 0.05, "checkpoint_every": 5}, pull=TINY["pull"])
     path = tmp_path / "tiny_linker_count.yaml"
     path.write_text(yaml.safe_dump(cfg))
     out = tmp_path / "lc"

@@ -24,8 +24,7 @@ import numpy as np
 from pipelines.analysis import axial, network_stats, stiffness
 from pipelines.analysis.loading import load_campaign
 from pipelines.config import ConfigError
-
-MANIFEST = "sweep.json"
+from pipelines.sweep import MANIFEST
 # per realization: network numbers; spring constants (pN/um) averaged over the realization's pulls
 # (all, axial, transverse: stiffness_summary); mean axial force at the largest force (pN)
 QUANTITIES = ("n_crosslinks", "mean_segment_length_um", "largest_component_fraction",
