@@ -1,13 +1,17 @@
 """Solver settings of a static pull, run time against answer: one pull per variant, side by side.
 
-    python benchmarks/bench_pull_settings.py RUN_DIR --direction D [--variants absolute,base,est,single,all]
+    python benchmarks/bench_pull_settings.py RUN_DIR --direction D [--variants legacy,legacy+est,legacy+single,legacy+reuse,base]
            [--levels 0.5,1,2,...] [--jobs 2]
 
 Every variant pulls ``RUN_DIR/equilibrated.h5`` along D through the config's levels (or
 ``--levels``) in its own process with one numba/MKL thread; ``--jobs`` variants run at a time.
 Variants (combine with ``+``, e.g. ``est+single+rtol``):
 
-* ``base``: the Mechanics as the pull stage builds it;
+* ``base``: the Mechanics as the pull stage builds it (float32 factors, factor reuse, the
+  estimated increment, relative pseudo-time steps);
+* ``legacy``: every option below off (double factors, no reuse, the increment test by one more
+  iteration) and the relaxation's steps converged to the end tolerance; the options below switch
+  one back on (``legacy+single``), or, without ``legacy``, are the defaults anyway;
 * ``est``: ``estimate_increment`` (an iterate whose residual passes is accepted when one solve with
   the last factors estimates its remaining error below the increment tolerance);
 * ``single``: float32 Cholesky / LDL^T of the symmetric part, refined in double;
@@ -42,7 +46,7 @@ def _parts(name):
     parts = set(name.split("+"))
     if "all" in parts:
         parts |= {"est", "single"}
-    return parts - {"all", "base"}
+    return parts - {"all", "base"}  # (``legacy`` stays: run_one reads it)
 
 
 def run_one(a, name, out):
@@ -55,12 +59,17 @@ def run_one(a, name, out):
     net, _, _ = load_network(a.run_dir / "equilibrated.h5", "equilibrate", override)
     setup = P.PullSetup(net)
     opts = {k: v for p in parts if p in OPTIONS for k, v in OPTIONS[p].items()}
+    if "legacy" in parts:
+        opts = {**{k: False for o in OPTIONS.values() for k in o}, **opts}
+        parts.add("absolute")
+    else:
+        opts = {"single": True, "estimate_increment": True, "reuse_factors": setup.p["reuse_factors"], **opts}
 
     def mechanics():
         kept = (None, None) if setup.path is None else (setup.path.element_kept, setup.path.link_kept)
         mech = Mechanics(setup.net, setup.fixed, element_kept=kept[0], link_kept=kept[1],
                          mixed=setup.p["newton"] == "mixed",
-                         reuse_factors=opts.pop("reuse_factors", setup.p["reuse_factors"]), **opts)
+                         **opts)
         if "absolute" in parts:
             mech.relax = functools.partial(mech.relax, step_rtol=None)
         counted.append(mech)
@@ -87,7 +96,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", type=Path)
     ap.add_argument("--direction", default="+t")
-    ap.add_argument("--variants", default="absolute,base,est,single,all")
+    ap.add_argument("--variants", default="legacy,legacy+est,legacy+single,legacy+reuse,base")
     ap.add_argument("--levels", default=None, help="comma-separated force levels, pN (default: the config's)")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--one", default=None, help=argparse.SUPPRESS)

@@ -251,8 +251,12 @@ class PullSetup:
     def mechanics(self):
         """The ``Mechanics`` of a pull: the load-free parts (if pruned) left out of the solve."""
         kept = (None, None) if self.path is None else (self.path.element_kept, self.path.link_kept)
+        # the assembly's solver settings: float32 factors refined in double, factors reused by
+        # converging iterates, the increment test by an estimate with the last factors (measured:
+        # benchmarks/bench_pull_settings.py, docs/benchmarks.md)
         return Mechanics(self.net, self.fixed, solver=self.solver, element_kept=kept[0], link_kept=kept[1],
-                         mixed=self.p["newton"] == "mixed", reuse_factors=self.p["reuse_factors"])
+                         mixed=self.p["newton"] == "mixed", reuse_factors=self.p["reuse_factors"],
+                         single=True, estimate_increment=True)
 
     def carry(self):
         """Move the load-free parts rigidly with their attachments (a no-op without pruning)."""
@@ -549,7 +553,7 @@ def pull(run_dir, directions="all", config=None, progress=True, solver=None, for
     _refuse_other_protocol(run_dir, [d for d in dirs if d not in todo], net.scene.pull["mode"])
     out = [run_dir / output_name(d) for d in dirs]
     equilibrium = net.model.state()
-    solver = solver or static_solver()
+    solver = solver or static_solver(single=True)
     for at in dict.fromkeys(experiment(d)[1] for d in todo):  # one set-up per load point, in order
         net.model.set_state(equilibrium)
         setup = PullSetup(net, solver, at)

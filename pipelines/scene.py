@@ -22,7 +22,7 @@ Every key is optional except where noted; defaults are the paper's (model.md sec
     pull: {directions: [+t, -t, +n1, -n1, +n2, -n2], levels: [0.5, 1, 2, ..., 10, 15, 20, 30, ..., 100],
            filament: null, s: null, shell: 0.5, shell_frame: wrapped, pin: positions, mode: static,
            ramp_time: 1.0, dt: 0.01, tol_res: 1.0e-10, max_iter: 25, max_cuts: 12,
-           relax_steps: 2000, regularization_time: 1.0e4, newton: mixed, reuse_factors: false,
+           relax_steps: 2000, regularization_time: 1.0e4, newton: mixed, reuse_factors: true,
            redo_ordinary: first, relax_step_max_iter: 8}
     (newton: mixed = the mixed-integration-point Newton of beamfem/mixed.py, or ordinary;
      reuse_factors: a converging Newton iterate's tangent is solved with the last factors refined
@@ -73,7 +73,7 @@ DEFAULTS = {
              "dt": 0.01, "tol_res": 1.0e-10, "max_iter": 25, "max_cuts": 12, "relax_steps": 2000,
              "regularization_time": 1.0e4, "prune": True,
              "refine_rounds": 3, "refine_psi": 1.0, "relax_after_cuts": 4, "prerefine": 0, "newton": "mixed",
-             "reuse_factors": False, "redo_ordinary": "first", "relax_step_max_iter": 8},
+             "reuse_factors": True, "redo_ordinary": "first", "relax_step_max_iter": 8},
     "campaign": {"realizations": 2, "jobs": None},
 }
 SECTIONS = set(DEFAULTS) | {"central_filament", "name"}
