@@ -1,4 +1,5 @@
-"""beamfem: geometrically exact beam finite elements (numba), assembly, solvers, time integration."""
-from beamfem import _runtime
+"""beamfem: geometrically exact beam finite elements (numba), assembly, solvers, time integration.
 
-_runtime.apply()
+Importing beamfem changes nothing in the host process; the optional runtime tuning (thread
+runtimes, glibc's allocator) is ``beamfem.runtime.configure()``.
+"""

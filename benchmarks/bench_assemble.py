@@ -34,6 +34,9 @@ from joblib import Parallel, delayed
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from beamfem import runtime  # noqa: E402  (the CLI's runtime settings: docs/runtime.md)
+
+runtime.configure()
 
 VARIANTS = {
     "base": {},

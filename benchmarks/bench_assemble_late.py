@@ -79,7 +79,8 @@ def _flags(variant):
 def child(src, steps, out_json, variant):
     """Runs in the variant's process: continue the assembly, time it, dump JSON."""
     sys.path.insert(0, str(ROOT))
-    import beamfem  # noqa: F401  (first: its thread-runtime defaults precede numpy's import)
+    from beamfem import runtime  # first: the runtime settings precede numpy's import
+    runtime.configure()
     import h5py
     import numpy as np
     from beamfem import linsolve

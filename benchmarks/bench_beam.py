@@ -36,6 +36,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from beamfem import runtime  # noqa: E402  (the CLI's runtime settings: docs/runtime.md)
+
+runtime.configure()
 
 from beamfem import exact  # noqa: E402
 from beamfem import post  # noqa: E402

@@ -30,6 +30,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from beamfem import runtime  # noqa: E402  (the CLI's runtime settings: docs/runtime.md)
+
+runtime.configure()
 
 from beamfem.brownian import SPIN_FACTOR_DEFAULT, DragCoefficients, ThermalNoise, ViscousDrag  # noqa: E402
 from beamfem.dynamics import BrownianProblem  # noqa: E402

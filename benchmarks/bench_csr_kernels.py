@@ -13,7 +13,8 @@ crosslinks, n = 47 538, nnz 3.4 M) times, interleaved, medians in ms:
 
 Every threaded variant is checked equal to its serial twin bit for bit.
 """
-import beamfem  # noqa: F401  (first: its runtime defaults precede numpy's import)
+from beamfem import runtime  # first: the runtime settings precede numpy's import
+runtime.configure()
 
 import argparse
 import sys

@@ -9,7 +9,8 @@ that order), the numeric factorization and one forward/backward solve; and the o
 (supervariables, compressed graph, METIS), and the relative residual of one unrefined float32
 solve with each factor (the assembly refines it in double against the tangent).
 """
-import beamfem  # noqa: F401  (first: its runtime defaults precede numpy's import)
+from beamfem import runtime  # first: the runtime settings precede numpy's import
+runtime.configure()
 
 import argparse
 import sys

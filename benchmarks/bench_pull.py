@@ -42,6 +42,8 @@ def main(argv=None):
     if args.table:
         return table(args.run_dir)
 
+    from beamfem import runtime
+    runtime.configure()  # the CLI's runtime settings (docs/runtime.md)
     from pipelines import checkpoint
     if args.solver != "default":
         import pipelines.mechanics as pm

@@ -26,6 +26,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from beamfem import runtime  # noqa: E402  (the CLI's runtime settings: docs/runtime.md)
+
+runtime.configure()
 
 VARIANTS = {"base": (None, None), "iter8": (None, 8), "iter10": (None, 10), "loose": (1e-6, None), "iter10_loose": (1e-6, 10),
             "loose4": (1e-4, None)}

@@ -29,6 +29,9 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from beamfem import runtime  # noqa: E402  (the CLI's runtime settings: docs/runtime.md)
+
+runtime.configure()
 
 from pipelines.pull import output_name, pull  # noqa: E402
 from pipelines.scene import DIRECTIONS  # noqa: E402

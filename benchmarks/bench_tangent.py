@@ -22,6 +22,9 @@ from scipy.spatial import cKDTree
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from beamfem import runtime  # noqa: E402  (the CLI's runtime settings: docs/runtime.md)
+
+runtime.configure()
 
 from beamfem import _rotations as rot  # noqa: E402
 from beamfem.assembly import apply_dirichlet  # noqa: E402

@@ -9,7 +9,8 @@ counts and the share of the wall time.  cProfile adds ~2 % at paper scale (a few
 calls); compare runs of this script with each other, and end-to-end times with ``/usr/bin/time
 netforce assemble``.
 """
-import beamfem  # noqa: F401  (first: its runtime defaults precede numpy's import)
+from beamfem import runtime  # first: the runtime settings precede numpy's import
+runtime.configure()
 
 import argparse
 import cProfile

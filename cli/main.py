@@ -3,15 +3,26 @@
 Each sub-command lives in its own module under ``cli/`` and only parses arguments, then calls a
 function from ``beamfem`` or ``pipelines``.  Errors in user input are reported as one line on stderr
 with exit code 2.  Sub-command modules define a function or a ``typer.Typer`` group; they are
-attached here, in one place.
+attached here, in one place.  Before any command runs, the app applies beamfem's runtime tuning
+(``beamfem.runtime.configure``: thread runtimes, glibc's allocator); the sub-command modules import
+numpy lazily, inside their functions, so the thread settings precede it.
 """
 import typer
+
+from beamfem import runtime
 
 from cli import assemble, beam, campaign, equilibrate, inspect, pull, theory
 from cli import analyze, render
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="netforce: crosslinked semiflexible filament networks.")
+
+
+@app.callback()
+def _configure_runtime():
+    runtime.configure()
+
+
 app.command("beam")(beam.beam)
 app.command("assemble")(assemble.assemble)
 app.command("equilibrate")(equilibrate.equilibrate)

@@ -39,6 +39,7 @@ from pathlib import Path
 
 import yaml
 
+from beamfem import runtime
 from beamfem.dynamics import StepError
 from beamfem.static import ConvergenceError
 from pipelines import checkpoint
@@ -80,6 +81,7 @@ class CampaignError(ConvergenceError):
 
 def task_prepare(cfg, out, r):
     """Assemble and equilibrate realization r (each skipped when complete)."""
+    runtime.configure()  # the worker's thread runtimes and allocator (docs/runtime.md)
     from pipelines.assemble import assemble
     from pipelines.equilibrate import equilibrate
     t0 = _time.perf_counter()
@@ -93,6 +95,7 @@ def task_prepare(cfg, out, r):
 
 
 def task_pull(out, r, direction):
+    runtime.configure()
     from pipelines.pull import pull
     t0 = _time.perf_counter()
     try:
