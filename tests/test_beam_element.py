@@ -1,19 +1,26 @@
-"""Element-level property tests of the beam elements (consistency, invariance, patch tests).
+"""Element-level property tests of the elements (consistency, invariance, rigid-body modes, patches).
 
-Every test loops over ``ELEMENTS``, a registry of element cases: a future element type (TF,
-Kirchhoff, ...) that builds a ``BeamModel``-like object with the same interface (``evaluate``,
-``element_energies``, ``apply_increment``, ``node_r/node_t/node_q``, ``elements.nodes/.dofs``,
-``node_field_dofs``) only needs an ``ElementCase`` entry to get all of them.
+Every generic test loops over ``ELEMENTS``, a registry of element cases, each declaring its local
+DOF layout as data (``hsr.LAYOUT``, ``linker.LAYOUT``: ((field, element node), ...), 3 DOFs per
+entry) and a builder of a small model exposing the element interface the tests use
+(``evaluate``, ``element_energies``, ``apply_increment``, ``node_r/node_t/node_q``,
+``state/set_state``, ``elements.nodes/.dofs/.n/.l/.cf/.cm``, ``node_field_dofs``).  The beam
+element (HSR) is a ``BeamModel``; the linker is ``LinkedPair``: two filaments joined by one
+crosslink, its "element" the linker with the 42 DOFs of the two HSR elements it binds.  A new
+element type needs only an ``ElementCase`` entry.
 
 The tests work on the model's own data (nodal state, element DOF maps) and perturb the state
 explicitly (positions and tangents additively, triads multiplicatively
 ``q <- quat(exp(eps e_k)) q``), so they do not depend on ``apply_increment`` (which has its own
-test) nor on the element's internals.
+test) nor on the element's internals.  The tests that read the interpolated fields along an
+element (``post``: strains, quadrature, the beam patch tests) are the beam's; the linker has its
+own patch tests (stretch, twist, bending: exact states of its one-point kinematics).
 
 Tolerances are stated where they are used; "round-off" means a bound of a few thousand times
 machine epsilon relative to the scale named in the comment.
 """
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Callable
 
 import numpy as np
@@ -21,7 +28,7 @@ import pytest
 
 from beamfem import _rotations as rot
 from beamfem import post
-from beamfem.elements import hsr
+from beamfem.elements import hsr, linker
 from beamfem.model import BeamModel, Stiffness
 
 EPS = np.finfo(float).eps
@@ -38,26 +45,81 @@ class ElementCase:
     build(polylines, n_elements, stiffness) -> model (stress-free in the given geometry);
     layout: element DOF layout, ((field, element-node), ...) with 3 DOFs per entry, fields
     'r' (position), 't' (tangent, additive) and 'theta' (spatial rotation increment,
-    multiplicative); has_shear / has_torsion: which patch tests apply; force_rule /
-    moment_rule: the quadrature (points, weights on [-1, 1]) the element's energy must use for
-    the force (Gamma) and moment (K) terms, as specified (not read from the implementation).
+    multiplicative); stress_free_rank: rank of the tangent in a stress-free state (the number
+    of independent strain modes: 21 - 6 rigid modes for the beam, the 6 strains of the linker's
+    one integration point); beam_fields: the element interpolates fields along its length that
+    ``post`` reads (strain, quadrature and beam patch tests); has_shear / has_torsion: which
+    patch tests apply; force_rule / moment_rule: the quadrature (points, weights on [-1, 1]) the
+    element's energy must use for the force (Gamma) and moment (K) terms, as specified (not read
+    from the implementation).
     """
     name: str
     build: Callable
     layout: tuple
     force_rule: tuple
     moment_rule: tuple
+    stress_free_rank: int
+    beam_fields: bool = True
     has_shear: bool = True
     has_torsion: bool = True
 
 
 LOBATTO3 = (np.array([-1.0, 0.0, 1.0]), np.array([1.0, 4.0, 1.0]) / 3.0)
 GAUSS3 = (np.array([-np.sqrt(0.6), 0.0, np.sqrt(0.6)]), np.array([5.0, 8.0, 5.0]) / 9.0)
+MIDPOINT = (np.array([0.0]), np.array([2.0]))
+
+
+class LinkedPair:
+    """Two filaments (a BeamModel) joined by one crosslink, seen as a one-element model.
+
+    Everything but the element interface is the beam model's (``__getattr__``); the element is the
+    linker: ``evaluate`` returns its residual (1, 42) and tangent (1, 42, 42), ``element_energies``
+    its energy (1, 1), ``elements.nodes`` the six nodes of ``linker.LAYOUT``.
+    """
+
+    def __init__(self, model, links):
+        self.model, self.links = model, links
+        s = links.stiffness
+        self.elements = SimpleNamespace(
+            nodes=np.hstack([model.elements.nodes[links.elem[:, 0]], model.elements.nodes[links.elem[:, 1]]]),
+            dofs=links.dofmaps[0], n=links.n, l=links.L0, cf=np.atleast_2d(s.cf), cm=np.atleast_2d(s.cm))
+
+    def __getattr__(self, name):
+        return getattr(self.model, name)
+
+    def evaluate(self, tangent=True):
+        res, kt = self.links.evaluate(tangent)
+        return res[0], (kt[0] if tangent else None)
+
+    def element_energies(self):
+        return self.links.forces()[0][:, None]
+
+
+# spots of the linker: filament 0 at xi = 0.3 of its first element, filament 1 at xi = -0.45
+LINK_XI = (0.3, -0.45)
+# the second filament: the first turned by 1.2 rad about a skew axis and moved off by ~0.5 um
+PARTNER_ROTATION = rot.rotmat_from_rotvec(1.2 * np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8]))
+PARTNER_OFFSET = np.array([0.05, 0.4, -0.3])
+
+
+def linked_pair(polylines, n_elements, stiffness):
+    """Each filament of ``polylines`` and a turned, displaced copy of it, linked stress-free at
+    ``LINK_XI``; the linker's stiffness is ``stiffness`` too."""
+    poly = polylines[0]
+    m = BeamModel.from_polylines([poly, poly @ PARTNER_ROTATION.T + PARTNER_OFFSET], n_elements, stiffness)
+    links = linker.Crosslinks(m, stiffness)
+    links.add((int(m.filaments[0].elements[0]), LINK_XI[0]), (int(m.filaments[1].elements[0]), LINK_XI[1]))
+    return LinkedPair(m, links)
+
 
 ELEMENTS = [
     # model.md section 2: force terms 3-point Lobatto, moment terms 3-point Gauss
-    ElementCase("hsr", BeamModel.from_polylines, hsr.LAYOUT, LOBATTO3, GAUSS3),
+    ElementCase("hsr", BeamModel.from_polylines, hsr.LAYOUT, LOBATTO3, GAUSS3, stress_free_rank=15),
+    # _link_kernels: one integration point at the middle of the linker
+    ElementCase("linker", linked_pair, linker.LAYOUT, MIDPOINT, MIDPOINT, stress_free_rank=6,
+                beam_fields=False),
 ]
+BEAMS = [c for c in ELEMENTS if c.beam_fields]
 
 CASE_IDS = [c.name for c in ELEMENTS]
 
@@ -299,7 +361,7 @@ def _fd_strains(m, e, xi, h=1e-5):
     return lam.T @ rp, 0.5 * np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]]), J
 
 
-@pytest.mark.parametrize("case", ELEMENTS, ids=CASE_IDS)
+@pytest.mark.parametrize("case", BEAMS, ids=lambda c: c.name)
 @pytest.mark.parametrize("geometry", list(GEOMETRIES))
 def test_strains_are_those_of_the_interpolated_fields(case, geometry):
     """In random deformed states the resultants are C_F (Gamma - Gamma_0), C_M (K - K_0) with
@@ -321,7 +383,7 @@ def test_strains_are_those_of_the_interpolated_fields(case, geometry):
         np.testing.assert_allclose(M, STIFF.cm * (k - k0), rtol=0, atol=1e-7 * np.abs(M).max())
 
 
-@pytest.mark.parametrize("case", ELEMENTS, ids=CASE_IDS)
+@pytest.mark.parametrize("case", BEAMS, ids=lambda c: c.name)
 @pytest.mark.parametrize("geometry", list(GEOMETRIES))
 def test_energy_is_the_specified_quadrature_of_the_resultants(case, geometry):
     """Energy parts == sum_g w_g J_g (1/2 F.Gamma) over the specified force points (axial, shear)
@@ -425,8 +487,8 @@ def test_residual_is_self_equilibrated(case, seed):
 @pytest.mark.parametrize("case", ELEMENTS, ids=CASE_IDS)
 def test_tangent_symmetric_at_stress_free_state(case):
     """At a stress-free state (also rigidly rotated) the tangent is the Hessian of a
-    conservative energy at zero stress: symmetric and positive semidefinite with exactly the
-    six rigid-body modes in its null space."""
+    conservative energy at zero stress, B^T C B: symmetric and positive semidefinite, of the
+    element's rank (the beam: the six rigid-body modes are its whole null space)."""
     rng = np.random.default_rng(5)
     m = case.build([CURVED], 1, STIFF)
     rigid_transform(m, rot.rotmat_from_rotvec(random_rotation(rng, 2.0)), np.ones(3))
@@ -436,7 +498,45 @@ def test_tangent_symmetric_at_stress_free_state(case):
     w = np.linalg.eigvalsh(0.5 * (K + K.T))
     assert w.min() >= -1e-10 * nK  # no negative stiffness in the stress-free state
     zero = np.sum(np.abs(w) <= 1e-9 * nK)
-    assert zero == 6, f"{zero} zero modes: {np.sort(np.abs(w))[:8] / nK}"
+    want = K.shape[0] - case.stress_free_rank
+    assert zero == want, f"{zero} zero modes, want {want}: {np.sort(np.abs(w))[want - 2:want + 2] / nK}"
+
+
+def rigid_modes(case, model, e):
+    """The element's six infinitesimal rigid motions as local DOF vectors (from the layout):
+    translation a: dr = a; rotation w: dr = w x r, dt = w x t, dtheta = w."""
+    modes = []
+    for kind, a in [("move", v) for v in np.eye(3)] + [("turn", v) for v in np.eye(3)]:
+        u = []
+        for node, fld, comp in element_dof_fields(case, model, e)[::3]:
+            if kind == "move":
+                u.append(a if fld == "r" else np.zeros(3))
+            else:
+                u.append({"r": np.cross(a, model.node_r[node]), "t": np.cross(a, model.node_t[node]), "theta": a}[fld])
+        modes.append((kind, a, np.concatenate(u)))
+    return modes
+
+
+@pytest.mark.parametrize("case", ELEMENTS, ids=CASE_IDS)
+@pytest.mark.parametrize("geometry", list(GEOMETRIES))
+@pytest.mark.parametrize("seed", [0, 1])
+def test_rigid_body_modes_of_the_tangent(case, geometry, seed):
+    """In a deformed (stressed) state the tangent maps a rigid translation to zero and a rigid
+    rotation w to the rotated residual, K u_w = blockdiag(skew w) R (the derivative of
+    objectivity, R(rigidly moved state) = rotated R); in the stress-free state both are zero."""
+    rng = np.random.default_rng(400 + seed)
+    m = case.build([GEOMETRIES[geometry]], 1, STIFF)
+    for deformed in (False, True):
+        if deformed:
+            deform_randomly(m, rng)
+        res, K = element_res_tan(m, 0)
+        assert (np.linalg.norm(res) > 1.0) == deformed  # stress-free, then strongly deformed
+        for kind, a, u in rigid_modes(case, m, 0):
+            want = np.zeros_like(res) if kind == "move" else np.cross(a, res.reshape(-1, 3)).ravel()
+            # round-off of K u, sums of ndof terms of size |K| |u|; a missing or wrong geometric
+            # term leaves an O(|R|) ~ O(|K| |u|) error
+            np.testing.assert_allclose(K @ u, want, rtol=0, atol=1e-12 * np.abs(K).max() * np.abs(u).max() * len(u),
+                                       err_msg=f"{kind} {a}, deformed={deformed}")
 
 
 # ------------------------------------------------------------------------------------------
@@ -468,7 +568,7 @@ def sample_points(m):
     return [(e, xi) for e in range(m.elements.n) for xi in xis]
 
 
-@pytest.mark.parametrize("case", ELEMENTS, ids=CASE_IDS)
+@pytest.mark.parametrize("case", BEAMS, ids=lambda c: c.name)
 @pytest.mark.parametrize("eps", [1e-3, 0.2, -0.15])
 def test_patch_uniform_stretch(case, eps):
     """r = X0 + (1 + eps) s d, t = (1 + eps) d, triads unchanged: N = EA eps, Q = 0, M = 0
@@ -491,7 +591,7 @@ def test_patch_uniform_stretch(case, eps):
     _check_end_loads(m, res, force=EA * eps * d, moment=np.zeros(3), scale=EA * abs(eps))
 
 
-@pytest.mark.parametrize("case", [c for c in ELEMENTS if c.has_shear], ids=lambda c: c.name)
+@pytest.mark.parametrize("case", [c for c in BEAMS if c.has_shear], ids=lambda c: c.name)
 def test_patch_uniform_shear(case):
     """r' = g1 + gamma g2 with the triads unchanged: Q2 = GA2 gamma exactly, other strains zero."""
     m, X0, d, L = straight_model(case)
@@ -527,7 +627,7 @@ def _curvature_state(m, K, start, d):
             m.node_t[i] = rot.rotmat_from_quat(m.node_q[i])[:, 0]
 
 
-@pytest.mark.parametrize("case", ELEMENTS, ids=CASE_IDS)
+@pytest.mark.parametrize("case", BEAMS, ids=lambda c: c.name)
 @pytest.mark.parametrize("K", [(0.9, 0.0, 0.0), (0.0, 1.1, 0.0), (0.0, 0.0, -1.3), (0.5, -0.7, 0.6)],
                          ids=["twist", "bend2", "bend3", "helix"])
 def test_patch_constant_curvature(case, K):
@@ -615,3 +715,64 @@ def test_increment_kernel_equals_the_array_version():
     bm._increment_kernel(*got, boundary, node_dof, du)
     for g, w in zip(got, want):
         np.testing.assert_array_equal(g, w)
+
+
+# ------------------------------------------------------------------------------------------
+# linker patch tests (exact states of its kinematics: one integration point, rigid joints)
+# ------------------------------------------------------------------------------------------
+
+def _move_filament(m, f, R=np.eye(3), about=np.zeros(3), shift=np.zeros(3)):
+    """Rigid motion of filament f: r <- about + R (r - about) + shift, t <- R t, q <- quat(R) q."""
+    nodes = np.unique(m.elements.nodes[m.filaments[f].elements])
+    b = nodes[m.node_boundary[nodes]]
+    m.node_r[b] = about + (m.node_r[b] - about) @ R.T + shift
+    m.node_t[b] = m.node_t[b] @ R.T
+    qR = rot.quat_from_rotmat(R)
+    for i in nodes:
+        m.node_q[i] = rot.quat_mul(qR, m.node_q[i])
+
+
+def _linker_frame(pair):
+    """Spot positions, reference length and the linker's birth triad (columns g1 along it)."""
+    links = pair.links
+    (ea, eb), (xa, xb) = links.elem[0], links.xi[0]
+    pa, pb = links.spot(ea, xa)[0], links.spot(eb, xb)[0]
+    L0 = float(links.L0[0])
+    return pa, pb, L0, rot.rotmat_from_quat(rot.quat_mul(links.spot(ea, xa)[1], links.Q[0, 0]))
+
+
+def _check_linker_state(pair, F_want, M_want, energy_want):
+    F, M = pair.links.stresses(pair.links.strains())
+    s = pair.links.stiffness
+    scale = max(s.cf.max(), s.cm.max() / pair.links.L0[0] ** 2)
+    # exact kinematics: only round-off of the spot states, ~1e-15 x the stiffness
+    np.testing.assert_allclose(F[0], F_want, rtol=1e-11, atol=1e-12 * scale)
+    np.testing.assert_allclose(M[0], M_want, rtol=1e-11, atol=1e-12 * scale * pair.links.L0[0])
+    np.testing.assert_allclose(pair.element_energies()[0, 0], energy_want, rtol=1e-10)
+
+
+@pytest.mark.parametrize("eps", [1e-3, 0.2, -0.15])
+def test_linker_patch_stretch(eps):
+    """Filament B moved rigidly along the linker by eps L0: N = EA eps, Q = M = 0, U = EA eps^2 L0 / 2."""
+    pair = linked_pair([STRAIGHT], 2, STIFF)
+    pa, pb, L0, frame = _linker_frame(pair)
+    _move_filament(pair.model, 1, shift=eps * (pb - pa))
+    EA = STIFF.EA
+    _check_linker_state(pair, [EA * eps, 0, 0], np.zeros(3), 0.5 * EA * eps ** 2 * L0)
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2], ids=["twist", "bend2", "bend3"])
+@pytest.mark.parametrize("phi", [1e-3, 0.7, -1.4])
+def test_linker_patch_uniform_rotation(axis, phi):
+    """Filaments A and B turned rigidly about their spots by -phi/2 and +phi/2 about the linker's
+    axis g_k: Psi = phi E_k, Gamma = 0 (R(Psi/2)^T rho = E1 exactly), M = C_M phi E_k / L0,
+    U = C_M,k phi^2 / (2 L0): uniform twist (k = 1) and constant bending (k = 2, 3)."""
+    pair = linked_pair([STRAIGHT], 2, STIFF)
+    pa, pb, L0, frame = _linker_frame(pair)
+    g = frame[:, axis]
+    _move_filament(pair.model, 0, rot.rotmat_from_rotvec(-0.5 * phi * g), about=pa)
+    _move_filament(pair.model, 1, rot.rotmat_from_rotvec(0.5 * phi * g), about=pb)
+    c = STIFF.cm[axis]
+    M = np.zeros(3)
+    M[axis] = c * phi / L0
+    _check_linker_state(pair, np.zeros(3), M, 0.5 * c * phi ** 2 / L0)

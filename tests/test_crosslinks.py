@@ -1,5 +1,7 @@
-"""Crosslink beams between spots inside HSR elements: stress-free birth, objectivity, balance,
-beam-theory stiffness, tangent; periodic images."""
+"""Crosslink beams between spots inside HSR elements: stress-free birth, spot-load balance and
+objectivity, beam-theory stiffness, periodic images.  The generic element properties (tangent
+against central differences, rigid-body modes, objectivity, patch tests) are in
+test_beam_element.py, which runs them on the linker as on the beam element."""
 import numpy as np
 import pytest
 
@@ -50,16 +52,6 @@ def test_born_stress_free_with_the_current_spot_distance():
     assert np.abs(res).max() < 1e-10 and abs(U[0]) < 1e-20 and np.abs(F).max() < 1e-10
 
 
-def test_rigid_motion_of_both_filaments_leaves_the_linker_force_free():
-    rng = np.random.default_rng(4)
-    m = two_filaments()
-    cl = link(m)
-    rigid_motion(m, random_rotation(rng), rng.normal(size=3))
-    (res,), _ = cl.evaluate(False)
-    U, F = cl.forces()
-    assert np.abs(F).max() < 1e-9 and np.abs(res).max() < 1e-9
-
-
 def test_forces_and_moments_balance_and_are_objective():
     rng = np.random.default_rng(5)
     m = two_filaments()
@@ -96,31 +88,6 @@ def test_axial_and_transverse_stiffness_of_a_straight_linker():
     k_free = 1.0 / np.linalg.inv(Kbb)[1, 1]
     assert k_free == pytest.approx(1.0 / (L0 ** 3 / (3 * st.EI3) * 0.75 + L0 / st.GA2), rel=1e-6)
     np.testing.assert_allclose(K, K.T, atol=1e-9 * np.abs(K).max())  # symmetric at the stress-free state
-
-
-def test_tangent_matches_finite_differences():
-    rng = np.random.default_rng(6)
-    m = two_filaments()
-    cl = link(m)
-    m.apply_increment(0.03 * rng.normal(size=m.ndof))
-    (res,), (kt,) = cl.evaluate(True)
-    dofs = cl.dofmaps[0][0]
-    h = 1e-6
-    fd = np.zeros((42, 42))
-    for j, g in enumerate(dofs):
-        s = m.state()
-        e = np.zeros(m.ndof)
-        e[g] = h
-        m.apply_increment(e)
-        (rp,), _ = cl.evaluate(False)
-        m.set_state(s)
-        e[g] = -h
-        m.apply_increment(e)
-        (rm,), _ = cl.evaluate(False)
-        m.set_state(s)
-        fd[:, j] = (rp[0] - rm[0]) / (2 * h)
-    # central differences: truncation h^2 |R'''| ~ 1e-12 relative; rounding eps |R| / h ~ 1e-10
-    assert np.abs(fd - kt[0]).max() <= 1e-6 * np.abs(kt[0]).max()
 
 
 def test_periodic_image_shift_gives_identical_forces():

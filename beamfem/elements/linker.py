@@ -13,10 +13,14 @@ import numpy as np
 from beamfem import _rotations as rot
 from beamfem.elements import _hsr_kernels as hk
 from beamfem.elements import _link_kernels as lk
+from beamfem.elements import hsr
 from beamfem.model import Stiffness, triad_from_tangent
 
 NAME = "linker"
 NDOF = 42
+# (field, element node) in local DOF order: element A's nodes (left, right, middle) are 0-2,
+# element B's 3-5, each in the HSR element's order (``dofmaps`` stacks their DOFs the same way)
+LAYOUT = hsr.LAYOUT + tuple((f, n + 3) for f, n in hsr.LAYOUT)
 LINKER_DEFAULT = dict(E=1.3e9, nu=0.3, A=4.75e-6, I=4.49e-11, Ip=8.98e-11)  # 4C decks, pN um units
 
 
