@@ -42,8 +42,8 @@ run (``benchmarks/bench_linear_solvers.py``, table in
 factorization with the analysis reused, SPD / indefinite / indefinite + 1e-6
 antisymmetric variant:
 
-* ``pardiso``      MKL PARDISO LU (mtype 11) via pypardiso (optional extra
-  ``fast``, x86-64 only): 2.05 / 1.06 / 1.68; analysis 0.7-0.8 once per pattern.
+* ``pardiso``      MKL PARDISO LU (mtype 11) via pypardiso (a dependency on x86-64;
+  elsewhere absent): 2.05 / 1.06 / 1.68; analysis 0.7-0.8 once per pattern.
 * ``pardiso_chol`` PARDISO Cholesky (mtype 2): 1.30 / fails / fails.
 * ``pardiso_ldlt`` PARDISO symmetric indefinite LDL^T (mtype -2): 1.47 / 0.89 / 1.07.
 * ``cholmod``      CHOLMOD via cvxopt (wheels on Linux, macOS, Windows, x86-64
@@ -53,10 +53,9 @@ antisymmetric variant:
 * ``superlu``      the same with threshold pivoting 0.01, the robust last
   fallback: 14.2 / 7.8 / 8.8 (a threshold of 0.1 pivots off the diagonal of this
   badly scaled matrix and costs 3x).
-* ``qdldl``        QDLDL LDL^T (AMD, no pivoting, single-threaded): 29 / 36 / 29.
-* ``superlu_colamd`` scipy's default splu (COLAMD, partial pivoting) and ``klu``
-  (PyKLU, no supernodes): 294 s and 43 s per factorization, timed once; not in
-  the auto chains.
+
+QDLDL (29 / 36 / 29), KLU (43 s) and SuperLU with COLAMD (294 s) were measured on the same
+tangent and are not wrapped (docs/benchmarks.md, "Sparse linear solvers").
 
 At lower load (an earlier run, SPD): pardiso 0.32, pardiso_chol 0.43,
 pardiso_ldlt 0.49, cholmod 0.77, superlu_sym 5.6. Ratios, not absolute times,
@@ -222,10 +221,9 @@ class SuperLUSolver(LinearSolver):
 
 
 # ---------------------------------------------------------------- PARDISO (MKL)
-# fill-reducing ordering of PARDISO's analyses: "nodes" (METIS 5 on the compressed graph,
-# beamfem._ordering: 0.77-0.88x the factorization time of PARDISO's own on paper-scale assembly
-# tangents) or "pardiso" (its own METIS on the DOF graph)
-ORDERING = "nodes"
+# fill-reducing ordering of PARDISO's analyses: METIS 5 on the compressed graph (beamfem._ordering:
+# 0.77-0.88x the factorization time of PARDISO's own METIS on the DOF graph on paper-scale
+# assembly tangents; benchmarks/bench_ordering.py)
 _ORDER_CACHE = [None]  # (pattern record as in _same_arrays, order) of the last pattern
 
 
@@ -366,13 +364,13 @@ class PardisoSolver(LinearSolver):
         return A, M
 
     def _order(self, A):
-        """The fill-reducing order of the next analysis (phase 11): ``ORDERING`` "nodes", the
+        """The fill-reducing order of the next analysis (phase 11): the
         nested dissection of A's compressed graph (``beamfem._ordering``; shared by all solvers
         through a one-pattern cache, as the chain's backends see the same pattern), handed to
-        PARDISO as a user permutation (``iparm(5)`` = 1); else, or if that is unavailable,
-        PARDISO's own METIS (``iparm(2)`` = 2)."""
+        PARDISO as a user permutation (``iparm(5)`` = 1); if that is unavailable, PARDISO's own
+        METIS (``iparm(2)`` = 2)."""
         ps = self._ps
-        perm = _node_order(A) if ORDERING == "nodes" else None
+        perm = _node_order(A)
         if perm is None:
             ps.set_iparm(5, 0)
         else:
@@ -493,66 +491,6 @@ class CholmodSolver(LinearSolver):
         return np.array(B).reshape(b.shape)
 
 
-# ---------------------------------------------------------------- QDLDL
-class QDLDLSolver(LinearSolver):
-    """QDLDL: LDL^T with AMD and no pivoting (quasi-definite matrices); ``update`` reuses the analysis."""
-
-    name = "qdldl"
-    symmetric = True
-
-    def __init__(self):
-        super().__init__()
-        import qdldl
-
-        self._mod = qdldl
-        self._s = None
-
-    def factorize(self, A):
-        A = _csr(A)
-        U = sp.triu(A, format="csc")
-        U.sort_indices()
-        try:
-            if self._same_pattern(A) and self._s is not None:
-                self._s.update(U, upper=True)
-            else:
-                self._s = self._mod.Solver(U, upper=True)
-        except Exception as exc:
-            raise ArithmeticError(f"qdldl: {exc}") from exc
-
-    def solve(self, b):
-        b = np.asarray(b, dtype=float)
-        if b.ndim == 1:
-            return self._s.solve(b)
-        return np.column_stack([self._s.solve(b[:, j]) for j in range(b.shape[1])])
-
-
-# ---------------------------------------------------------------- KLU
-class KLUSolver(LinearSolver):
-    """SuiteSparse KLU through PyKLU (no exposed refactorization: analysis every time)."""
-
-    name = "klu"
-
-    def __init__(self):
-        super().__init__()
-        import PyKLU
-
-        self._mod = PyKLU
-        self._k = None
-
-    def factorize(self, A):
-        A = sp.csc_matrix(A)
-        A.sort_indices()
-        self._same_pattern(A)
-        A = sp.csc_matrix((A.data, A.indices.astype(np.int32), A.indptr.astype(np.int32)), shape=A.shape)
-        try:
-            self._k = self._mod.Klu(A)
-        except Exception as exc:
-            raise ArithmeticError(f"klu: {exc}") from exc
-
-    def solve(self, b):
-        return np.asarray(self._k.solve(np.asarray(b, dtype=float)))
-
-
 # ---------------------------------------------------------------- registry
 class DenseLUSolver(LinearSolver):
     """LAPACK LU (getrf, partial pivoting) of the densified matrix: for small systems only, where
@@ -581,9 +519,6 @@ BACKENDS = {
     "cholmod": CholmodSolver,
     "superlu_sym": lambda: SuperLUSolver("superlu_sym", "MMD_AT_PLUS_A", 0.0, True),
     "superlu": lambda: SuperLUSolver("superlu", "MMD_AT_PLUS_A", 0.01, True),
-    "superlu_colamd": lambda: SuperLUSolver("superlu_colamd", "COLAMD", 1.0, False),
-    "qdldl": QDLDLSolver,
-    "klu": KLUSolver,
 }
 """kind -> constructor; a constructor raises ImportError when its package is absent."""
 

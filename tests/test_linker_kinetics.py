@@ -8,6 +8,8 @@ import math
 import numpy as np
 import pytest
 
+from oracles import TreeSearch
+from pipelines.network import linkers as kin
 from pipelines.network.linkers import (
     DOUBLE, FREE, SINGLE, LinkerParams, Linkers, binding_pass, crosslink_topology, crosslink_vectors,
     diffuse_free, empty_linkers, follow_spots, initial_linkers, make_spots, minimum_image,
@@ -165,7 +167,7 @@ def test_nothing_binds_when_k_on_zero():
     assert len(binding_pass(lk, sp, pos, g1, BOX, P, DT, rng0)) > 0  # same setup binds with k_on > 0
 
 
-def test_binding_across_periodic_face():
+def test_binding_across_periodic_face(monkeypatch):
     """Spots of A at x = 0.01, of B at x = -0.09 (given wrapped: 9.91), linker at x = 9.96."""
     sp, pos, g1 = two_parallel()
     pos = pos.copy()
@@ -176,10 +178,11 @@ def test_binding_across_periodic_face():
     A20, B20 = 20, 61
     x = np.array([9.96, pos[A20, 1], 5.0])
     assert np.linalg.norm(x - pos[A20]) > 9.9                  # raw distance: no bond in 4C
-    for search in ("cells", "kdtree"):
+    for search in (kin._CellGrid, TreeSearch):  # the cell list, and the k-d tree oracle in its place
+        monkeypatch.setattr(kin, "_CellGrid", search)
         lk = linkers_at([x])
         rng = np.random.default_rng(6)
-        par = LinkerParams(search=search)
+        par = LinkerParams()
         binding_pass(lk, sp, pos, g1, BOX, par, DT, rng)
         assert lk.state[0] == SINGLE and lk.bonds[0, 0] in (A20, B20)
         ev = binding_pass(lk, sp, pos, g1, BOX, par, DT, rng)
@@ -233,11 +236,11 @@ def random_network(rng, n_fil=150, length=1.0, box=3.0):
     return sp, pos, t[sp.filament].copy(), b, t
 
 
-def assemble(seed, n_steps=60, search="cells", n_link=3000):
+def assemble(seed, n_steps=60, n_link=3000):
     """Frozen-shape filaments that jiggle rigidly each step (so that shells get swept)."""
     rng = np.random.default_rng(seed)
     sp, pos, g1, b, _ = random_network(rng)
-    par = LinkerParams(search=search)
+    par = LinkerParams()
     lk = initial_linkers(n_link, b, rng)
     births = []
     for _ in range(n_steps):
@@ -267,10 +270,14 @@ def test_every_crosslink_at_birth_spans_linker_length():
     assert np.all(topo["filament0"] != topo["filament1"])
 
 
-def test_same_seed_same_result_and_search_methods_agree():
+def test_same_seed_same_result_and_search_methods_agree(monkeypatch):
+    """Same seed, same events; the cell list's events equal those with the k-d tree oracle's
+    candidates (both lists are refiltered by the same exact shell test); another seed differs."""
     a = assemble(12, n_steps=15)[0]
     b = assemble(12, n_steps=15)[0]
-    c = assemble(12, n_steps=15, search="kdtree")[0]
+    monkeypatch.setattr(kin, "_CellGrid", TreeSearch)
+    c = assemble(12, n_steps=15)[0]
+    monkeypatch.undo()
     d = assemble(13, n_steps=15)[0]
     for x in (b, c):
         for k in ("position", "state", "bonds", "bond_shift"):

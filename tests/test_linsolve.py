@@ -129,7 +129,7 @@ def test_pattern_reuse(kind):
         s.factorize(A2)
         x = s.solve(b)
         np.testing.assert_allclose(x, spsolve(A2.tocsc(), b), rtol=1e-7, atol=1e-10 * np.abs(x).max())
-    assert s._backends[kind].analyses == 1 or kind in ("superlu_colamd", "dense")  # no symbolic phase
+    assert s._backends[kind].analyses == 1 or kind == "dense"  # no symbolic phase
     # a new pattern triggers a new analysis and still gives the right answer
     A3 = (A + 0.1 * (2 * sp.eye(N) + sp.eye(N, k=5) + sp.eye(N, k=-5))).tocsr()  # new pattern, SPD
     s.factorize(A3)
@@ -205,9 +205,9 @@ def test_auto_chain_restricted_by_environment(monkeypatch):
     monkeypatch.setenv(L.ALLOWED_ENV, "superlu,warp_drive")
     with pytest.raises(ValueError, match="warp_drive"):
         L.make_solver("auto")
-    monkeypatch.setenv(L.ALLOWED_ENV, "qdldl")
+    monkeypatch.setenv(L.ALLOWED_ENV, "cholmod")
     with pytest.raises(ValueError, match="NETFORCE_SOLVERS"):
-        L.make_solver("auto")  # qdldl is not in the unsymmetric auto chain
+        L.make_solver("auto")  # cholmod is not in the unsymmetric auto chain
 
 
 def test_refine_mode_solves_the_unsymmetric_matrix_with_a_symmetric_factorization():

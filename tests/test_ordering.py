@@ -80,9 +80,7 @@ def test_order_reduces_fill_against_the_natural_one():
 
 
 @pytest.mark.skipif("pardiso_chol" not in L.available_backends(), reason="PARDISO not installed")
-@pytest.mark.parametrize("ordering", ["nodes", "pardiso"])
-def test_pardiso_with_either_ordering_solves_to_the_check(ordering, monkeypatch):
-    monkeypatch.setattr(L, "ORDERING", ordering)
+def test_pardiso_with_the_compressed_graph_ordering_solves_to_the_check(monkeypatch):
     monkeypatch.setattr(L, "_ORDER_CACHE", [None])
     a, _ = _beam_pattern(n_fil=40, seed=3)
     rng = np.random.default_rng(4)

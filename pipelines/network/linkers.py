@@ -21,7 +21,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from . import _cells
 from .spots import Spots, make_spots, spots_per_filament  # noqa: F401  (re-exported)
@@ -43,7 +42,7 @@ def as_box(box) -> np.ndarray:
 
 
 def wrap(x, box) -> np.ndarray:
-    """Wrap positions into [0, box) (strict upper bound, as cKDTree(boxsize=...) requires)."""
+    """Wrap positions into [0, box) (strict upper bound: a position equal to the edge wraps to 0)."""
     b = as_box(box)
     y = np.asarray(x, dtype=float)
     y = y - np.floor(y / b) * b
@@ -72,8 +71,6 @@ class LinkerParams:
     require_different_filament  second spot on another filament [P]; False -> 4C rule (no shared
                       node: not the same or an adjacent element of the same filament)
     temperature, viscosity  for the default D [P 293 K, 1e-3 pN s/um^2]
-    search            neighbour search: "cells" (periodic cell list, numpy) or "kdtree" (scipy cKDTree
-                      with boxsize); identical events, "cells" is faster at paper scale
     """
 
     length: float = 0.1
@@ -86,7 +83,6 @@ class LinkerParams:
     require_different_filament: bool = True
     temperature: float = 293.0
     viscosity: float = 1e-3
-    search: str = "cells"
 
     free_binding: str = "shell"
 
@@ -101,8 +97,6 @@ class LinkerParams:
             raise ValueError(f"rates must be >= 0, got k_on={self.k_on}, k_off={self.k_off}")
         if int(self.max_per_spot) < 1:
             raise ValueError(f"max_per_spot must be >= 1, got {self.max_per_spot}")
-        if self.search not in ("cells", "kdtree"):
-            raise ValueError(f"search must be 'cells' or 'kdtree', got {self.search!r}")
         if self.angle_window is not None:
             phi0, dphi = self.angle_window
             if dphi < 0:
@@ -307,20 +301,6 @@ class _CellGrid:
                                   self.start, self.items, max(r_in - pad, 0.0), r_out + pad)
 
 
-class _TreeSearch:
-    """Same interface on scipy's periodic k-d tree."""
-
-    def __init__(self, W, box, r_max):
-        self.tree = cKDTree(W, boxsize=box)
-
-    def candidates(self, centres, r_in, r_out):
-        lists = self.tree.query_ball_point(centres, r_out * (1 + 1e-9) + 1e-12, return_sorted=False)
-        lens = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))
-        q = np.repeat(np.arange(len(lists), dtype=np.int64), lens)
-        j = np.fromiter((i for x in lists for i in x), dtype=np.int64, count=int(lens.sum()))
-        return q, j
-
-
 def _shell_pairs(search, centres, r_in, r_out, W, box):
     """(q, j): all centre/spot pairs with minimum-image distance in [r_in, r_out], sorted by (q, j)."""
     if centres.shape[0] == 0:
@@ -377,7 +357,7 @@ def binding_pass(linkers, spots: Spots, spot_pos, spot_g1, box, params: LinkerPa
 
     W = np.ascontiguousarray(wrap(spot_pos, b))
     r_max = max(params.free_shell[1], params.single_shell[1])
-    search = (_TreeSearch if params.search == "kdtree" else _CellGrid)(W, b, r_max)
+    search = _CellGrid(W, b, r_max)
 
     # --- static (order-independent) candidate pairs, vectorised
     free = np.flatnonzero(linkers.state == FREE)

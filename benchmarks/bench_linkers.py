@@ -1,18 +1,29 @@
-"""Timing of the linker kinetics at paper scale, filaments frozen (python -m pipelines.network.bench_linkers).
+"""Timing of the linker kinetics at paper scale, filaments frozen.
+
+    python benchmarks/bench_linkers.py [--steps 150] [--seed 1] [--k-off 0] [--search cells|kdtree]
 
 834 straight 4 um filaments (4 elements, 41 spots each -> 34194 spots), uniform positions and isotropic
 orientations, unwrapped spot coordinates, 1e4 free linkers in a 10 um periodic box, dt = 0.01 s,
 k_on = 1e5, k_off = 0. Times diffuse_free + follow_spots, binding_pass and unbinding_pass per step (wall; binding also CPU).
-The first call includes numba JIT loading (cached after the first run).
+The first call includes numba JIT loading (cached after the first run).  ``--search kdtree`` puts
+the test oracle ``tests/oracles.py: TreeSearch`` (scipy's periodic k-d tree) in place of the cell
+list: the same events, for the side-by-side timing.
 """
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from .linkers import LinkerParams, binding_pass, diffuse_free, follow_spots, initial_linkers, make_spots, unbinding_pass
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+from pipelines.network import linkers  # noqa: E402
+from pipelines.network.linkers import (LinkerParams, binding_pass, diffuse_free, follow_spots,  # noqa: E402
+                                       initial_linkers, make_spots, unbinding_pass)
 
 
 def straight_network(n_fil, length, n_el, box, rng, spacing=0.1):
@@ -65,5 +76,9 @@ if __name__ == "__main__":
     ap.add_argument("--steps", type=int, default=150)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--k-off", type=float, default=0.0)
+    ap.add_argument("--search", choices=("cells", "kdtree"), default="cells")
     a = ap.parse_args()
+    if a.search == "kdtree":
+        from oracles import TreeSearch
+        linkers._CellGrid = TreeSearch
     run(a.steps, a.seed, k_off=a.k_off)
