@@ -27,12 +27,7 @@ crosslinks; 1 thread, idle machine) PARDISO Cholesky of S took 0.51 s against
 0.90 s for LU of A (LDL^T 0.55 s, minimum-degree ordering 1.69 s, VBSR 0.91 s),
 a solve 0.02 s, and each refinement cut the residual 50-400x.
 
-``symmetric=True`` lets a symmetric factorization (Cholesky, LDL^T) serve: the
-solver factors the symmetric part ``S = (A + A^T) / 2`` and returns
-``S^{-1} b``; the residual check is then against S (it detects breakdown of the
-factorization, not the asymmetry), and ``asymmetry`` holds
-``||A - A^T||_F / (2 ||A||_F)`` of the last matrix. Whether Newton converges as
-fast with ``S`` as with ``A`` is for the caller to measure.
+The symmetric factorizations serve only so, under refinement against A.
 
 Measured on the stand-in network tangent (``benchmarks/standin_network.py``:
 834 filaments x 4 Hermite elements, 3000 crosslinks, n = 47 538, nnz = 3.5 M),
@@ -65,8 +60,8 @@ is built against NumPy 1; they are not wrapped.
 
 Auto chains (first installed one is the primary, the rest are fallbacks):
 ``symmetric=False``: pardiso (LU) -> superlu_sym -> superlu;
-``symmetric=True``:  pardiso (Cholesky) -> cholmod -> pardiso (LDL^T, Bunch-
-Kaufman) -> superlu_sym -> superlu.
+``symmetric="refine"``: pardiso (Cholesky) -> cholmod -> pardiso (LDL^T, Bunch-Kaufman), each
+refined against A, -> pardiso (LU) -> superlu_sym -> superlu (``REFINE_CHAIN``).
 """
 from __future__ import annotations
 
@@ -525,7 +520,6 @@ BACKENDS = {
 # measured order, fastest first (see module docstring); the last entry is the robust LU
 AUTO_CHAIN = {
     False: ["pardiso", "superlu_sym", "superlu"],
-    True: ["pardiso_chol", "cholmod", "pardiso_ldlt", "superlu_sym", "superlu"],
 }
 FALLBACK = ["superlu"]
 SINGLE_CHAIN = ["pardiso_chol32", "pardiso_ldlt32"]
@@ -565,16 +559,15 @@ class CheckedSolver(LinearSolver):
 
     Attributes: ``name`` (the backend that produced the last solution),
     ``chain`` (kinds in order), ``fallbacks`` (how many times a backend had to be
-    replaced), ``last_residual``, ``asymmetry`` (symmetric mode only).
+    replaced), ``last_residual``.
     Each ``factorize`` starts again from the first backend of the chain.
     """
 
-    def __init__(self, kinds, symmetric=False, check_tol=1e-8, small_chain=None, refine_steps=0):
+    def __init__(self, kinds, check_tol=1e-8, small_chain=None, refine_steps=0):
         super().__init__()
         self.chain = list(kinds)
         self.main_chain = list(kinds)
         self.small_chain = small_chain
-        self.symmetric = symmetric
         # refine_steps > 0: symmetric backends factor S = (A + A^T)/2 and solve A x = b by iterative
         # refinement x <- x + S^-1 (b - A x), checked against A; LU backends factor A itself
         self.refine_steps = int(refine_steps)
@@ -591,7 +584,6 @@ class CheckedSolver(LinearSolver):
         self.check_tol = check_tol
         self.fallbacks = 0
         self.last_residual = np.nan
-        self.asymmetry = 0.0
         self._backends = {}
         self._level = 0
         self._A = None
@@ -717,12 +709,6 @@ class CheckedSolver(LinearSolver):
         A = _csr(A)
         if self.refine_steps > 0:
             self._S = None  # made by the first backend that needs it (``_sym``)
-        elif self.symmetric:
-            S = _sym_part(A)
-            nA = np.sqrt(np.dot(A.data, A.data))
-            D = A - A.T
-            self.asymmetry = float(np.sqrt(np.dot(D.data, D.data)) / (2 * nA)) if nA > 0 else 0.0
-            A = S
         self._A = A
         self._normA = _sk.max_abs_row_sum(A.indptr, A.data)
         self._factorize_from(0)
@@ -824,8 +810,7 @@ def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8, si
 
     kind: "auto" (fastest installed backend of the measured order, see
     ``AUTO_CHAIN``; restricted to the kinds listed in $NETFORCE_SOLVERS if set) or one of ``BACKENDS`` (that backend, then the robust
-    ``superlu`` fallback). symmetric: allow a symmetric factorization of the
-    symmetric part of A (Cholesky/LDL^T); with False only LU backends are used;
+    ``superlu`` fallback). symmetric: False, only LU backends;
     ``"refine"`` (auto only): the symmetric part is factored (Cholesky, else LDL^T) and
     A x = b solved by iterative refinement against A (``REFINE_CHAIN``, at most
     ``REFINE_STEPS`` extra solves), LU of A if that does not converge: exact for A at the
@@ -846,8 +831,8 @@ def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8, si
     refine = symmetric == "refine"
     if refine and kind != "auto":
         raise ValueError("symmetric='refine' needs kind='auto'")
-    if symmetric not in (False, True, "refine"):
-        raise ValueError(f"symmetric must be False, True or 'refine', got {symmetric!r}")
+    if symmetric not in (False, "refine"):
+        raise ValueError(f"symmetric must be False or 'refine', got {symmetric!r}")
     if kind == "auto":
         avail = set(available_backends())
         order = (SINGLE_CHAIN if single else []) + (REFINE_CHAIN if refine else AUTO_CHAIN[bool(symmetric)])
@@ -868,11 +853,12 @@ def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8, si
         if b.single:
             raise ValueError(f"linear solver kind {kind!r} factors in single precision and serves only under "
                              "refinement in double: use make_solver('auto', symmetric='refine', single=True)")
-        if b.symmetric and not symmetric:
-            raise ValueError(f"linear solver kind {kind!r} is a symmetric factorization: "
-                             "pass symmetric=True to let it serve (it factors (A + A^T)/2)")
+        if b.symmetric:
+            raise ValueError(f"linear solver kind {kind!r} is a symmetric factorization of (A + A^T)/2: it serves "
+                             "only under refinement against A, make_solver('auto', symmetric='refine') "
+                             f"(${ALLOWED_ENV} selects the backends)")
         kinds = [kind] + [k for k in FALLBACK if k != kind]
     else:
         raise ValueError(f"unknown linear solver kind {kind!r}; choose one of "
                          f"{['auto'] + list(BACKENDS)}")
-    return CheckedSolver(kinds, symmetric=symmetric, check_tol=check_tol, small_chain=small)
+    return CheckedSolver(kinds, check_tol=check_tol, small_chain=small)

@@ -97,10 +97,8 @@ def main(argv=None):
     ap.add_argument("--out", default=None, help="also write the markdown here")
     ap.add_argument("--backends", default=None, help="comma-separated subset")
     args = ap.parse_args(argv)
-    # KLU (no supernodes) and scipy's default COLAMD + partial pivoting take minutes per
-    # factorization here; timed once each by hand (docs/benchmarks_linear_solvers.md), not in this loop
     # "dense" (LAPACK LU of the densified matrix, for n < 600 only) would need 18 GB here
-    avail = [k for k in L.available_backends() if k not in ("klu", "superlu_colamd", "dense")]
+    avail = [k for k in L.available_backends() if k != "dense"]
     if args.backends:
         avail = [k for k in args.backends.split(",") if k in avail]
     variants = [
@@ -141,7 +139,7 @@ def main(argv=None):
         out("| make_solver | chain | served | fallbacks (per 2 solves) | first factorize+solve | repeated "
             "| backward error (its check) |")
         out("| --- | --- | --- | --- | --- | --- | --- |")
-        for kind, sym in [("auto", False), ("auto", True), ("cholmod", True), ("superlu_sym", False)]:
+        for kind, sym in [("auto", False), ("auto", "refine"), ("superlu_sym", False)]:
             if kind != "auto" and kind not in avail:
                 continue
             r = bench_checked(kind, sym, A, b, args.repeats)

@@ -45,6 +45,20 @@ def _is_sym(kind):
     return L.BACKENDS[kind]().symmetric
 
 
+LU_KINDS = [k for k in AVAILABLE if not _is_sym(k)]
+
+
+def _direct(kind):
+    """The solver of one kind: ``make_solver(kind)`` for an LU; a symmetric factorization serves
+    only inside the refine chain (its tests below), so here it is the bare backend, on matrices
+    that are symmetric."""
+    return L.BACKENDS[kind]() if _is_sym(kind) else L.make_solver(kind)
+
+
+def _backend_of(s, kind):
+    return s if not isinstance(s, L.CheckedSolver) else s._backends[kind]
+
+
 def test_default_backends_present():
     # scipy's SuperLU is always there; cvxopt (CHOLMOD) is a default dependency
     assert {"superlu", "superlu_sym", "cholmod"} <= set(AVAILABLE)
@@ -54,50 +68,45 @@ def test_default_backends_present():
 def test_spd(kind):
     A = _spd()
     b = np.random.default_rng(2).standard_normal(N)
-    s = L.make_solver(kind, symmetric=_is_sym(kind))
+    s = _direct(kind)
     s.factorize(A)
     x = s.solve(b)
     assert _rel(A, x, b) <= 1e-8
-    assert s.name == kind and s.fallbacks == 0
+    assert s.name == kind and getattr(s, "fallbacks", 0) == 0
 
 
 @pytest.mark.parametrize("kind", AVAILABLE)
 def test_indefinite(kind):
     A = _indefinite()
     b = np.random.default_rng(3).standard_normal(N)
-    s = L.make_solver(kind, symmetric=_is_sym(kind))
-    with warnings.catch_warnings(record=True) as w:
-        warnings.simplefilter("always")
-        s.factorize(A)
-        x = s.solve(b)
-        s.factorize(A * 1.1)
-        x2 = s.solve(b)
+    s = _direct(kind)
+    if s.spd_only:  # a Cholesky must not pass an indefinite matrix off as solved
+        try:
+            s.factorize(A)
+            solved = _rel(A, s.solve(b), b) <= 1e-8
+        except (ArithmeticError, RuntimeError, np.linalg.LinAlgError):
+            solved = False
+        assert not solved
+        return
+    s.factorize(A)
+    x = s.solve(b)
+    s.factorize(A * 1.1)
+    x2 = s.solve(b)
     assert _rel(A, x, b) <= 1e-8
     assert _rel(A * 1.1, x2, b) <= 1e-8
-    if s._backend(0).spd_only:  # Cholesky must fail and the fallback serve, said once
-        assert s.fallbacks >= 2 and s.name != kind
-        assert sum(issubclass(x.category, L.LinearSolverFallback) for x in w) == 1
-    else:
-        assert s.fallbacks == 0
+    assert getattr(s, "fallbacks", 0) == 0
 
 
-@pytest.mark.parametrize("kind", AVAILABLE)
+@pytest.mark.parametrize("kind", LU_KINDS)
 def test_nonsymmetric(kind):
     A = _nonsym(_spd(4), eps=1e-6)
     b = np.random.default_rng(5).standard_normal(N)
-    sym = _is_sym(kind)
-    s = L.make_solver(kind, symmetric=sym)
+    s = L.make_solver(kind)
     s.factorize(A)
-    x = s.solve(b)
-    if sym:  # factors the symmetric part and says how asymmetric A was
-        S = (A + A.T) * 0.5
-        assert _rel(S, x, b) <= 1e-8
-        assert 1e-8 < s.asymmetry < 1e-5
-    else:
-        assert _rel(A, x, b) <= 1e-8
+    assert _rel(A, s.solve(b), b) <= 1e-8
 
 
-@pytest.mark.parametrize("sym", [False, True])
+@pytest.mark.parametrize("sym", [False, "refine"])
 def test_auto(sym):
     A = _indefinite(6)
     A = A if sym else _nonsym(A, eps=1e-2)
@@ -115,7 +124,7 @@ def test_auto(sym):
 def test_pattern_reuse(kind):
     A = _spd(7)
     b = np.random.default_rng(8).standard_normal(N)
-    s = L.make_solver(kind, symmetric=_is_sym(kind))
+    s = _direct(kind)
     s.factorize(A)
     s.solve(b)
     rng = np.random.default_rng(9)
@@ -129,12 +138,12 @@ def test_pattern_reuse(kind):
         s.factorize(A2)
         x = s.solve(b)
         np.testing.assert_allclose(x, spsolve(A2.tocsc(), b), rtol=1e-7, atol=1e-10 * np.abs(x).max())
-    assert s._backends[kind].analyses == 1 or kind == "dense"  # no symbolic phase
+    assert _backend_of(s, kind).analyses == 1 or kind == "dense"  # no symbolic phase
     # a new pattern triggers a new analysis and still gives the right answer
     A3 = (A + 0.1 * (2 * sp.eye(N) + sp.eye(N, k=5) + sp.eye(N, k=-5))).tocsr()  # new pattern, SPD
     s.factorize(A3)
     assert _rel(A3, s.solve(b), b) <= 1e-8
-    assert s.fallbacks == 0
+    assert getattr(s, "fallbacks", 0) == 0
 
 
 @pytest.mark.parametrize("kind", AVAILABLE)
@@ -145,17 +154,15 @@ def test_result_does_not_depend_on_the_solvers_history(kind):
     n = L.SMALL_N + 100
     A = _spd(3, n)
     b = np.random.default_rng(4).standard_normal(n)
-    A2 = A.copy()
-    A2.data = A.data * np.random.default_rng(5).uniform(0.9, 1.1, A.nnz)
-    A2 = ((A2 + A2.T) * 0.5 + sp.eye(n)).tocsr()
+    D = sp.diags(np.random.default_rng(5).uniform(0.9, 1.1, n))
+    A2 = (D @ A @ D + sp.eye(n)).tocsr()  # new values on the same pattern, still SPD (any backend)
     A2.sort_indices()
     assert np.array_equal(A2.indices, A.indices) and np.array_equal(A2.indptr, A.indptr)
-    sym = _is_sym(kind)
-    seasoned = L.make_solver(kind, symmetric=sym)
+    seasoned = _direct(kind)
     seasoned.factorize(A)
     seasoned.solve(b)
     seasoned.factorize(A2)
-    fresh = L.make_solver(kind, symmetric=sym)
+    fresh = _direct(kind)
     fresh.factorize(A2)
     assert np.array_equal(seasoned.solve(b), fresh.solve(b))
 
@@ -194,9 +201,11 @@ def test_unknown_kind():
     assert "superlu" in str(e.value) and "auto" in str(e.value)
 
 
-def test_symmetric_kind_needs_opt_in():
-    with pytest.raises(ValueError, match="symmetric=True"):
+def test_symmetric_kind_serves_only_under_refinement():
+    with pytest.raises(ValueError, match="refine"):
         L.make_solver("cholmod")
+    with pytest.raises(ValueError, match="False or 'refine'"):
+        L.make_solver("auto", symmetric=True)
 
 
 def test_auto_chain_restricted_by_environment(monkeypatch):
@@ -223,8 +232,8 @@ def test_refine_mode_solves_the_unsymmetric_matrix_with_a_symmetric_factorizatio
     x = s.solve(b)
     assert L.BACKENDS[s.name]().symmetric and s.refinements > 0 and s.fallbacks == 0
     np.testing.assert_allclose(x, spsolve(near.tocsc(), b), rtol=1e-6, atol=1e-9 * np.abs(x).max())
-    plain = L.make_solver("auto", symmetric=True, check_tol=1e-12)  # the symmetric part alone: worse
-    plain.factorize(near)
+    plain = L.BACKENDS[s.name]()  # the same factorization of the symmetric part, unrefined: worse
+    plain.factorize(((near + near.T) * 0.5).tocsr())
     assert _rel(near, plain.solve(b), b) > 100 * _rel(near, x, b)
     far = _nonsym(A0, eps=0.5)
     s.factorize(far)
@@ -401,9 +410,9 @@ def test_single_precision_cholesky_serves_under_refinement_and_hands_over_to_dou
     assert np.abs(indef @ x - b).max() <= L.REFINE_RTOL * np.abs(b).max()
     np.testing.assert_allclose(x, spsolve(indef.tocsc(), b), rtol=1e-6, atol=1e-8 * np.abs(x).max())
     with pytest.raises(ValueError, match="single precision"):
-        L.make_solver("pardiso_chol32", symmetric=True)
+        L.make_solver("pardiso_chol32")
     with pytest.raises(ValueError, match="refine"):
-        L.make_solver("auto", symmetric=True, single=True)
+        L.make_solver("auto", single=True)
 
 
 @pytest.mark.skipif("pardiso_chol32" not in L.available_backends(), reason="PARDISO not installed")
