@@ -19,7 +19,7 @@ Rotational drag, lumped on the triad nodes (our choice; 4C integrates it at Gaus
 import numpy as np
 from numba import njit, prange
 
-from beamfem import _vec as V
+from beamfem import _rotations as V
 from beamfem.elements._hsr_kernels import _left_perturb
 
 XD, WD = np.polynomial.legendre.leggauss(4)

@@ -14,7 +14,7 @@ from numba import njit
 from scipy.optimize import brentq
 
 from beamfem import _rotations as rot
-from beamfem import _vec as V
+from beamfem import _rotations as V
 from beamfem.elements import _hsr_kernels as kern
 from beamfem.elements import hsr
 
@@ -243,9 +243,9 @@ def _apply_increment(model, du):
 @njit(cache=True)
 def _increment_kernel(node_r, node_t, node_q, boundary, node_dof, du):
     """End nodes (DOFs r, theta, t): r += du_r, t += du_t; every node q <- exp(du_theta) q / |.|
-    in tuples (``beamfem._vec``: the operations of ``_rotations.quat_from_rotvec`` / ``quat_mul``,
-    so the same digits, with no small array per node); one pass, no index arrays: 1.8 -> 0.25 ms
-    per Newton update at paper scale (7506 nodes)."""
+    in tuples (``beamfem._rotations``, tuple section: the operations of its array functions
+    ``quat_from_rotvec`` / ``quat_mul``, so the same digits, with no small array per node); one
+    pass, no index arrays."""
     for i in range(node_q.shape[0]):
         d = node_dof[i]
         if boundary[i]:
@@ -253,7 +253,7 @@ def _increment_kernel(node_r, node_t, node_q, boundary, node_dof, du):
                 node_r[i, k] += du[d + k]
                 node_t[i, k] += du[d + 6 + k]
             d += 3
-        q = V.quat_mul(V.quat_exp((du[d], du[d + 1], du[d + 2])), node_q[i])
+        q = V.quat_mul_t(V.quat_exp((du[d], du[d + 1], du[d + 2])), node_q[i])
         n = np.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
         for k in range(4):
             node_q[i, k] = q[k] / n

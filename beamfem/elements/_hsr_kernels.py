@@ -33,8 +33,8 @@ symmetric away from equilibrium).
 import numpy as np
 from numba import njit, prange
 
-from beamfem import _vec as V
-from beamfem._vec import axpy, scale
+from beamfem import _rotations as V
+from beamfem._rotations import axpy, scale
 from beamfem._rotations import (_c3, coef_bundle, cross3, dot3, mm3, mtv3, mv3, quat_from_rotvec,
                                 quat_mul, relative_rotvec, rotmat_from_quat, rotmat_from_rotvec,
                                 tmat, tmat_dir, tmat_inv)
@@ -111,7 +111,7 @@ def _residual(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, with_moments):
     x: [r1, t1, r2, t2] (12,); q1, q2, q3: nodal quaternions (left, right, middle);
     l: reference length; jf, jm: reference Jacobians at force/moment points; g0, k0: reference
     strains (3, 3); cf = (EA, GA2, GA3), cm = (GIp, EI2, EI3).  Units: forces pN, moments pN um.
-    Tuple arithmetic throughout (``beamfem._vec``): no heap allocation but the result.
+    Tuple arithmetic throughout (``beamfem._rotations``, tuple section): no heap allocation but the result.
     ``with_moments=False`` skips the curvature terms, which do not depend on x: the complex-step
     columns of position/tangent DOFs need only the force terms (their imaginary part is the same).
     """

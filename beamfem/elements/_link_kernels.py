@@ -17,7 +17,7 @@ Itilde (moments).  Tangent: ``B^T K_l B`` (K_l over the 12 spot variables, B = [
 both spots) plus the dependence of Itilde on the triads at fixed moments.
 
 ``evaluate_links`` (the one callers use) does all of it analytically with the tuple kernels of
-``beamfem._vec`` (K_l: ``_link_blocks``, the same flat-variable chain rule as the HSR element's
+``beamfem._rotations``, tuple section (K_l: ``_link_blocks``, the same flat-variable chain rule as the HSR element's
 ``tangent``; Itilde and its triad derivative: ``_spot_full``), allocation-free per linker and
 parallel over linkers: ~7 us per linker for residual + 42 x 42 tangent, of which about half is
 writing the 14 kB dense block (measured, docs/benchmarks_tangent.md).  The previous complex-step
@@ -27,7 +27,7 @@ implementation (``link_stiffness_complex_step``, ``interp_moment_stiffness``,
 import numpy as np
 from numba import njit, prange
 
-from beamfem import _vec as V
+from beamfem import _rotations as V
 from beamfem._rotations import _c3, coef_bundle, quat_conj, quat_from_rotvec, quat_mul
 from beamfem.elements import _hsr_kernels as hk
 
@@ -269,8 +269,8 @@ def _link_blocks_core(pa, qa, pb, qb, Qa, Qb, shift, L0, cf, cm, sF, sM, given):
     Returns (f_a, m_a, f_b, m_b), (K_uu, K_ua, K_ub, K_au, K_aa, K_ab, K_bu, K_ba, K_bb) in spatial
     components, u standing for d = p_b - p_a (so K[p_a, .] = -K_u., K[p_b, .] = K_u.).
     """
-    qLa = V.quat_mul(qa, Qa)
-    qLb = V.quat_mul(qb, Qb)
+    qLa = V.quat_mul_t(qa, Qa)
+    qLb = V.quat_mul_t(qb, Qb)
     La = V.m_quat(qLa)
     d = (pb[0] + shift[0] - pa[0], pb[1] + shift[1] - pa[1], pb[2] + shift[2] - pa[2])
     psi = V.rel_rotvec(qLa, qLb)
@@ -395,7 +395,7 @@ def _spot_full(node_r, node_t, node_q, nodes, l, xi, m, want_kg):
     L1 = 0.5 * xi * (xi - 1.0)
     L2 = 0.5 * xi * (xi + 1.0)
     psi = V.axpy(L1, psi1, V.scale(L2, psi2))
-    qs = V.quat_mul(q3, V.quat_exp(psi))
+    qs = V.quat_mul_t(q3, V.quat_exp(psi))
     L3 = V.m_quat(q3)
     x1 = V.dot(psi1, psi1)
     x2 = V.dot(psi2, psi2)
@@ -585,8 +585,8 @@ def _link_strain_one(k, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, l
     no_kg = link_L0[k] < 0.0  # False, not the literal: _evaluate_link's signature of _spot_full
     pa, qa, _, _, _ = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], z3, no_kg)
     pb, qb, _, _, _ = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], z3, no_kg)
-    qLa = V.quat_mul(qa, link_Q[k, 0])
-    qLb = V.quat_mul(qb, link_Q[k, 1])
+    qLa = V.quat_mul_t(qa, link_Q[k, 0])
+    qLb = V.quat_mul_t(qb, link_Q[k, 1])
     sh = link_shift[k]
     d = (pb[0] + sh[0] - pa[0], pb[1] + sh[1] - pa[1], pb[2] + sh[2] - pa[2])
     psi = V.rel_rotvec(qLa, qLb)
