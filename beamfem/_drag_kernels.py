@@ -20,7 +20,6 @@ import numpy as np
 from numba import njit, prange
 
 from beamfem import _rotations as V
-from beamfem.elements._hsr_kernels import _left_perturb
 
 XD, WD = np.polynomial.legendre.leggauss(4)
 
@@ -191,7 +190,7 @@ def _spin_tangent_into(K, q, qn, c, dt):
     (Lambda <- exp(theta^) Lambda), in closed form: with w = log(Lambda Lambda_n^T),
     dg1 = theta x g1 and dw = T(w)^{-1} theta (T the left Jacobian),
     ``K = (c/dt) [g1 (g1 x w + T(w)^{-T} g1)^T - (g1.w) skew(g1)]``
-    (tests: against the complex-step derivative ``_spin_tangent_complex_step``)."""
+    (tested against the complex-step derivative ``tests/oracles.py: _spin_tangent_complex_step``)."""
     w = V.qrot(qn, V.rel_rotvec(qn, q))
     g1 = (1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]), 2.0 * (q[1] * q[2] + q[0] * q[3]),
           2.0 * (q[1] * q[3] - q[0] * q[2]))
@@ -207,20 +206,6 @@ def _spin_tangent_into(K, q, qn, c, dt):
     K[1, 2] += s * gw * g1[0]
     K[2, 0] += s * gw * g1[1]
     K[2, 1] -= s * gw * g1[0]
-
-
-@njit(cache=True)
-def _spin_tangent_complex_step(q, qn, c, dt):
-    """dm/dtheta of ``_spin_moment`` by complex steps of the left perturbation (the reference of
-    ``_spin_tangent_into``; the kernel's tangent until 2026-12-18, 10x slower)."""
-    K = np.empty((3, 3))
-    qc = np.empty(4, dtype=np.complex128)
-    for k in range(3):
-        _left_perturb(qc, q, k, 1e-30)
-        col = _spin_moment(qc, qn, c, dt)
-        for j in range(3):
-            K[j, k] = col[j].imag / 1e-30
-    return K
 
 
 @njit(cache=True)

@@ -7,11 +7,9 @@ have the same rows, and a crosslink joins two elements' DOF sets whole.  The pat
 ordered by METIS's multilevel nested dissection (``pymetis.nested_dissection``, ``nseps`` = 3
 separators tried per level); each supervariable's DOFs then stay together, in increasing order.
 
-Measured on tangents of the late paper-scale assembly (n = 47 538, nnz 3.4 M: 7860
-supervariables, 70 k graph entries; float32 Cholesky, 2 threads): factorization 0.149-0.161 s
-against 0.183-0.209 s with PARDISO's own METIS on the DOF graph (nnz(L) 13.2-13.6 M against
-14.5 M), for an ordering cost of ~0.05 s plus PARDISO's symbolic phase with a given order
-(0.07 s against 0.14 s for its own analysis); docs/benchmarks.md section 4.
+A late paper-scale assembly tangent (n = 47 538) compresses to ~7860 supervariables with 70 k
+graph entries; its factorization with this order against PARDISO's own METIS on the DOF graph:
+``benchmarks/bench_ordering.py``, docs/benchmarks.md section 3.
 
 Deterministic: the same pattern always gives the same order (fixed METIS seed), so a run
 resumed from a checkpoint repeats an uninterrupted one.
@@ -19,8 +17,10 @@ resumed from a checkpoint repeats an uninterrupted one.
 import numpy as np
 from numba import njit
 
-NSEPS = 3  # separators tried per bisection: 0.87x the flops of nseps = 1 (measured above)
-SEED = 20261218  # METIS's random seed (the result depends on it, never on anything else)
+NSEPS = 3  # separators tried per bisection: fewer flops than nseps = 1 (docs/benchmarks.md section 3)
+# METIS's random seed: any fixed value makes the order reproducible; this one is kept because
+# the order, and so every factorization's round-off, depends on it
+SEED = 20261218
 
 
 @njit(cache=True)

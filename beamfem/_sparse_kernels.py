@@ -1,15 +1,10 @@
 """Compiled CSR kernels for the solvers' bookkeeping: transposition map, symmetric part, upper
 triangle, row sums.
 
-scipy does these with temporaries and single-threaded loops: at paper scale (n = 47 538, nnz
-2.47 M) ``(A + A^T)/2`` by a cached transposition gather took 15 ms, the transposition itself
-(``tocsc``, once per pattern) 33 ms and ``abs(A).sum(axis=1).max()`` 7 ms, called thousands of
-times per assembly (cProfile of a whole paper-scale assembly, docs/benchmarks.md
-section 4); on one such tangent (nnz 3.4 M, idle machine) the kernels take 5.6 / 2.4 ms (1 / 2
-threads) for the symmetric part against numpy's 13 ms, 2.3 ms for the row sums against 8.8 ms.
-``residual`` (the refinement's ``A x - b`` and its inf-norm in one pass on the threads, each row
-summed in scipy's order, so bit for bit): 4.6 against scipy's 5.5 ms with the matrix out of
-cache, as it is after a factorization (2.4 / 2.6 ms in cache): memory-bound.  The symmetric part
+scipy does these with temporaries and single-threaded loops, and an assembly calls them thousands
+of times (timings: ``benchmarks/bench_csr_kernels.py``, ``benchmarks/profile_assemble.py``).
+``residual`` is the refinement's ``A x - b`` and its inf-norm in one pass on the threads, each row
+summed in scipy's order, so bit for bit.  The symmetric part
 and the gathers compute what numpy does, so they are equal bit for bit
 (``tests/test_sparse_kernels.py``); the parallel loops split entries or rows, never a sum.
 ``max_abs_row_sum``, the scale of the solvers' backward-error test, sums each row in order where
@@ -84,7 +79,7 @@ PARALLEL_MIN_NNZ = 200_000  # below, the threads' start-up and binary searches c
 def transposition(indptr, indices):
     """``transpose_positions``, on the threads for large patterns (rows split into ranges of
     about equal entries; the same map: each position is the transposed entry's, found by one
-    chunk): a paper-scale pattern (nnz 3.4 M) 10.4-10.7 -> 6.9-7.4 ms."""
+    chunk)."""
     import numba
     t = numba.get_num_threads()
     if t < 2 or indices.size < PARALLEL_MIN_NNZ:

@@ -6,19 +6,14 @@ into ``data`` (``data[pos[k]] += block_k``, compiled, in the blocks' memory orde
 COO conversion, no concatenation of the blocks.
 
 Order of summation: entries are added group by group in the order of ``dofmaps`` and, within a
-group, in C order of the ``(ne, nd, nd)`` array -- the order in which the previous implementation
-(``np.bincount`` of the concatenated blocks) summed them, so the results are the same bit for bit.
-
-Measured at paper scale (3336 HSR elements, drag, 3000 crosslinks; 47 538 DOFs, nnz 2.47 M,
-7.1 M block entries; 1 thread, loaded 2-core machine, docs/benchmarks.md issue-3 section):
-building the pattern 668 -> ~60 ms CPU, ``matrix`` 60 -> ~20 ms, ``vector`` 10 -> ~1 ms.
+group, in C order of the ``(ne, nd, nd)`` array: the order of ``np.bincount`` of the concatenated
+blocks (``tests/test_assembly.py`` compares the two bit for bit).
 
 With more than one numba thread the large groups are scattered row-partitioned
 (``_scatter_rows``: each thread adds the block rows of its range of CSR rows, in the serial
 order, so the data are the serial ones bit for bit) and their block positions computed per
-element range: ``matrix`` 15.4 -> 8.6 ms at two threads on the paper-scale tangent
-(``benchmarks/bench_csr_kernels.py``); the raw entries and their compaction likewise by row ranges
-(the same arrays): a paper-scale pattern (2924 crosslinks) 65-75 -> 41-45 ms.
+element range; the raw entries of the pattern and their compaction likewise by row ranges (the
+same arrays).  Timings: ``benchmarks/bench_csr_kernels.py``.
 """
 import numba
 import numpy as np

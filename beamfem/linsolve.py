@@ -33,7 +33,7 @@ Measured on the stand-in network tangent (``benchmarks/standin_network.py``:
 834 filaments x 4 Hermite elements, 3000 crosslinks, n = 47 538, nnz = 3.5 M),
 2 cores shared with other jobs (load 5-12), medians of 5, all side by side in one
 run (``benchmarks/bench_linear_solvers.py``, table in
-``docs/benchmarks_linear_solvers.md``). Seconds for the repeated numeric
+``docs/benchmarks.md``, section 2). Seconds for the repeated numeric
 factorization with the analysis reused, SPD / indefinite / indefinite + 1e-6
 antisymmetric variant:
 
@@ -634,7 +634,7 @@ class CheckedSolver(LinearSolver):
     def _sym(self):
         """S = (A + A^T)/2 of the current A, made when a backend first needs it: the PARDISO
         backends take their upper triangle of S straight from A (``factorize_symmetric_part``:
-        one gather instead of S's 3.4 M values and then the gather, 5.4 -> ~2 ms at paper scale)."""
+        one gather instead of S's values and then the gather)."""
         if self._S is None:
             self._S = self._sym_fast(self._A)
         return self._S
@@ -820,9 +820,8 @@ def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8, si
     part first (``pardiso_chol32``, 0.7x the factorization time of the double one on a
     paper-scale assembly tangent, the same refinement history), then a single-precision LDL^T
     (``pardiso_ldlt32``) for a symmetric part that is indefinite, then the double chain.  Late in a
-    paper-scale assembly ~3 % of the tangents have an indefinite symmetric part; the float32 LDL^T
-    factors them in 169 ms where the failed double Cholesky and the double LDL^T took 129 + 270 ms
-    (and an analysis each): 8 late steps 22.6 -> 21.4 s, the same Newton iterations.  A float32
+    paper-scale assembly ~3 % of the tangents have an indefinite symmetric part, which the float32
+    LDL^T factors faster than a failed double Cholesky followed by the double LDL^T.  A float32
     refinement that stalls (float32's precision) goes straight to the double chain.
     """
     if single and symmetric != "refine":

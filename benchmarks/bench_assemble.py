@@ -43,7 +43,7 @@ VARIANTS = {
     "dt005": {"assemble": {"dt": 0.005}},
     "dt0025": {"assemble": {"dt": 0.0025}},
     "sphere": {"linkers": {"free_binding": "sphere"}},
-    # the Newton tolerances before 2026-12-18 (the scene's since: tol_res 1e-5, tol_inc 1e-4)
+    # tighter Newton tolerances than the scene's (tol_res 1e-5, tol_inc 1e-4)
     "sphere_tight": {"linkers": {"free_binding": "sphere"}, "assemble": {"tol_res": 1e-6, "tol_inc": 1e-6}},
 }
 for _dt in ("02", "005", "0025", "001"):  # the paper scenes' rule at other time steps
@@ -109,7 +109,7 @@ def history(a):
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
     import beamfem.dynamics as dyn
     import pipelines.assemble as pa
-    if a.old_assembler:  # the NumPy assembler before 2026-12-14
+    if a.old_assembler:  # the NumPy reference assembler (np.bincount of the concatenated blocks)
         import scipy.sparse as sp
         sys.path.insert(0, str(ROOT / "tests"))
         from test_assembly import ReferenceAssembler

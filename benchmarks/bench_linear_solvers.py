@@ -1,6 +1,6 @@
 """Sparse linear solvers on the stand-in network tangent, side by side in one run.
 
-    python benchmarks/bench_linear_solvers.py [--repeats 5] [--out docs/benchmarks_linear_solvers.md]
+    python benchmarks/bench_linear_solvers.py [--repeats 5] [--out report.md]
 
 For each variant of the stand-in (SPD; indefinite with 5 negative eigenvalues;
 indefinite plus a 1e-6 relative antisymmetric part, as past buckling) and each

@@ -3,7 +3,7 @@
 Usage::
 
     netforce assemble configs/paper.yaml -o runs/paper/r0          # ~30-40 min on 2 cores
-    python benchmarks/bench_pull.py runs/paper/r0 --direction +t --out docs/benchmarks_pull.md
+    python benchmarks/bench_pull.py runs/paper/r0 --direction +t --out report.md
 
 Equilibrates RUN_DIR (``static`` method) if ``equilibrated.h5`` is missing (its time is reported
 from the file), then runs one static pull through the default 21 levels to 100 pN into a scratch

@@ -10,7 +10,7 @@ regularized Newton finish.  Variants (``step_tol_res`` = Newton tolerance of the
 steps relative to the force, ``step_max_iter`` = their iteration cap; the end state is always
 converged to ``pull.tol_res``):
 
-* ``base``: 1e-10 and 25 (the pull's settings until 2026-12-17);
+* ``base``: 1e-10 and 25 (a tight tolerance, the old iteration cap);
 * ``iter8`` / ``iter10``: 1e-10, 8 / 10;   ``loose``: 1e-6, 25;   ``iter10_loose``: 1e-6, 10;   ``loose4``: 1e-4, 25.
 
 Prints a table: Newton iterations (attempted, i.e. failed steps included), pseudo-time steps,

@@ -22,10 +22,12 @@ from scipy.spatial import cKDTree
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
 from beamfem import runtime  # noqa: E402  (the CLI's runtime settings: docs/runtime.md)
 
 runtime.configure()
 
+import oracles  # noqa: E402  (the complex-step references)
 from beamfem import _rotations as rot  # noqa: E402
 from beamfem.assembly import apply_dirichlet  # noqa: E402
 from beamfem.brownian import DragCoefficients, ViscousDrag  # noqa: E402
@@ -100,7 +102,7 @@ def _loop_tangent_cs(node_r, node_t, node_q, nodes, l, jf, jm, g0, k0, cf, cm):
     s = 0.0
     for e in range(nodes.shape[0]):
         x, q1, q2, q3 = hk.gather(node_r, node_t, node_q, nodes[e])
-        s += hk.tangent_complex_step(x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])[0, 0]
+        s += oracles.tangent_complex_step(x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])[0, 0]
     return s
 
 
@@ -113,7 +115,7 @@ def _evaluate_old(node_r, node_t, node_q, nodes, l, jf, jm, g0, k0, cf, cm):
     for e in prange(ne):
         x, q1, q2, q3 = hk.gather(node_r, node_t, node_q, nodes[e])
         res[e] = hk.residual(x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])
-        kt[e] = hk.tangent_complex_step(x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])
+        kt[e] = oracles.tangent_complex_step(x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])
     return res, kt
 
 
@@ -191,17 +193,17 @@ def kernel_tables(m, cl, eargs, largs, R, seed):
     for e in range(0, ne, 7):
         x, q1, q2, q3 = hk.gather(m.node_r, m.node_t, m.node_q, el.nodes[e])
         ar = (x, q1, q2, q3, el.l[e], el.jf[e], el.jm[e], el.g0[e], el.k0[e], el.cf[e], el.cm[e])
-        err_net = max(err_net, col_rel(hk.tangent(*ar), hk.tangent_complex_step(*ar)))
-    err_strong = max(col_rel(hk.tangent(*ar), hk.tangent_complex_step(*ar))
+        err_net = max(err_net, col_rel(hk.tangent(*ar), oracles.tangent_complex_step(*ar)))
+    err_strong = max(col_rel(hk.tangent(*ar), oracles.tangent_complex_step(*ar))
                      for ar in strong_states(np.random.default_rng(1), 200))
 
     # --- per linker, 1 thread -----------------------------------------------------------------
-    tl_res_old = median_time(lambda: lk.evaluate_links_reference(*largs, False), R) / nl
+    tl_res_old = median_time(lambda: oracles.evaluate_links_reference(*largs, False), R) / nl
     tl_res = median_time(lambda: lk._evaluate_links_serial(*largs, False), R) / nl
-    tl_old = median_time(lambda: lk.evaluate_links_reference(*largs, True), max(3, R // 2)) / nl
+    tl_old = median_time(lambda: oracles.evaluate_links_reference(*largs, True), max(3, R // 2)) / nl
     tl_new = median_time(lambda: lk._evaluate_links_serial(*largs, True), R) / nl
     r_new, k_new = lk.evaluate_links(*largs, True)
-    r_old, k_old = lk.evaluate_links_reference(*largs, True)
+    r_old, k_old = oracles.evaluate_links_reference(*largs, True)
     errl = max(col_rel(k_new[k], k_old[k]) for k in range(0, nl, 5))
     errl_res = float(np.abs(r_new - r_old).max() / np.abs(r_old).max())
 
@@ -232,7 +234,7 @@ def kernel_tables(m, cl, eargs, largs, R, seed):
                      median_time(lambda: _evaluate_old(*eargs), max(3, R // 2)),
                      median_time(lambda: m.evaluate(True), R),
                      median_time(lambda: cl.evaluate(False), R),
-                     median_time(lambda: lk.evaluate_links_reference(*largs, True), max(3, R // 2)),
+                     median_time(lambda: oracles.evaluate_links_reference(*largs, True), max(3, R // 2)),
                      median_time(lambda: cl.evaluate(True), R)))
     print("| numba threads | elements evaluate(False) ms | evaluate(True) old ms | evaluate(True) new ms "
           "| old/new | linkers evaluate(False) ms | linkers (True) old ms | linkers (True) new ms | old/new |")

@@ -7,7 +7,8 @@ from beamfem.assembly import Assembler, apply_dirichlet
 
 
 class ReferenceAssembler:
-    """The implementation before 2026-12-14: concatenated blocks binned with np.bincount."""
+    """Reference: the concatenated blocks binned with np.bincount (the summation order
+    ``Assembler.matrix`` keeps)."""
 
     def __init__(self, ndof, dofmaps):
         self.ndof = int(ndof)

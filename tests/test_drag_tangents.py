@@ -9,6 +9,7 @@
 import numpy as np
 import pytest
 
+import oracles
 from beamfem import _drag_kernels as dk
 
 
@@ -32,7 +33,7 @@ def test_spin_drag_tangent_equals_complex_step(angle):
         qn = _quat_mul(_rotation_quat(angle * d / np.linalg.norm(d)), q)  # the step start, `angle` away
         K = np.empty((3, 3))
         dk._spin_tangent_into(K, q, qn, 2.3e-3, 0.01)
-        ref = dk._spin_tangent_complex_step(q, qn, 2.3e-3, 0.01)
+        ref = oracles._spin_tangent_complex_step(q, qn, 2.3e-3, 0.01)
         assert np.abs(K - ref).max() <= 1e-12 * np.abs(ref).max()
 
 

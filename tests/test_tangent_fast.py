@@ -9,6 +9,7 @@ small-angle series branches.  Likewise the linker kernels (``_link_kernels``).
 import numpy as np
 import pytest
 
+import oracles
 from beamfem import _rotations as rot
 from beamfem.elements import _hsr_kernels as hk
 from beamfem.elements import _link_kernels as lk
@@ -56,12 +57,24 @@ ANGLES = [(2.5, 2.5), (2.9, 0.4), (1.0, 1.0 + 1e-9), (0.999, 1.2), (1e-3, 2e-3),
 def test_hsr_tangent_equals_complex_step(angles, seed, contrast):
     rng = np.random.default_rng(100 * seed + int(10 * angles[0]))
     args = random_element_state(rng, *angles, stiff_contrast=contrast)
-    Kc = hk.tangent_complex_step(*args)
+    Kc = oracles.tangent_complex_step(*args)
     K = hk.tangent(*args)
     # both are exact to round-off; 1e-9 per column leaves room for the conditioning of T^{-1}
     # near pi and the stiffness contrast (measured: < 1e-12)
     err = column_errors(K, Kc)
     assert err.max() <= 1e-9, f"column {err.argmax()}: {err.max():.2e}"
+
+
+@pytest.mark.parametrize("angles", ANGLES, ids=[f"{a:g}-{b:g}" for a, b in ANGLES])
+@pytest.mark.parametrize("seed", range(2))
+def test_hsr_residual_equals_the_array_implementation(angles, seed):
+    """The tuple-kernel residual equals ``oracles.residual_arrays`` (small numpy arrays, explicit
+    matrices): two implementations of the same equations, equal to round-off (1e-12 of |R|; a
+    wrong term would be O(|R|))."""
+    rng = np.random.default_rng(50 + seed)
+    args = random_element_state(rng, *angles)
+    r = hk.residual(*args)
+    np.testing.assert_allclose(r, oracles.residual_arrays(*args), rtol=0, atol=1e-12 * np.abs(r).max())
 
 
 def deformed_model(rng, geometry, stiffness, n_el=2, amp=0.3, rot_amp=2.5):
@@ -93,7 +106,7 @@ def test_hsr_tangent_on_deformed_curved_models(geometry, seed):
     for e in range(el.n):
         x, q1, q2, q3 = hk.gather(m.node_r, m.node_t, m.node_q, el.nodes[e])
         args = (x, q1, q2, q3, el.l[e], el.jf[e], el.jm[e], el.g0[e], el.k0[e], el.cf[e], el.cm[e])
-        worst = max(worst, column_errors(hk.tangent(*args), hk.tangent_complex_step(*args)).max())
+        worst = max(worst, column_errors(hk.tangent(*args), oracles.tangent_complex_step(*args)).max())
     assert worst <= 1e-9
 
 
@@ -170,7 +183,7 @@ def random_link(rng, rot_amp=1.2):
 def test_link_stiffness_equals_complex_step(seed):
     rng = np.random.default_rng(seed)
     args = random_link(rng)
-    Kc = lk.link_stiffness_complex_step(*args)
+    Kc = oracles.link_stiffness_complex_step(*args)
     K = lk.link_stiffness(*args)
     assert column_errors(K, Kc).max() <= 1e-9
 
@@ -198,7 +211,7 @@ def test_evaluate_links_equals_reference(seed):
     m, cl = linker_network(rng)
     args = cl._args()
     res, kt = lk.evaluate_links(*args, True)
-    res_ref, kt_ref = lk.evaluate_links_reference(*args, True)
+    res_ref, kt_ref = oracles.evaluate_links_reference(*args, True)
     scale = np.abs(res_ref).max()
     assert np.abs(res - res_ref).max() <= 1e-12 * scale
     for k in range(cl.n):

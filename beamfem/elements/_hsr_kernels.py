@@ -23,21 +23,18 @@ flat local variables ``rho = Lambda_3^T r'``, ``Psi_1``, ``Psi_2``:
 The consistent tangent ``tangent`` is that residual's derivative written out by the chain rule
 through the same flat variables (flat 18 x 18 Hessian from 6 x 6 point Hessians, then the linear
 maps above and their derivatives at fixed gradient; see its docstring): 3-4x the residual's cost
-(docs/benchmarks_tangent.md).
-``tangent_complex_step`` is the reference it is tested against: the complex-step derivative of the
-residual (exact to round-off, no step-size error), column k ``Im R(x + i h e_k) / h`` with a
-rotation DOF perturbed multiplicatively, ``q <- quat(exp(i h e_k)) q`` (~70x the residual's cost).
-Both are exactly the derivative a Newton step with multiplicative rotation updates needs (not
-symmetric away from equilibrium).
+(docs/benchmarks.md, section 4).
+It is tested against the complex-step derivative of the residual (``tests/oracles.py``:
+``tangent_complex_step``, exact to round-off).  Both are exactly the derivative a Newton step with
+multiplicative rotation updates needs (not symmetric away from equilibrium).
 """
 import numpy as np
 from numba import njit, prange
 
 from beamfem import _rotations as V
 from beamfem._rotations import axpy, scale
-from beamfem._rotations import (_c3, coef_bundle, cross3, dot3, mm3, mtv3, mv3, quat_from_rotvec,
-                                quat_mul, relative_rotvec, rotmat_from_quat, rotmat_from_rotvec,
-                                tmat, tmat_dir, tmat_inv)
+from beamfem._rotations import (_c3, coef_bundle, mm3, mtv3, quat_from_rotvec, quat_mul, relative_rotvec,
+                                rotmat_from_quat, rotmat_from_rotvec, tmat, tmat_inv)
 
 # quadrature: force terms 3-point Lobatto, moment terms 3-point Gauss (see beamfem/quadrature.py)
 XF = np.array([-1.0, 0.0, 1.0])
@@ -175,79 +172,6 @@ def _residual(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, with_moments):
 
 
 @njit(cache=True)
-def residual_arrays(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
-    """The residual written with small numpy arrays and explicit matrices (9x slower than
-    ``residual``): an independent implementation kept as a cross-check of the tuple kernel.
-
-    x: [r1, t1, r2, t2] (12,); q1, q2, q3: nodal quaternions (left, right, middle);
-    l: reference length; jf, jm: reference Jacobians at force/moment points; g0, k0: reference
-    strains (3, 3); cf = (EA, GA2, GA3), cm = (GIp, EI2, EI3).  Units: forces pN, moments pN um.
-    """
-    zc = 0.0 * x[0] * q1[0] * q2[0] * q3[0]  # zero of the promoted (real or complex) type
-    res = np.zeros(NDOF) + zc
-    lam3 = rotmat_from_quat(q3)
-    psi1 = relative_rotvec(q3, q1)
-    psi2 = relative_rotvec(q3, q2)
-    G1 = np.zeros(3) + zc
-    G2 = np.zeros(3) + zc
-    h = 0.5 * l
-    for g in range(3):  # force (Gamma) terms, Lobatto points
-        J = jf[g]
-        W = WF[g] * J
-        dn = hermite_d(XF[g]) / J
-        rp = centreline(x, l, dn)
-        L1, L2, _, _ = lagrange3(XF[g])
-        psi = L1 * psi1 + L2 * psi2
-        rm = rotmat_from_rotvec(psi)
-        rho = mtv3(lam3, rp)
-        gam = mtv3(rm, rho)
-        F = np.zeros(3) + zc
-        for i in range(3):
-            F[i] = cf[i] * (gam[i] - g0[g, i])
-        RF = mv3(rm, F)
-        f = mv3(lam3, RF)
-        for i in range(3):
-            res[R1 + i] += W * dn[0] * f[i]
-            res[T1 + i] += W * h * dn[1] * f[i]
-            res[R2 + i] += W * dn[2] * f[i]
-            res[T2 + i] += W * h * dn[3] * f[i]
-        fr = cross3(f, rp)
-        gpsi = mtv3(tmat(psi), cross3(RF, rho))
-        for i in range(3):
-            res[TH3 + i] += W * fr[i]
-            G1[i] += W * L1 * gpsi[i]
-            G2[i] += W * L2 * gpsi[i]
-    e = np.zeros(3)
-    for g in range(3):  # moment (K) terms, Gauss points
-        J = jm[g]
-        W = WM[g] * J
-        L1, L2, dL1, dL2 = lagrange3(XM[g])
-        psi = L1 * psi1 + L2 * psi2
-        psip = (dL1 * psi1 + dL2 * psi2) / J
-        T = tmat(psi)
-        kap = mtv3(T, psip)
-        M = np.zeros(3) + zc
-        for i in range(3):
-            M[i] = cm[i] * (kap[i] - k0[g, i])
-        TM = mv3(T, M)
-        gpsi = np.zeros(3) + zc
-        for j in range(3):
-            e[:] = 0.0
-            e[j] = 1.0
-            gpsi[j] = dot3(psip, mv3(tmat_dir(psi, e), M))
-        for i in range(3):
-            G1[i] += W * (dL1 / J * TM[i] + L1 * gpsi[i])
-            G2[i] += W * (dL2 / J * TM[i] + L2 * gpsi[i])
-    r1 = mv3(lam3, mtv3(tmat_inv(psi1), G1))
-    r2 = mv3(lam3, mtv3(tmat_inv(psi2), G2))
-    for i in range(3):
-        res[TH1 + i] += r1[i]
-        res[TH2 + i] += r2[i]
-        res[TH3 + i] -= r1[i] + r2[i]
-    return res
-
-
-@njit(cache=True)
 def energy_parts(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
     """Elastic energy split (axial, shear, torsion, bending), pN um, with the residual's quadrature."""
     out = np.zeros(4)
@@ -269,87 +193,6 @@ def energy_parts(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
         out[2] += 0.5 * WM[g] * J * cm[0] * kap[0] ** 2
         out[3] += 0.5 * WM[g] * J * (cm[1] * kap[1] ** 2 + cm[2] * kap[2] ** 2)
     return out
-
-
-@njit(cache=True)
-def _perturbed(x, q1, q2, q3, k, hstep):
-    """Complex copies of the element state with DOF k perturbed by i*hstep."""
-    xc = x.astype(np.complex128)
-    qc1 = q1.astype(np.complex128)
-    qc2 = q2.astype(np.complex128)
-    qc3 = q3.astype(np.complex128)
-    rot = -1
-    node = 0
-    if k < TH1:
-        xc[k] += 1j * hstep
-    elif k < T1:
-        rot = k - TH1
-        node = 1
-    elif k < R2:
-        xc[3 + k - T1] += 1j * hstep
-    elif k < TH2:
-        xc[6 + k - R2] += 1j * hstep
-    elif k < T2:
-        rot = k - TH2
-        node = 2
-    elif k < TH3:
-        xc[9 + k - T2] += 1j * hstep
-    else:
-        rot = k - TH3
-        node = 3
-    if rot >= 0:
-        v = np.zeros(3, dtype=np.complex128)
-        v[rot] = 1j * hstep
-        dq = quat_from_rotvec(v)
-        if node == 1:
-            qc1 = quat_mul(dq, qc1)
-        elif node == 2:
-            qc2 = quat_mul(dq, qc2)
-        else:
-            qc3 = quat_mul(dq, qc3)
-    return xc, qc1, qc2, qc3
-
-
-@njit(cache=True)
-def _left_perturb(qc, q, k, hstep):
-    """qc <- (1, i h e_k / 2) q: the multiplicative perturbation exp(i h e_k) q to first order in h
-    (exact for complex step: h^2 terms are below round-off)."""
-    a = 0.5j * hstep
-    v = (a if k == 0 else 0.0, a if k == 1 else 0.0, a if k == 2 else 0.0)
-    qc[0] = q[0] - v[0] * q[1] - v[1] * q[2] - v[2] * q[3]
-    qc[1] = q[1] + v[0] * q[0] + v[1] * q[3] - v[2] * q[2]
-    qc[2] = q[2] - v[0] * q[3] + v[1] * q[0] + v[2] * q[1]
-    qc[3] = q[3] + v[0] * q[2] - v[1] * q[1] + v[2] * q[0]
-
-
-@njit(cache=True)
-def tangent_complex_step(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
-    """Consistent element tangent (21, 21) by complex-step differentiation of ``residual``: the
-    reference for ``tangent`` (exact to round-off, 21 complex residual evaluations, ~70x the
-    residual's cost).
-
-    Column k is Im R(state + i h e_k)/h; position/tangent columns need only the force terms.
-    """
-    K = np.empty((NDOF, NDOF))
-    xc = x.astype(np.complex128)
-    qs = (q1, q2, q3)
-    qc = (q1.astype(np.complex128), q2.astype(np.complex128), q3.astype(np.complex128))
-    xoff = (0, -1, 3, 6, -1, 9, -1)  # offset in x of each 3-DOF group of the layout (-1: rotation)
-    for k in range(NDOF):
-        grp, c = k // 3, k % 3
-        if xoff[grp] >= 0:
-            xc[xoff[grp] + c] += 1j * CS_STEP
-            col = _residual(xc, qc[0], qc[1], qc[2], l, jf, jm, g0, k0, cf, cm, False)
-            xc[xoff[grp] + c] = x[xoff[grp] + c]
-        else:
-            node = 0 if grp == 1 else (1 if grp == 4 else 2)
-            _left_perturb(qc[node], qs[node], c, CS_STEP)
-            col = _residual(xc, qc[0], qc[1], qc[2], l, jf, jm, g0, k0, cf, cm, True)
-            for j in range(4):
-                qc[node][j] = qs[node][j]
-        for i in range(NDOF):
-            K[i, k] = col[i].imag / CS_STEP
-    return K
 
 
 # --- analytic consistent tangent -----------------------------------------------------------------
@@ -413,7 +256,7 @@ def _skew_mul(v, A):
 
 @njit(cache=True)
 def tangent(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
-    """Consistent element tangent (21, 21), analytic (same result as ``tangent_complex_step`` to
+    """Consistent element tangent (21, 21), analytic (same result as the complex-step oracle ``tests/oracles.py: tangent_complex_step`` to
     round-off, ~19x cheaper).  Column k = dR/dq_k, rotation DOFs as spatial increments
     ``Lambda_i <- exp(dtheta_i) Lambda_i``.
 
@@ -705,8 +548,8 @@ def strains_all(node_r, node_t, node_q, elem_nodes, l, jf, jm):
 @njit(cache=True)
 def _strains_one(e, node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp):
     """Element e's strains into G[e], Kp[e]: ``reference_strains`` in the residual's tuple
-    arithmetic (no heap allocation but the gathered state; 3.5x faster at paper scale, equal to
-    round-off, tests/test_hsr_element.py)."""
+    arithmetic (no heap allocation but the gathered state; equal to ``reference_strains`` to
+    round-off)."""
     x, q1, q2, q3 = gather(node_r, node_t, node_q, elem_nodes[e])
     psi1 = V.rel_rotvec(q3, q1)
     psi2 = V.rel_rotvec(q3, q2)
@@ -816,6 +659,45 @@ def moment_load(q1, q2, q3, xi, m):
     for j in range(9):
         out[j] = it[0, j] * m[0] + it[1, j] * m[1] + it[2, j] * m[2]
     return out
+
+
+@njit(cache=True)
+def _perturbed(x, q1, q2, q3, k, hstep):
+    """Complex copies of the element state with DOF k perturbed by i*hstep."""
+    xc = x.astype(np.complex128)
+    qc1 = q1.astype(np.complex128)
+    qc2 = q2.astype(np.complex128)
+    qc3 = q3.astype(np.complex128)
+    rot = -1
+    node = 0
+    if k < TH1:
+        xc[k] += 1j * hstep
+    elif k < T1:
+        rot = k - TH1
+        node = 1
+    elif k < R2:
+        xc[3 + k - T1] += 1j * hstep
+    elif k < TH2:
+        xc[6 + k - R2] += 1j * hstep
+    elif k < T2:
+        rot = k - TH2
+        node = 2
+    elif k < TH3:
+        xc[9 + k - T2] += 1j * hstep
+    else:
+        rot = k - TH3
+        node = 3
+    if rot >= 0:
+        v = np.zeros(3, dtype=np.complex128)
+        v[rot] = 1j * hstep
+        dq = quat_from_rotvec(v)
+        if node == 1:
+            qc1 = quat_mul(dq, qc1)
+        elif node == 2:
+            qc2 = quat_mul(dq, qc2)
+        else:
+            qc3 = quat_mul(dq, qc3)
+    return xc, qc1, qc2, qc3
 
 
 @njit(cache=True)

@@ -1,5 +1,5 @@
 """netforce theory: the analytic models of the paper (Grill et al., "Directed force propagation in
-semiflexible networks", ../shared/reference/paper.tex), computed, plus an exact sparse solve of the
+semiflexible networks", Soft Matter 2021; docs/model.md), computed, plus an exact sparse solve of the
 spring network they approximate.
 
 Modules
