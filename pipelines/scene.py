@@ -1,6 +1,6 @@
 """Network scene configs (YAML): box, filaments, linkers, fluid and the stages' numerics.
 
-Every key is optional except where noted; defaults are the paper's (model.md section 1)::
+Every key is optional except where noted; defaults are the paper's (docs/model.md section 1)::
 
     seed: 1
     box: [10, 10, 10]                        # um, periodic (cubic or rectangular)

@@ -113,7 +113,7 @@ def linked_pair(polylines, n_elements, stiffness):
 
 
 ELEMENTS = [
-    # model.md section 2: force terms 3-point Lobatto, moment terms 3-point Gauss
+    # docs/model.md section 2: force terms 3-point Lobatto, moment terms 3-point Gauss
     ElementCase("hsr", BeamModel.from_polylines, hsr.LAYOUT, LOBATTO3, GAUSS3, stress_free_rank=15),
     # _link_kernels: one integration point at the middle of the linker
     ElementCase("linker", linked_pair, linker.LAYOUT, MIDPOINT, MIDPOINT, stress_free_rank=6,

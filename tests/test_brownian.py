@@ -1,4 +1,4 @@
-"""Verification of the Brownian dynamics layer (issue 3, "Verification" bullets 1-3; model.md
+"""Verification of the Brownian dynamics layer (issue 3, "Verification" bullets 1-3; docs/model.md
 section 3 and section 6 items 5-8).
 
 All runs use the paper's F-actin section (E = 1e9 pN/um^2, A = 1.9e-7 um^2, I = 2.85e-11 um^4,
@@ -106,7 +106,7 @@ def perp_frame(u, ref=None):
     return e2, np.cross(u, e2)
 
 
-# --- 1. discrete fluctuation-dissipation (model.md section 6 item 5) ------------------------------
+# --- 1. discrete fluctuation-dissipation (docs/model.md section 6 item 5) ------------------------------
 
 def bent_state(m, rng):
     """A deformed, stretched, non-planar state: helix-like arc, |t| != 1, random perturbations."""
@@ -277,7 +277,7 @@ def test_step_error_when_halvings_are_exhausted():
         p.advance(dt, normals)
 
 
-# --- 2. stiff free filament: translational and rotational diffusion (model.md section 6 item 6) --------
+# --- 2. stiff free filament: translational and rotational diffusion (docs/model.md section 6 item 6) --------
 
 def test_stiff_filament_diffusion():
     """EI x 1e4 (l_p = 7e4 um), L = 4 um, 4 elements, same drag; 16 rods x 400 steps of 0.01 s.
@@ -296,7 +296,7 @@ def test_stiff_filament_diffusion():
     D_par = KT / (c.gamma_par * L)                   # 0.161 um^2/s
     D_perp = KT / (c.gamma_perp * L)                 # 0.0805 um^2/s
     D_r = 12 * KT / (c.gamma_perp * L ** 3)          # 0.0604 1/s
-    np.testing.assert_allclose([D_par, D_perp, D_r], [0.161, 0.0805, 0.0604], rtol=3e-3)   # model.md
+    np.testing.assert_allclose([D_par, D_perp, D_r], [0.161, 0.0805, 0.0604], rtol=3e-3)   # docs/model.md
     rng = np.random.default_rng(7)
 
     def com():
@@ -331,7 +331,7 @@ def test_stiff_filament_diffusion():
               f"(x predicted; 4 SE = {4 * np.sqrt(2 / N):.3f}, {4 * np.sqrt(1 / N):.3f}, {4 / np.sqrt(N):.3f})")
 
 
-# --- 3. flexible free filament: bending-mode amplitudes (model.md section 6 item 8) ---------------
+# --- 3. flexible free filament: bending-mode amplitudes (docs/model.md section 6 item 8) ---------------
 
 def cosine_modes(m, nmax):
     """Gittes' amplitudes a_n = sqrt(2/L) int theta(s) cos(n pi s/L) ds (n_fil, 2 planes, nmax) of the

@@ -4,7 +4,7 @@ A crosslink couples the 21 DOFs of element A and the 21 of element B (42 in all;
 created stress-free from the current geometry (reference length = current spot distance, end
 triads = a triad with g1 along the linker, frozen relative to the spot triads: rigid joints), so
 it transmits forces and moments.  Kernels: ``_link_kernels``.  Linker material (E, A, I, Ip) is not
-given by the paper; the defaults are 4C test-deck values (model.md section 1).
+given by the paper; the defaults are 4C test-deck values (docs/model.md section 1).
 """
 from dataclasses import dataclass, field
 

@@ -1,7 +1,7 @@
 """Linker kinetics: free diffusion, binding and unbinding of explicit linkers (docs/linkers.md).
 
 Pure geometry/probability, no mechanics. The assembly loop calls, once per (sub-)step after the
-mechanical solve has converged (model.md section 4 "Per-step order"):
+mechanical solve has converged (docs/model.md section 4 "Per-step order"):
 
     diffuse_free(linkers, D, dt, box, rng)          # free linkers: Brownian points
     follow_spots(linkers, spot_pos, box)            # bound linkers: on their spot / midpoint
@@ -13,7 +13,7 @@ every UnbindEvent with old_state == 2). Units um, pN, s. Randomness only from th
 (a ``numpy.random.Generator``) passed in.
 
 Periodic box [0, box)^3 (rectangular, edge lengths ``box`` (3,)): all distances are minimum-image
-(netforce deviation from 4C, which uses raw wrapped coordinates; model.md section 5).
+(netforce deviation from 4C, which uses raw wrapped coordinates; docs/model.md section 5).
 """
 from __future__ import annotations
 
@@ -60,7 +60,7 @@ def minimum_image(d, box) -> np.ndarray:
 
 @dataclass
 class LinkerParams:
-    """Linker model parameters (tags as in model.md; docs/linkers.md).
+    """Linker model parameters (tags as in docs/model.md; docs/linkers.md).
 
     length            L_l, um [P 0.1]
     tolerance         dL, um [P 0.002]
@@ -325,7 +325,7 @@ def _angle_ok(g1, a, c, window):
 
 
 def binding_pass(linkers, spots: Spots, spot_pos, spot_g1, box, params: LinkerParams, dt, rng) -> list:
-    """One binding pass (model.md section 4 "Binding pass"); applies the events and returns them.
+    """One binding pass (docs/model.md section 4 "Binding pass"); applies the events and returns them.
 
     spot_pos (n_spots, 3) current spot positions (wrapped or not); spot_g1 (n_spots, 3) first triad
     base vector at each spot (only used if params.angle_window is set; may be None otherwise).

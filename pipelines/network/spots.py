@@ -1,4 +1,4 @@
-"""Binding spots on filaments (model.md section 4 "Binding spots"; docs/linkers.md).
+"""Binding spots on filaments (docs/model.md section 4 "Binding spots"; docs/linkers.md).
 
 Spots sit at arc lengths s = 0, ds, 2 ds, ... <= L (+1e-7) of each filament's straight reference
 configuration [P spacing 0.1 um; 4C placement]. A spot keeps its element and element parameter
