@@ -27,23 +27,18 @@ crosslinks; 1 thread, idle machine) PARDISO Cholesky of S took 0.51 s against
 0.90 s for LU of A (LDL^T 0.55 s, minimum-degree ordering 1.69 s, VBSR 0.91 s),
 a solve 0.02 s, and each refinement cut the residual 50-400x.
 
-``symmetric=True`` lets a symmetric factorization (Cholesky, LDL^T) serve: the
-solver factors the symmetric part ``S = (A + A^T) / 2`` and returns
-``S^{-1} b``; the residual check is then against S (it detects breakdown of the
-factorization, not the asymmetry), and ``asymmetry`` holds
-``||A - A^T||_F / (2 ||A||_F)`` of the last matrix. Whether Newton converges as
-fast with ``S`` as with ``A`` is for the caller to measure.
+The symmetric factorizations serve only so, under refinement against A.
 
 Measured on the stand-in network tangent (``benchmarks/standin_network.py``:
 834 filaments x 4 Hermite elements, 3000 crosslinks, n = 47 538, nnz = 3.5 M),
 2 cores shared with other jobs (load 5-12), medians of 5, all side by side in one
 run (``benchmarks/bench_linear_solvers.py``, table in
-``docs/benchmarks_linear_solvers.md``). Seconds for the repeated numeric
+``docs/benchmarks.md``, section 2). Seconds for the repeated numeric
 factorization with the analysis reused, SPD / indefinite / indefinite + 1e-6
 antisymmetric variant:
 
-* ``pardiso``      MKL PARDISO LU (mtype 11) via pypardiso (optional extra
-  ``fast``, x86-64 only): 2.05 / 1.06 / 1.68; analysis 0.7-0.8 once per pattern.
+* ``pardiso``      MKL PARDISO LU (mtype 11) via pypardiso (a dependency on x86-64;
+  elsewhere absent): 2.05 / 1.06 / 1.68; analysis 0.7-0.8 once per pattern.
 * ``pardiso_chol`` PARDISO Cholesky (mtype 2): 1.30 / fails / fails.
 * ``pardiso_ldlt`` PARDISO symmetric indefinite LDL^T (mtype -2): 1.47 / 0.89 / 1.07.
 * ``cholmod``      CHOLMOD via cvxopt (wheels on Linux, macOS, Windows, x86-64
@@ -53,10 +48,9 @@ antisymmetric variant:
 * ``superlu``      the same with threshold pivoting 0.01, the robust last
   fallback: 14.2 / 7.8 / 8.8 (a threshold of 0.1 pivots off the diagonal of this
   badly scaled matrix and costs 3x).
-* ``qdldl``        QDLDL LDL^T (AMD, no pivoting, single-threaded): 29 / 36 / 29.
-* ``superlu_colamd`` scipy's default splu (COLAMD, partial pivoting) and ``klu``
-  (PyKLU, no supernodes): 294 s and 43 s per factorization, timed once; not in
-  the auto chains.
+
+QDLDL (29 / 36 / 29), KLU (43 s) and SuperLU with COLAMD (294 s) were measured on the same
+tangent and are not wrapped (docs/benchmarks.md, "Sparse linear solvers").
 
 At lower load (an earlier run, SPD): pardiso 0.32, pardiso_chol 0.43,
 pardiso_ldlt 0.49, cholmod 0.77, superlu_sym 5.6. Ratios, not absolute times,
@@ -66,8 +60,8 @@ is built against NumPy 1; they are not wrapped.
 
 Auto chains (first installed one is the primary, the rest are fallbacks):
 ``symmetric=False``: pardiso (LU) -> superlu_sym -> superlu;
-``symmetric=True``:  pardiso (Cholesky) -> cholmod -> pardiso (LDL^T, Bunch-
-Kaufman) -> superlu_sym -> superlu.
+``symmetric="refine"``: pardiso (Cholesky) -> cholmod -> pardiso (LDL^T, Bunch-Kaufman), each
+refined against A, -> pardiso (LU) -> superlu_sym -> superlu (``REFINE_CHAIN``).
 """
 from __future__ import annotations
 
@@ -222,10 +216,9 @@ class SuperLUSolver(LinearSolver):
 
 
 # ---------------------------------------------------------------- PARDISO (MKL)
-# fill-reducing ordering of PARDISO's analyses: "nodes" (METIS 5 on the compressed graph,
-# beamfem._ordering: 0.77-0.88x the factorization time of PARDISO's own on paper-scale assembly
-# tangents) or "pardiso" (its own METIS on the DOF graph)
-ORDERING = "nodes"
+# fill-reducing ordering of PARDISO's analyses: METIS 5 on the compressed graph (beamfem._ordering:
+# 0.77-0.88x the factorization time of PARDISO's own METIS on the DOF graph on paper-scale
+# assembly tangents; benchmarks/bench_ordering.py)
 _ORDER_CACHE = [None]  # (pattern record as in _same_arrays, order) of the last pattern
 
 
@@ -366,13 +359,13 @@ class PardisoSolver(LinearSolver):
         return A, M
 
     def _order(self, A):
-        """The fill-reducing order of the next analysis (phase 11): ``ORDERING`` "nodes", the
+        """The fill-reducing order of the next analysis (phase 11): the
         nested dissection of A's compressed graph (``beamfem._ordering``; shared by all solvers
         through a one-pattern cache, as the chain's backends see the same pattern), handed to
-        PARDISO as a user permutation (``iparm(5)`` = 1); else, or if that is unavailable,
-        PARDISO's own METIS (``iparm(2)`` = 2)."""
+        PARDISO as a user permutation (``iparm(5)`` = 1); if that is unavailable, PARDISO's own
+        METIS (``iparm(2)`` = 2)."""
         ps = self._ps
-        perm = _node_order(A) if ORDERING == "nodes" else None
+        perm = _node_order(A)
         if perm is None:
             ps.set_iparm(5, 0)
         else:
@@ -493,66 +486,6 @@ class CholmodSolver(LinearSolver):
         return np.array(B).reshape(b.shape)
 
 
-# ---------------------------------------------------------------- QDLDL
-class QDLDLSolver(LinearSolver):
-    """QDLDL: LDL^T with AMD and no pivoting (quasi-definite matrices); ``update`` reuses the analysis."""
-
-    name = "qdldl"
-    symmetric = True
-
-    def __init__(self):
-        super().__init__()
-        import qdldl
-
-        self._mod = qdldl
-        self._s = None
-
-    def factorize(self, A):
-        A = _csr(A)
-        U = sp.triu(A, format="csc")
-        U.sort_indices()
-        try:
-            if self._same_pattern(A) and self._s is not None:
-                self._s.update(U, upper=True)
-            else:
-                self._s = self._mod.Solver(U, upper=True)
-        except Exception as exc:
-            raise ArithmeticError(f"qdldl: {exc}") from exc
-
-    def solve(self, b):
-        b = np.asarray(b, dtype=float)
-        if b.ndim == 1:
-            return self._s.solve(b)
-        return np.column_stack([self._s.solve(b[:, j]) for j in range(b.shape[1])])
-
-
-# ---------------------------------------------------------------- KLU
-class KLUSolver(LinearSolver):
-    """SuiteSparse KLU through PyKLU (no exposed refactorization: analysis every time)."""
-
-    name = "klu"
-
-    def __init__(self):
-        super().__init__()
-        import PyKLU
-
-        self._mod = PyKLU
-        self._k = None
-
-    def factorize(self, A):
-        A = sp.csc_matrix(A)
-        A.sort_indices()
-        self._same_pattern(A)
-        A = sp.csc_matrix((A.data, A.indices.astype(np.int32), A.indptr.astype(np.int32)), shape=A.shape)
-        try:
-            self._k = self._mod.Klu(A)
-        except Exception as exc:
-            raise ArithmeticError(f"klu: {exc}") from exc
-
-    def solve(self, b):
-        return np.asarray(self._k.solve(np.asarray(b, dtype=float)))
-
-
 # ---------------------------------------------------------------- registry
 class DenseLUSolver(LinearSolver):
     """LAPACK LU (getrf, partial pivoting) of the densified matrix: for small systems only, where
@@ -581,16 +514,12 @@ BACKENDS = {
     "cholmod": CholmodSolver,
     "superlu_sym": lambda: SuperLUSolver("superlu_sym", "MMD_AT_PLUS_A", 0.0, True),
     "superlu": lambda: SuperLUSolver("superlu", "MMD_AT_PLUS_A", 0.01, True),
-    "superlu_colamd": lambda: SuperLUSolver("superlu_colamd", "COLAMD", 1.0, False),
-    "qdldl": QDLDLSolver,
-    "klu": KLUSolver,
 }
 """kind -> constructor; a constructor raises ImportError when its package is absent."""
 
 # measured order, fastest first (see module docstring); the last entry is the robust LU
 AUTO_CHAIN = {
     False: ["pardiso", "superlu_sym", "superlu"],
-    True: ["pardiso_chol", "cholmod", "pardiso_ldlt", "superlu_sym", "superlu"],
 }
 FALLBACK = ["superlu"]
 SINGLE_CHAIN = ["pardiso_chol32", "pardiso_ldlt32"]
@@ -630,16 +559,15 @@ class CheckedSolver(LinearSolver):
 
     Attributes: ``name`` (the backend that produced the last solution),
     ``chain`` (kinds in order), ``fallbacks`` (how many times a backend had to be
-    replaced), ``last_residual``, ``asymmetry`` (symmetric mode only).
+    replaced), ``last_residual``.
     Each ``factorize`` starts again from the first backend of the chain.
     """
 
-    def __init__(self, kinds, symmetric=False, check_tol=1e-8, small_chain=None, refine_steps=0):
+    def __init__(self, kinds, check_tol=1e-8, small_chain=None, refine_steps=0):
         super().__init__()
         self.chain = list(kinds)
         self.main_chain = list(kinds)
         self.small_chain = small_chain
-        self.symmetric = symmetric
         # refine_steps > 0: symmetric backends factor S = (A + A^T)/2 and solve A x = b by iterative
         # refinement x <- x + S^-1 (b - A x), checked against A; LU backends factor A itself
         self.refine_steps = int(refine_steps)
@@ -656,7 +584,6 @@ class CheckedSolver(LinearSolver):
         self.check_tol = check_tol
         self.fallbacks = 0
         self.last_residual = np.nan
-        self.asymmetry = 0.0
         self._backends = {}
         self._level = 0
         self._A = None
@@ -707,7 +634,7 @@ class CheckedSolver(LinearSolver):
     def _sym(self):
         """S = (A + A^T)/2 of the current A, made when a backend first needs it: the PARDISO
         backends take their upper triangle of S straight from A (``factorize_symmetric_part``:
-        one gather instead of S's 3.4 M values and then the gather, 5.4 -> ~2 ms at paper scale)."""
+        one gather instead of S's values and then the gather)."""
         if self._S is None:
             self._S = self._sym_fast(self._A)
         return self._S
@@ -782,12 +709,6 @@ class CheckedSolver(LinearSolver):
         A = _csr(A)
         if self.refine_steps > 0:
             self._S = None  # made by the first backend that needs it (``_sym``)
-        elif self.symmetric:
-            S = _sym_part(A)
-            nA = np.sqrt(np.dot(A.data, A.data))
-            D = A - A.T
-            self.asymmetry = float(np.sqrt(np.dot(D.data, D.data)) / (2 * nA)) if nA > 0 else 0.0
-            A = S
         self._A = A
         self._normA = _sk.max_abs_row_sum(A.indptr, A.data)
         self._factorize_from(0)
@@ -889,8 +810,7 @@ def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8, si
 
     kind: "auto" (fastest installed backend of the measured order, see
     ``AUTO_CHAIN``; restricted to the kinds listed in $NETFORCE_SOLVERS if set) or one of ``BACKENDS`` (that backend, then the robust
-    ``superlu`` fallback). symmetric: allow a symmetric factorization of the
-    symmetric part of A (Cholesky/LDL^T); with False only LU backends are used;
+    ``superlu`` fallback). symmetric: False, only LU backends;
     ``"refine"`` (auto only): the symmetric part is factored (Cholesky, else LDL^T) and
     A x = b solved by iterative refinement against A (``REFINE_CHAIN``, at most
     ``REFINE_STEPS`` extra solves), LU of A if that does not converge: exact for A at the
@@ -900,9 +820,8 @@ def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8, si
     part first (``pardiso_chol32``, 0.7x the factorization time of the double one on a
     paper-scale assembly tangent, the same refinement history), then a single-precision LDL^T
     (``pardiso_ldlt32``) for a symmetric part that is indefinite, then the double chain.  Late in a
-    paper-scale assembly ~3 % of the tangents have an indefinite symmetric part; the float32 LDL^T
-    factors them in 169 ms where the failed double Cholesky and the double LDL^T took 129 + 270 ms
-    (and an analysis each): 8 late steps 22.6 -> 21.4 s, the same Newton iterations.  A float32
+    paper-scale assembly ~3 % of the tangents have an indefinite symmetric part, which the float32
+    LDL^T factors faster than a failed double Cholesky followed by the double LDL^T.  A float32
     refinement that stalls (float32's precision) goes straight to the double chain.
     """
     if single and symmetric != "refine":
@@ -911,8 +830,8 @@ def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8, si
     refine = symmetric == "refine"
     if refine and kind != "auto":
         raise ValueError("symmetric='refine' needs kind='auto'")
-    if symmetric not in (False, True, "refine"):
-        raise ValueError(f"symmetric must be False, True or 'refine', got {symmetric!r}")
+    if symmetric not in (False, "refine"):
+        raise ValueError(f"symmetric must be False or 'refine', got {symmetric!r}")
     if kind == "auto":
         avail = set(available_backends())
         order = (SINGLE_CHAIN if single else []) + (REFINE_CHAIN if refine else AUTO_CHAIN[bool(symmetric)])
@@ -933,11 +852,12 @@ def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8, si
         if b.single:
             raise ValueError(f"linear solver kind {kind!r} factors in single precision and serves only under "
                              "refinement in double: use make_solver('auto', symmetric='refine', single=True)")
-        if b.symmetric and not symmetric:
-            raise ValueError(f"linear solver kind {kind!r} is a symmetric factorization: "
-                             "pass symmetric=True to let it serve (it factors (A + A^T)/2)")
+        if b.symmetric:
+            raise ValueError(f"linear solver kind {kind!r} is a symmetric factorization of (A + A^T)/2: it serves "
+                             "only under refinement against A, make_solver('auto', symmetric='refine') "
+                             f"(${ALLOWED_ENV} selects the backends)")
         kinds = [kind] + [k for k in FALLBACK if k != kind]
     else:
         raise ValueError(f"unknown linear solver kind {kind!r}; choose one of "
                          f"{['auto'] + list(BACKENDS)}")
-    return CheckedSolver(kinds, symmetric=symmetric, check_tol=check_tol, small_chain=small)
+    return CheckedSolver(kinds, check_tol=check_tol, small_chain=small)

@@ -164,6 +164,8 @@ def run_task(task, threads=1):
     from beamfem.dynamics import StepError
     from beamfem.static import ConvergenceError
     from pipelines.config import ConfigError
+    from beamfem import runtime
+    runtime.configure()  # the CLI's runtime tuning, in the worker process that runs the stage
     if not task.folder.is_dir():  # laid out by the coordinator: a worker without the shared folder
         raise ConfigError(f"task {task.id}: folder {str(task.folder)!r} does not exist on this worker "
                           f"(host {os.uname().nodename}); the workers need the campaign folder under the same path")

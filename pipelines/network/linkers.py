@@ -1,7 +1,7 @@
 """Linker kinetics: free diffusion, binding and unbinding of explicit linkers (docs/linkers.md).
 
 Pure geometry/probability, no mechanics. The assembly loop calls, once per (sub-)step after the
-mechanical solve has converged (model.md section 4 "Per-step order"):
+mechanical solve has converged (docs/model.md section 4 "Per-step order"):
 
     diffuse_free(linkers, D, dt, box, rng)          # free linkers: Brownian points
     follow_spots(linkers, spot_pos, box)            # bound linkers: on their spot / midpoint
@@ -13,7 +13,7 @@ every UnbindEvent with old_state == 2). Units um, pN, s. Randomness only from th
 (a ``numpy.random.Generator``) passed in.
 
 Periodic box [0, box)^3 (rectangular, edge lengths ``box`` (3,)): all distances are minimum-image
-(netforce deviation from 4C, which uses raw wrapped coordinates; model.md section 5).
+(netforce deviation from 4C, which uses raw wrapped coordinates; docs/model.md section 5).
 """
 from __future__ import annotations
 
@@ -21,7 +21,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from . import _cells
 from .spots import Spots, make_spots, spots_per_filament  # noqa: F401  (re-exported)
@@ -43,7 +42,7 @@ def as_box(box) -> np.ndarray:
 
 
 def wrap(x, box) -> np.ndarray:
-    """Wrap positions into [0, box) (strict upper bound, as cKDTree(boxsize=...) requires)."""
+    """Wrap positions into [0, box) (strict upper bound: a position equal to the edge wraps to 0)."""
     b = as_box(box)
     y = np.asarray(x, dtype=float)
     y = y - np.floor(y / b) * b
@@ -61,7 +60,7 @@ def minimum_image(d, box) -> np.ndarray:
 
 @dataclass
 class LinkerParams:
-    """Linker model parameters (tags as in model.md; docs/linkers.md).
+    """Linker model parameters (tags as in docs/model.md; docs/linkers.md).
 
     length            L_l, um [P 0.1]
     tolerance         dL, um [P 0.002]
@@ -72,8 +71,6 @@ class LinkerParams:
     require_different_filament  second spot on another filament [P]; False -> 4C rule (no shared
                       node: not the same or an adjacent element of the same filament)
     temperature, viscosity  for the default D [P 293 K, 1e-3 pN s/um^2]
-    search            neighbour search: "cells" (periodic cell list, numpy) or "kdtree" (scipy cKDTree
-                      with boxsize); identical events, "cells" is faster at paper scale
     """
 
     length: float = 0.1
@@ -86,7 +83,6 @@ class LinkerParams:
     require_different_filament: bool = True
     temperature: float = 293.0
     viscosity: float = 1e-3
-    search: str = "cells"
 
     free_binding: str = "shell"
 
@@ -101,8 +97,6 @@ class LinkerParams:
             raise ValueError(f"rates must be >= 0, got k_on={self.k_on}, k_off={self.k_off}")
         if int(self.max_per_spot) < 1:
             raise ValueError(f"max_per_spot must be >= 1, got {self.max_per_spot}")
-        if self.search not in ("cells", "kdtree"):
-            raise ValueError(f"search must be 'cells' or 'kdtree', got {self.search!r}")
         if self.angle_window is not None:
             phi0, dphi = self.angle_window
             if dphi < 0:
@@ -307,20 +301,6 @@ class _CellGrid:
                                   self.start, self.items, max(r_in - pad, 0.0), r_out + pad)
 
 
-class _TreeSearch:
-    """Same interface on scipy's periodic k-d tree."""
-
-    def __init__(self, W, box, r_max):
-        self.tree = cKDTree(W, boxsize=box)
-
-    def candidates(self, centres, r_in, r_out):
-        lists = self.tree.query_ball_point(centres, r_out * (1 + 1e-9) + 1e-12, return_sorted=False)
-        lens = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))
-        q = np.repeat(np.arange(len(lists), dtype=np.int64), lens)
-        j = np.fromiter((i for x in lists for i in x), dtype=np.int64, count=int(lens.sum()))
-        return q, j
-
-
 def _shell_pairs(search, centres, r_in, r_out, W, box):
     """(q, j): all centre/spot pairs with minimum-image distance in [r_in, r_out], sorted by (q, j)."""
     if centres.shape[0] == 0:
@@ -345,7 +325,7 @@ def _angle_ok(g1, a, c, window):
 
 
 def binding_pass(linkers, spots: Spots, spot_pos, spot_g1, box, params: LinkerParams, dt, rng) -> list:
-    """One binding pass (model.md section 4 "Binding pass"); applies the events and returns them.
+    """One binding pass (docs/model.md section 4 "Binding pass"); applies the events and returns them.
 
     spot_pos (n_spots, 3) current spot positions (wrapped or not); spot_g1 (n_spots, 3) first triad
     base vector at each spot (only used if params.angle_window is set; may be None otherwise).
@@ -377,7 +357,7 @@ def binding_pass(linkers, spots: Spots, spot_pos, spot_g1, box, params: LinkerPa
 
     W = np.ascontiguousarray(wrap(spot_pos, b))
     r_max = max(params.free_shell[1], params.single_shell[1])
-    search = (_TreeSearch if params.search == "kdtree" else _CellGrid)(W, b, r_max)
+    search = _CellGrid(W, b, r_max)
 
     # --- static (order-independent) candidate pairs, vectorised
     free = np.flatnonzero(linkers.state == FREE)
