@@ -50,6 +50,8 @@ def _parts(name):
 
 
 def run_one(a, name, out):
+    from beamfem import runtime
+    runtime.configure()
     from pipelines import pull as P
     from pipelines.equilibrate import load_network
     from pipelines.mechanics import Mechanics

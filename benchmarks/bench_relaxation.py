@@ -42,6 +42,8 @@ def _variant(name):
 
 
 def run_one(a, name, out):
+    from beamfem import runtime
+    runtime.configure()
     from beamfem.newton import NewtonFailure
     from pipelines.equilibrate import load_network
     from pipelines.mechanics import Mechanics

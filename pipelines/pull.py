@@ -81,7 +81,7 @@ from pipelines.config import ConfigError
 from pipelines.equilibrate import OUTPUT as EQUILIBRATED, load_network, refined_equilibrium
 from pipelines.load_path import carry, load_path
 from pipelines.network.refine import element_rotation_angles, refined_state
-from pipelines.mechanics import Mechanics, static_solver
+from pipelines.mechanics import Mechanics
 from pipelines.scene import experiment
 
 
@@ -535,10 +535,7 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
 def pull(run_dir, directions="all", config=None, progress=True, solver=None, force=False, realization=None):
     """Pulls of ``RUN_DIR/equilibrated.h5`` (``all``: the config's directions); list of output paths.
 
-    Completed outputs are skipped unless ``force``; each file is written atomically at the end.
-    The pulls share one linear solver (``solver``, default ``mechanics.static_solver``): its
-    ordering and symbolic analysis are made once for all directions of a load point.
-    """
+    Completed outputs are skipped unless ``force``; each file is written atomically at the end.    """
     run_dir = Path(run_dir)
     src = run_dir / EQUILIBRATED
     if not checkpoint.is_complete(src, "equilibrate"):
@@ -553,7 +550,6 @@ def pull(run_dir, directions="all", config=None, progress=True, solver=None, for
     _refuse_other_protocol(run_dir, [d for d in dirs if d not in todo], net.scene.pull["mode"])
     out = [run_dir / output_name(d) for d in dirs]
     equilibrium = net.model.state()
-    solver = solver or static_solver(single=True)
     for at in dict.fromkeys(experiment(d)[1] for d in todo):  # one set-up per load point, in order
         net.model.set_state(equilibrium)
         setup = PullSetup(net, solver, at)
