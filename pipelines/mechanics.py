@@ -33,9 +33,7 @@ from pipelines.network.refine import element_rotation_angles
 
 def static_solver(single=False):
     """The linear solver of the static stages: the tangent's symmetric part factored (Cholesky,
-    else LDL^T; float32 factors if ``single``) and refined against the tangent.  One solver can
-    serve several ``Mechanics`` of the same network (the pulls of one load point): its analysis
-    (ordering, symbolic factorization) is kept per sparsity pattern."""
+    else LDL^T; float32 factors if ``single``) and refined against the tangent."""
     return make_solver("auto", symmetric="refine", check_tol=1e-6, single=single)
 
 
