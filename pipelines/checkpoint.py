@@ -9,6 +9,7 @@ partial file under the final name, and an existing checkpoint is never corrupted
 import datetime
 import os
 import subprocess
+import time
 from pathlib import Path
 
 import h5py
@@ -33,29 +34,72 @@ def provenance():
             "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
 
 
+# test hook: seconds to sleep in the middle of every write (after the first group), so that a
+# test can kill a writer inside the window between creating NAME.tmp and renaming it
+DELAY_ENV = "NETFORCE_CHECKPOINT_WRITE_DELAY"
+
+# seconds of wall time between the partial checkpoints of a stage that writes them by time (the
+# damped equilibration); the environment variable overrides it (tests)
+INTERVAL_ENV, INTERVAL_S = "NETFORCE_CHECKPOINT_INTERVAL_S", 60.0
+
+
+def interval_s():
+    return float(os.environ.get(INTERVAL_ENV, INTERVAL_S))
+
+
+# (path, stage) of the last checkpoint this process renamed into place (the interrupt message)
+last_written = None
+
+
 def write(path, stage, groups, attrs=None, config=None):
-    """Write ``groups = {group: {name: (array, units[, description])}}`` atomically to ``path``."""
+    """Write ``groups = {group: {name: (array, units[, description])}}`` atomically to ``path``.
+
+    Any failure (OSError such as ENOSPC, an interrupt) removes ``NAME.tmp`` and re-raises: the
+    file under the final name is the previous checkpoint, untouched."""
+    global last_written
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    with h5py.File(tmp, "w") as f:
-        f.attrs["stage"] = stage
-        for k, v in provenance().items():
-            f.attrs[k] = v
-        if config is not None:
-            f.attrs["config_yaml"] = yaml.safe_dump(_plain(config), sort_keys=False)
-        for k, v in (attrs or {}).items():
-            f.attrs[k] = v
-        for gname, items in groups.items():
-            g = f.require_group(gname)
-            for name, spec in items.items():
-                arr, units = spec[0], spec[1]
-                ds = g.create_dataset(name, data=np.asarray(arr))
-                ds.attrs["units"] = units
-                if len(spec) > 2:
-                    ds.attrs["description"] = spec[2]
-        f.attrs["complete"] = True
-    os.replace(tmp, path)
+    try:
+        with h5py.File(tmp, "w") as f:
+            _fill(f, stage, groups, attrs, config)
+        _fsync(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    last_written = (path, stage)
     return path
+
+
+def _fill(f, stage, groups, attrs, config):
+    f.attrs["stage"] = stage
+    for k, v in provenance().items():
+        f.attrs[k] = v
+    if config is not None:
+        f.attrs["config_yaml"] = yaml.safe_dump(_plain(config), sort_keys=False)
+    for k, v in (attrs or {}).items():
+        f.attrs[k] = v
+    delay = float(os.environ.get(DELAY_ENV, "0") or 0)
+    for i, (gname, items) in enumerate(groups.items()):
+        if i == 1 and delay > 0:
+            time.sleep(delay)
+        g = f.require_group(gname)
+        for name, spec in items.items():
+            arr, units = spec[0], spec[1]
+            ds = g.create_dataset(name, data=np.asarray(arr))
+            ds.attrs["units"] = units
+            if len(spec) > 2:
+                ds.attrs["description"] = spec[2]
+    f.attrs["complete"] = True
+
+
+def _fsync(path):
+    """Flush a closed file to the disk (a rename must not publish data still in the page cache)."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def read(path, stage=None):

@@ -46,10 +46,21 @@ the ``Network.save`` groups plus root attributes ``method``, ``residual_norm``, 
 ``converged``, ``iterations``, ``steps``, ``relaxation_time_s``, ``elastic_energy_aJ``,
 ``assembled_elastic_energy_aJ``.  ``time_s`` is the assembly time plus the damped relaxation time
 (the static method adds no physical time).
+
+Resume: the damped method writes ``equilibrating.h5`` (stage ``equilibrate-partial``: the state
+after its last finished step, ``filaments/node_position``, ``node_tangent``, ``node_quaternion``,
+and the step count and statistics) at most every ``checkpoint.interval_s()`` seconds of wall
+time; a killed run redoes the deterministic start (load, refinement) and continues after that
+step, with the same result as an uninterrupted run (each step starts from the state alone).  A
+partial of another start (another assembled state or ``equilibrate`` section: ``source_digest``)
+is ignored.  The static method's pseudo-time relaxation restarts from the assembled state.
 """
+import hashlib
 import sys
 import time as _time
 from pathlib import Path
+
+import numpy as np
 
 from beamfem.newton import NewtonFailure
 from beamfem.static import ConvergenceError  # the CLI maps it to exit code 1
@@ -62,6 +73,8 @@ from pipelines.network.state import Network
 from pipelines.scene import parse_scene
 
 OUTPUT = "equilibrated.h5"
+PARTIAL = "equilibrating.h5"
+PARTIAL_STAGE = "equilibrate-partial"
 
 
 class EquilibrationError(ConvergenceError):
@@ -108,7 +121,10 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
     t0 = _time.perf_counter()
     attempted = 0  # Newton iterations of the Mechanics replaced by a refinement
     try:
-        stats = _damped(mech, e, progress) if e["method"] == "damped" else _static(mech, e, progress)
+        if e["method"] == "damped":
+            stats = _damped(mech, e, progress, DampedCheckpoint(run_dir / PARTIAL, mech, e, progress))
+        else:
+            stats = _static(mech, e, progress)
         for _ in range(e["refine"] - at_start):
             attempted += mech.counters.get("iterations", 0)
             net, mech, more = refined_equilibrium(net, range(len(net.model.filaments)), solver)
@@ -127,6 +143,7 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
                  "refine": e["refine"], "refine_at": e["refine_at"],
                  "iterations_attempted": int(attempted + mech.counters.get("iterations", 0))}
     net.save(out, "equilibrate", out_attrs)
+    (run_dir / PARTIAL).unlink(missing_ok=True)
     return out
 
 
@@ -174,11 +191,56 @@ def _static(mech, e, progress):
     return st
 
 
-def _damped(mech, e, progress):
+class DampedCheckpoint:
+    """The partial checkpoint of the damped method: ``load()`` the step to resume from (and the
+    state), ``save(k, stats)`` after step k when ``checkpoint.interval_s()`` has passed."""
+
+    def __init__(self, path, mech, e, progress=True):
+        self.path, self.mech, self.progress = Path(path), mech, progress
+        h = hashlib.sha1(repr(sorted(e.items())).encode())
+        for a in mech.model.state():
+            h.update(np.ascontiguousarray(a).tobytes())
+        self.digest = h.hexdigest()
+        self.last = _time.perf_counter()
+
+    def load(self):
+        """(next step, statistics) from a matching partial (the model set to its state), else (0, None)."""
+        if not self.path.exists():
+            return 0, None
+        try:
+            attrs, g = checkpoint.read(self.path, PARTIAL_STAGE)
+            if attrs.get("source_digest") != self.digest:
+                raise ConfigError("it belongs to another start (assembled state or equilibrate section changed)")
+            f = g["filaments"]
+            self.mech.model.set_state((f["node_position"], f["node_tangent"], f["node_quaternion"]))
+        except (ConfigError, KeyError) as err:
+            if self.progress:
+                print(f"note: not resuming from {self.path.name}: {err}", file=sys.stderr)
+            return 0, None
+        stats = {k: attrs[k].item() for k in ("steps", "iterations", "halvings", "pseudo_time")}
+        self.mech.counters["iterations"] = int(attrs["iterations_attempted"])  # failed solves included
+        if self.progress:
+            print(f"resuming {self.path.name}: {stats['steps']} step(s) done", file=sys.stderr)
+        return int(stats["steps"]), stats
+
+    def save(self, stats, final=False):
+        if final or _time.perf_counter() - self.last < checkpoint.interval_s():
+            return
+        r, t, q = self.mech.model.state()
+        groups = {"filaments": {"node_position": (r, "um"), "node_tangent": (t, "1"), "node_quaternion": (q, "1")}}
+        attrs = {**stats, "iterations_attempted": self.mech.counters.get("iterations", 0), "source_digest": self.digest}
+        checkpoint.write(self.path, PARTIAL_STAGE, groups, attrs,
+                         config=self.mech.net.scene.raw)
+        self.last = _time.perf_counter()
+
+
+def _damped(mech, e, progress, ck=None):
     n = int(round(e["time"] / e["dt"]))
     bar = Progress(n, "equilibrate (damped)", progress)
     stats = {"steps": 0, "iterations": 0, "halvings": 0, "pseudo_time": 0.0}
-    for k in range(n):
+    first, resumed = ck.load() if ck is not None else (0, None)
+    stats = resumed or stats
+    for k in range(first, n):
         done, h, level = 0.0, e["dt"], 0
         while done < e["dt"] * (1 - 1e-12):
             saved = mech.model.state()
@@ -195,5 +257,7 @@ def _damped(mech, e, progress):
             done += min(h, e["dt"] - done)
         stats["steps"] += 1
         stats["pseudo_time"] += e["dt"]
-        bar.update(k + 1, 0, residual=f"{mech.residual_norms()[0]:.2e}")
+        bar.update(k + 1, first, residual=f"{mech.residual_norms()[0]:.2e}")
+        if ck is not None:
+            ck.save(stats, final=k + 1 == n)
     return stats

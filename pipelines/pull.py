@@ -75,7 +75,7 @@ from beamfem.loads import PointLoad, external_forces
 from beamfem.model import triad_from_tangent
 from beamfem.newton import NewtonFailure
 from beamfem.static import ConvergenceError  # the CLI maps it to exit code 1
-from pipelines import checkpoint
+from pipelines import checkpoint, pull_record
 from pipelines.assemble import Progress
 from pipelines.config import ConfigError
 from pipelines.equilibrate import OUTPUT as EQUILIBRATED, load_network, refined_equilibrium
@@ -313,6 +313,7 @@ class Recorder:
         self.t0 = _time.perf_counter()
         self.states = []  # model state at every recorded level (warm starts after a refinement)
         self.attempted = mech.counters.get("iterations", 0)
+        self.checkpoint = None  # called with the recorder after every level (pull_record.LevelCheckpoint)
 
     def _link_forces(self):
         links = self.mech.links
@@ -339,6 +340,8 @@ class Recorder:
         row["crosslink_force"].append(self._link_forces())
         row["wall_time_s"].append(_time.perf_counter() - self.t0)
         self.states.append(m.state())
+        if self.checkpoint is not None:
+            self.checkpoint(self)
 
     def groups(self):
         r = {k: np.array(v) for k, v in self.rows.items()}
@@ -372,11 +375,13 @@ FOLD_LIMIT = 2.8  # rad: an iterate this close to the pi limit of the triad inte
 FOLD_CUTS = 3  # step cuts at a level before folded iterates send the pull to refinement
 
 
-def _static_levels(setup, mech, f_unit, rec, bar, label="", warm=()):
-    """Load continuation through the recorded levels; ``warm[k]``: a guess of level k's state."""
+def _static_levels(setup, mech, f_unit, rec, bar, label="", warm=(), start=0):
+    """Load continuation through the recorded levels from level ``start`` (the model at level
+    ``start - 1``'s equilibrium); ``warm[k]``: a guess of level k's state."""
     mech.watch_rotations = True
-    F_prev = 0.0
-    for k, F in enumerate(setup.p["levels"]):
+    levels = setup.p["levels"]
+    F_prev = levels[start - 1] if start else 0.0
+    for k, F in enumerate(levels[start:], start):
         mech.worst_rotation = np.zeros(0)  # per level: the failing level's iterates decide
         iters = _reach_level(setup, mech, f_unit, F_prev, F, label, warm[k] if k < len(warm) else None)
         F_prev = F
@@ -445,14 +450,18 @@ def _reach_level(setup, mech, f_unit, F_prev, F, label, guess=None):
     return iters
 
 
-def _dynamic_levels(setup, mech, f_unit, rec, bar, label=""):
+def _dynamic_levels(setup, mech, f_unit, rec, bar, label="", start=0):
+    """The viscous ramp, from level ``start`` (the model in level ``start - 1``'s state)."""
     p = setup.p
     levels = np.array(p["levels"])
     T, Fmax = p["ramp_time"], levels[-1]
     t_levels = levels / Fmax * T
     grid = np.union1d(np.arange(1, int(np.ceil(T / p["dt"] - 1e-9)) + 1) * p["dt"], t_levels)
     grid = grid[grid <= T * (1 + 1e-12)]
-    t, k, iters = 0.0, 0, 0
+    t, k, iters = 0.0, start, 0
+    if start:  # the first grid time at which level start - 1 was recorded
+        t = float(grid[np.nonzero(np.abs(t_levels[start - 1] - grid) <= 1e-12 * T)[0][0]])
+        grid = grid[grid > t]
     for t_next in grid:
         done, h, level = t, t_next - t, 0
         while done < t_next - 1e-15:
@@ -478,12 +487,15 @@ def _dynamic_levels(setup, mech, f_unit, rec, bar, label=""):
             k += 1
 
 
-def run_pull(setup, direction, out_path, realization=0, progress=True, refinement=None, warm=()):
+def run_pull(setup, direction, out_path, realization=0, progress=True, refinement=None, warm=(), resume=None,
+             checkpoint=None):
     """One pull experiment from the equilibrated state held by ``setup``; writes ``out_path``.
 
     ``warm``: states (``BeamModel.state()``) near the equilibria of the first levels (a refinement
     rerun's mapped solutions), tried where direct continuation fails.  A ``PullError`` carries the
-    states of the levels that were reached (``err.states``).
+    states of the levels that were reached (``err.states``).  ``resume``: a
+    ``pull_record.ResumePoint`` to continue from; ``checkpoint``: called after every level
+    (``pull_record.LevelCheckpoint``).
     """
     token = direction
     direction, at = experiment(token)
@@ -494,14 +506,16 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
     mech = setup.mechanics()
     v, f_unit = setup.unit_force_vector(direction)
     rec = Recorder(setup, mech)
+    start = pull_record.restore(rec, resume) if resume is not None else 0
+    rec.checkpoint = checkpoint
     bar = Progress(len(p["levels"]), f"pull {token}", progress)
     t0 = _time.perf_counter()
     label = f"{Path(out_path).parent.name}/{Path(out_path).name}: "
     try:
         if p["mode"] == "dynamic":
-            _dynamic_levels(setup, mech, f_unit, rec, bar, label)
+            _dynamic_levels(setup, mech, f_unit, rec, bar, label, start)
         else:
-            _static_levels(setup, mech, f_unit, rec, bar, label, warm)
+            _static_levels(setup, mech, f_unit, rec, bar, label, warm, start)
     except PullError as err:
         err.states = rec.states
         raise
@@ -531,7 +545,9 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
 def pull(run_dir, directions="all", config=None, progress=True, solver=None, force=False, realization=None):
     """Pulls of ``RUN_DIR/equilibrated.h5`` (``all``: the config's directions); list of output paths.
 
-    Completed outputs are skipped unless ``force``; each file is written atomically at the end.
+    Completed outputs are skipped unless ``force``; each file is written atomically at the end, and
+    every finished level to ``pull_<experiment>.partial.h5`` (``pipelines/pull_record.py``), from
+    which a killed pull resumes (``force``: from zero force).
     """
     run_dir = Path(run_dir)
     src = run_dir / EQUILIBRATED
@@ -544,6 +560,8 @@ def pull(run_dir, directions="all", config=None, progress=True, solver=None, for
         experiment(d, "direction")  # ConfigError naming the bad one
     r = int(attrs.get("realization", 0)) if realization is None else realization
     todo = [d for d in dirs if force or not checkpoint.is_complete(run_dir / output_name(d), "pull")]
+    for d in todo if force else ():
+        pull_record.partial_path(run_dir / output_name(d)).unlink(missing_ok=True)
     _refuse_other_protocol(run_dir, [d for d in dirs if d not in todo], net.scene.pull["mode"])
     out = [run_dir / output_name(d) for d in dirs]
     equilibrium = net.model.state()
@@ -588,13 +606,27 @@ def run_adaptive(setup, direction, out_path, realization=0, progress=True):
     solved on the final discretization, which the output records.
     """
     p = setup.p
-    refined_filaments, warm = [], ()
+    refined_filaments, warm, rounds = [], (), []
     t0 = _time.perf_counter()
-    for k in range(p["refine_rounds"] + 1):
+    partial = pull_record.partial_path(out_path)
+    source = pull_record.digest(setup, direction)
+    point = pull_record.load(partial, source, progress)
+    if point is not None:  # the recorded refinement rounds, redone (deterministic)
+        for bad in point.rounds:
+            setup = refined_setup(setup, bad)
+            refined_filaments += bad
+            rounds.append(bad)
+        warm = point.warm
+    for k in range(len(rounds), p["refine_rounds"] + 1):
+        ck = pull_record.LevelCheckpoint(partial, source, direction, rounds, warm, setup.net.scene.raw)
         try:
-            return run_pull(setup, direction, out_path, realization, progress,
-                            refinement={"rounds": k, "filaments": sorted(refined_filaments), "t0": t0}, warm=warm)
+            path = run_pull(setup, direction, out_path, realization, progress,
+                            refinement={"rounds": k, "filaments": sorted(refined_filaments), "t0": t0}, warm=warm,
+                            resume=point, checkpoint=ck)
+            partial.unlink(missing_ok=True)
+            return path
         except PullError as err:
+            point = None
             angles = element_rotation_angles(setup.model)
             if len(setup.last_worst_rotation) == len(angles):  # the failed iterates count too
                 angles = np.maximum(angles, setup.last_worst_rotation)
@@ -607,6 +639,7 @@ def run_adaptive(setup, direction, out_path, realization=0, progress=True):
                 print(f"\n{direction}: {err}\n  refining filaments {bad} (|Psi| up to {angles.max():.2f} rad); "
                       f"the {len(getattr(err, 'states', []))} level(s) reached are offered as guesses", file=sys.stderr)
             refined_filaments += bad
+            rounds.append(bad)
             new = refined_setup(setup, bad)
             warm = mapped_states(setup, new, bad, getattr(err, "states", []))
             setup = new

@@ -1,0 +1,116 @@
+"""Kill anywhere, lose nothing: SIGKILL a run of the three stages at 11 moments, restart it each
+time, and compare the finished files with those of an uninterrupted run.
+
+The run (a subprocess: assemble, equilibrate with the damped method, which checkpoints its
+pseudo-time steps, and one static pull) is killed with SIGKILL at moments spread over the stages:
+inside checkpoint writes (``NETFORCE_CHECKPOINT_WRITE_DELAY`` holds every write open between its
+first and second group, so that ``NAME.tmp`` is half written when the kill comes), between them
+(while a step or a load level is being computed) and at a fixed time after a start.  After every
+kill the same command is started again; it resumes from the last partial checkpoint.  The
+finished ``assembled.h5``, ``equilibrated.h5`` and ``pull_+t.h5`` must equal the uninterrupted
+run's dataset for dataset (bitwise; ``levels/wall_time_s`` aside) and in their root attributes
+(provenance and wall times aside), and no ``.tmp`` or partial file may be left.
+"""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENE = {"name": "kill-test", "seed": 7, "box": [3.0, 3.0, 3.0],
+         "filaments": {"count": 23, "length": 4.0, "elements": 4},
+         "linkers": {"count": 270, "free_binding": "sphere"},
+         "assemble": {"time": 0.2, "dt": 0.01, "checkpoint_every": 2},
+         "equilibrate": {"method": "damped", "time": 0.05, "dt": 0.01},
+         "pull": {"levels": [1.0, 2.0, 4.0, 8.0], "directions": ["+t"]}}
+DRIVER = ("import sys\n"
+          "from pipelines.assemble import assemble\n"
+          "from pipelines.config import load_yaml\n"
+          "from pipelines.equilibrate import equilibrate\n"
+          "from pipelines.pull import pull\n"
+          "assemble(load_yaml(sys.argv[1]), sys.argv[2], progress=False)\n"
+          "equilibrate(sys.argv[2], progress=False)\n"
+          "pull(sys.argv[2], 'all', progress=False)\n")
+FILES = ("assembled.h5", "equilibrated.h5", "pull_+t.h5")
+VOLATILE_ATTRS = {"created", "git_commit", "netforce_version", "wall_time_s", "wall_time_total_s"}
+WRITE_DELAY = 0.15  # s: every checkpoint write stays open this long
+
+# (file whose NAME.tmp is watched, which appearance of it after the start, when to kill):
+# "write" kills while NAME.tmp is open; "after" 0.03 s after the rename (computing the next
+# step / level); ("start", seconds) kills at a fixed time after the start
+KILLS = [("assembling.h5", 1, "write"), ("assembling.h5", 2, "after"), ("assembling.h5", 1, "write"),
+         ("start", 4.0, None), ("assembled.h5", 1, "write"), ("equilibrating.h5", 1, "write"),
+         ("equilibrating.h5", 2, "after"), ("equilibrated.h5", 1, "write"), ("pull_+t.partial.h5", 1, "write"),
+         ("pull_+t.partial.h5", 2, "after"), ("pull_+t.h5", 1, "write")]
+
+
+def start(cfg, d, delay):
+    env = dict(os.environ, NETFORCE_CHECKPOINT_INTERVAL_S="0", NETFORCE_CHECKPOINT_WRITE_DELAY=str(delay))
+    return subprocess.Popen([sys.executable, "-c", DRIVER, str(cfg), str(d)], cwd=ROOT, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+
+
+def wait_and_kill(proc, d, name, nth, when, timeout=60.0):
+    """SIGKILL ``proc`` at the moment described by (name, nth, when); True if it was still running."""
+    t0 = time.monotonic()
+    if name == "start":
+        while proc.poll() is None and time.monotonic() - t0 < nth:
+            time.sleep(0.005)
+    else:
+        tmp, seen, present = d / (name + ".tmp"), 0, False
+        while proc.poll() is None and time.monotonic() - t0 < timeout:
+            now = tmp.exists()
+            if now and not present:
+                seen += 1
+                if seen == nth and when == "write":
+                    break
+            if present and not now and seen == nth:  # renamed into place
+                time.sleep(0.03)
+                break
+            present = now
+            time.sleep(0.002)
+    alive = proc.poll() is None
+    if alive:
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    return alive
+
+
+def contents(path):
+    with h5py.File(path, "r") as f:
+        data = {}
+        f.visititems(lambda k, v: data.__setitem__(k, v[()]) if isinstance(v, h5py.Dataset) else None)
+        attrs = {k: v for k, v in f.attrs.items() if k not in VOLATILE_ATTRS}
+    data.pop("levels/wall_time_s", None)
+    return data, attrs
+
+
+def test_sigkill_at_eleven_moments_then_resume_equals_uninterrupted(tmp_path):
+    cfg = tmp_path / "scene.yaml"
+    cfg.write_text(yaml.safe_dump(SCENE))
+    ref_dir, run_dir = tmp_path / "reference", tmp_path / "killed"
+    reference = start(cfg, ref_dir, 0)  # runs beside the killed ones
+    killed_at = []
+    for name, nth, when in KILLS:
+        proc = start(cfg, run_dir, WRITE_DELAY)
+        if wait_and_kill(proc, run_dir, name, nth, when):
+            killed_at.append((name, nth, when))
+    final = start(cfg, run_dir, 0)
+    assert final.wait() == 0, final.stderr.read().decode()
+    assert reference.wait() == 0, reference.stderr.read().decode()
+    assert len(killed_at) == len(KILLS), f"only {killed_at} hit a running process"
+    assert sorted(p.name for p in run_dir.iterdir()) == sorted(FILES)  # no .tmp, no partial left
+    for f in FILES:
+        (a, aa), (b, ba) = contents(ref_dir / f), contents(run_dir / f)
+        assert a.keys() == b.keys(), f
+        for k in a:
+            assert np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f"), f"{f}: {k}"
+        assert aa.keys() == ba.keys(), f
+        for k in aa:
+            assert np.array_equal(aa[k], ba[k]), f"{f}: attribute {k}: {aa[k]!r} != {ba[k]!r}"

@@ -1,0 +1,44 @@
+"""SIGINT and SIGTERM stop a stage cleanly: exit 130 / 143, one line saying what was kept and how
+to resume, no traceback; the rerun resumes from the kept checkpoint."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pipelines import checkpoint
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_until(d, sig, marker):
+    """``netforce assemble configs/tiny.yaml``, sent ``sig`` once ``marker`` (a file) exists."""
+    proc = subprocess.Popen([sys.executable, "-m", "cli.main", "assemble", "configs/tiny.yaml", "-o", str(d), "-q"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, NETFORCE_CHECKPOINT_WRITE_DELAY="0"))
+    t0 = time.monotonic()
+    while not marker.exists() and proc.poll() is None and time.monotonic() - t0 < 120:
+        time.sleep(0.01)
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=60)
+    return proc.returncode, out, err
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_stops_with_one_line_and_resumes(tmp_path, sig, code):
+    partial = tmp_path / "assembling.h5"
+    rc, out, err = run_until(tmp_path, sig, partial)
+    assert rc == code, err
+    assert "Traceback" not in err
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert len(lines) == 1, err
+    name = "SIGINT" if sig == signal.SIGINT else "SIGTERM"
+    assert lines[0].startswith(f"interrupted ({name}): last checkpoint written: {partial}")
+    assert "run the same command again to resume" in lines[0]
+    attrs, _ = checkpoint.read(partial, "assemble-partial")  # what the message says was kept is intact
+    assert attrs["step"] >= 10
+    assert not (tmp_path / "assembling.h5.tmp").exists()
