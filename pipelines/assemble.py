@@ -22,6 +22,7 @@ from beamfem.dynamics import BrownianProblem, StepSettings
 from beamfem.linsolve import make_solver
 from beamfem.newton import REUSE_BELOW, NewtonSettings
 from pipelines import checkpoint
+from pipelines.config import ConfigError
 from pipelines.network import linkers as kin
 from pipelines.network.state import Network
 from pipelines.scene import parse_scene
@@ -97,14 +98,28 @@ def _run_stats(stats, t0):
             "wall_time_s": stats["wall"] + _time.perf_counter() - t0}
 
 
+def _refuse_other_scene(path, stage, config):
+    """ConfigError if ``path`` is a complete checkpoint of another scene than ``config``: skipping
+    to it, or resuming from it, would pass another network off as this one's."""
+    if not checkpoint.is_complete(path, stage):
+        return
+    attrs, _ = checkpoint.read(path, stage)
+    diff = checkpoint.scene_difference(attrs["config_yaml"], config)
+    if diff:
+        raise ConfigError(f"{str(path)!r} holds a network of another scene ({diff}); use another output "
+                          "directory, or delete the file to start again")
+
+
 def assemble(config, run_dir, realization=0, progress=True, solver=None):
     """Run (or resume) the assembly of one realization; returns the path of ``assembled.h5``."""
     scene = parse_scene(config)
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     out, partial = run_dir / OUTPUT, run_dir / PARTIAL
+    _refuse_other_scene(out, "assemble", config)
     if checkpoint.is_complete(out, "assemble"):
         return out
+    _refuse_other_scene(partial, "assemble-partial", config)
     seed = scene.seed
     # run statistics, carried over a resume: Newton iterations, sub-steps, wall seconds of all runs
     stats = {"iterations": 0, "substeps": 0, "wall": 0.0}

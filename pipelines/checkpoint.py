@@ -1,8 +1,8 @@
 """HDF5 checkpoints: atomic writes, units in attributes, provenance.
 
 Layout: groups of datasets; every dataset carries ``units`` (and ``description`` where useful);
-the root carries ``stage``, ``netforce_version``, ``git_commit``, ``created`` (ISO date), and the
-scene config as YAML text (``config_yaml``).  A checkpoint is first written to ``NAME.tmp`` and
+the root carries ``stage``, ``format_version`` (``FORMAT_VERSION``), ``netforce_version``,
+``git_commit``, ``created`` (ISO date), and the scene config as YAML text (``config_yaml``).  A checkpoint is first written to ``NAME.tmp`` and
 then renamed over ``NAME`` (``os.replace``, atomic on POSIX): a killed writer never leaves a
 partial file under the final name, and an existing checkpoint is never corrupted.
 """
@@ -33,6 +33,12 @@ def provenance():
     return {"netforce_version": v, "git_commit": commit,
             "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
 
+
+# the layout version written into every checkpoint (root attribute ``format_version``): 1 is the
+# layout of docs/hdf5.md with the attribute; 0, files without it, have the same layout and load
+# as they are.  A file of a later version is refused with the version that can read it.
+FORMAT_VERSION = 1
+READABLE_VERSIONS = (0, 1)
 
 # test hook: seconds to sleep in the middle of every write (after the first group), so that a
 # test can kill a writer inside the window between creating NAME.tmp and renaming it
@@ -73,6 +79,7 @@ def write(path, stage, groups, attrs=None, config=None):
 
 def _fill(f, stage, groups, attrs, config):
     f.attrs["stage"] = stage
+    f.attrs["format_version"] = FORMAT_VERSION
     for k, v in provenance().items():
         f.attrs[k] = v
     if config is not None:
@@ -113,11 +120,68 @@ def read(path, stage=None):
             groups = {g: {k: f[g][k][()] for k in f[g]} for g in f if isinstance(f[g], h5py.Group)}
     except OSError as err:
         raise ConfigError(f"checkpoint {str(path)!r} is not a readable HDF5 file ({err})") from None
+    version = int(attrs.get("format_version", 0))
+    if version not in READABLE_VERSIONS:
+        raise ConfigError(f"checkpoint {str(path)!r} has format_version {version}; this netforce reads formats "
+                          f"{list(READABLE_VERSIONS)}: read it with a netforce that writes format {version}")
     if not attrs.get("complete", False):
         raise ConfigError(f"checkpoint {str(path)!r} is incomplete")
     if stage is not None and attrs.get("stage") != stage:
         raise ConfigError(f"checkpoint {str(path)!r} holds stage {attrs.get('stage')!r}, expected {stage!r}")
+    _check_layout(path, attrs, groups)
     return attrs, groups
+
+
+# datasets every checkpoint of these stages holds (``Network.save``); a file without one of them is
+# refused by ``read`` with its name
+NETWORK_DATASETS = ("box/edges", "filaments/endpoints", "filaments/elements_per_filament", "filaments/node_position",
+                    "filaments/node_tangent", "filaments/node_quaternion", "linkers/position", "linkers/state",
+                    "linkers/bonds", "linkers/bond_shift", "linkers/crosslink_index", "crosslinks/element",
+                    "crosslinks/xi", "crosslinks/joint_quaternion", "crosslinks/shift", "crosslinks/reference_length")
+REQUIRED = {"assemble": NETWORK_DATASETS, "assemble-partial": NETWORK_DATASETS, "equilibrate": NETWORK_DATASETS,
+            "pull": NETWORK_DATASETS + ("levels/force_pN",)}
+NETWORK_ATTRS = ("time_s", "step", "config_yaml")
+# the sections that do not change an assembled network: a checkpoint of another scene differs elsewhere
+STAGE_SECTIONS = ("name", "equilibrate", "pull", "campaign")
+
+
+def _check_layout(path, attrs, groups):
+    stage = attrs.get("stage")
+    for name in REQUIRED.get(stage, ()):
+        g, _, d = name.partition("/")
+        if d not in groups.get(g, {}):
+            raise ConfigError(f"checkpoint {str(path)!r} (stage {stage!r}) lacks the dataset {name!r}")
+    for name in NETWORK_ATTRS if stage in REQUIRED else ():
+        if name not in attrs:
+            raise ConfigError(f"checkpoint {str(path)!r} (stage {stage!r}) lacks the root attribute {name!r}")
+
+
+def scene_difference(stored_yaml, config):
+    """'' if the scene stored in a checkpoint (``config_yaml``) is ``config``'s (both with defaults
+    filled in, the stage sections ``STAGE_SECTIONS`` aside), else the first differing key and both
+    values, for a message."""
+    from pipelines.config import loads_yaml
+    from pipelines.scene import merged
+    a, b = merged(loads_yaml(stored_yaml) or {}), merged(config)
+    for k in sorted(set(a) | set(b)):
+        if k in STAGE_SECTIONS:
+            continue
+        va, vb = _plain(a.get(k)), _plain(b.get(k))
+        if isinstance(va, dict) and isinstance(vb, dict):
+            for j in sorted(set(va) | set(vb)):
+                if va.get(j) != vb.get(j):
+                    return f"{k}.{j}: stored {va.get(j)!r}, given {vb.get(j)!r}"
+        elif va != vb:
+            return f"{k}: stored {va!r}, given {vb!r}"
+    return ""
+
+
+def require(path, stage, hint):
+    """``read(path, stage)``, its ConfigError completed by ``hint`` (what makes the file)."""
+    try:
+        return read(path, stage)
+    except ConfigError as err:
+        raise ConfigError(f"{err} ({hint})") from None
 
 
 def is_complete(path, stage=None):

@@ -33,7 +33,9 @@ def load_yaml(path):
     if not p.is_file():
         raise ConfigError(f"config file {str(p)!r} does not exist")
     try:
-        data = yaml.load(p.read_text(), Loader=_Loader)
+        data = yaml.load(p.read_text(encoding="utf-8"), Loader=_Loader)
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"config file {str(p)!r} is not UTF-8 text: byte {err.start} is {err.object[err.start]:#04x}") from None
     except yaml.YAMLError as err:
         raise ConfigError(f"config file {str(p)!r} is not valid YAML: {str(err).splitlines()[0]}") from None
     if not isinstance(data, dict):
@@ -110,6 +112,8 @@ def items(v, path):
 
 
 def no_unknown(d, allowed, where):
+    if not isinstance(d, dict):
+        raise ConfigError(f"key {where!r}: must be a mapping, got {d!r}")
     extra = sorted(set(d) - set(allowed))
     if extra:
         path = f"{where}.{extra[0]}" if where else str(extra[0])

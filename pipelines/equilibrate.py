@@ -104,8 +104,7 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
     if not force and checkpoint.is_complete(out, "equilibrate"):
         return out
     src = run_dir / ASSEMBLED
-    if not checkpoint.is_complete(src, "assemble"):
-        raise ConfigError(f"run directory {str(run_dir)!r} holds no complete {ASSEMBLED} (run netforce assemble)")
+    checkpoint.require(src, "assemble", "run netforce assemble")
     override = dict(config or {})
     if method is not None:
         override["equilibrate"] = {**(override.get("equilibrate") or {}), "method": method}

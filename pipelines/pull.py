@@ -551,8 +551,7 @@ def pull(run_dir, directions="all", config=None, progress=True, solver=None, for
     """
     run_dir = Path(run_dir)
     src = run_dir / EQUILIBRATED
-    if not checkpoint.is_complete(src, "equilibrate"):
-        raise ConfigError(f"run directory {str(run_dir)!r} holds no complete {EQUILIBRATED} (run netforce equilibrate)")
+    checkpoint.require(src, "equilibrate", "run netforce equilibrate")
     net, attrs, _ = load_network(src, "equilibrate", config)
     dirs = net.scene.pull["directions"] if directions in ("all", None) else \
         ([directions] if isinstance(directions, str) else list(directions))

@@ -145,7 +145,7 @@ def parse_scene(cfg):
                           f"the smallest box edge {box.min():g} um")
     explicit = []
     if f["explicit"] is not None:
-        for i, seg in enumerate(f["explicit"] if isinstance(f["explicit"], list) else [None]):
+        for i, seg in enumerate(items(f["explicit"], "filaments.explicit")):
             if not isinstance(seg, list) or len(seg) != 2:
                 raise ConfigError(f"key 'filaments.explicit[{i}]': must be [start, end] points, got {seg!r}")
             p = np.array([vector3(seg[0], f"filaments.explicit[{i}][0]"), vector3(seg[1], f"filaments.explicit[{i}][1]")])
@@ -190,12 +190,13 @@ def parse_scene(cfg):
                 "newton": choice(a["newton"], "assemble.newton", NEWTON),
                 "reuse_factors": boolean(a["reuse_factors"], "assemble.reuse_factors"),
                 "factor_precision": choice(a["factor_precision"], "assemble.factor_precision", ("single", "double"))}
+    stiffness = parse_stiffness(c["material"], c["section"])  # validates the section before I is used
     I = c["section"].get("I", c["section"].get("Iy"))
     radius = fl["drag_radius"]
     radius = (4.0 * I / np.pi) ** 0.25 if radius is None else positive(radius, "fluid.drag_radius")
     return Scene(raw=c, seed=seed, box=box, n_filaments=n_f, filament_length=L, filament_elements=ne,
                  central=central, explicit=explicit,
-                 stiffness=parse_stiffness(c["material"], c["section"]),
+                 stiffness=stiffness,
                  linker_stiffness=parse_stiffness(lk["material"], lk["section"], "linkers.material", "linkers.section"),
                  viscosity=get(fl, "viscosity", "fluid", kind=positive),
                  temperature=get(fl, "temperature", "fluid", kind=nonnegative),
