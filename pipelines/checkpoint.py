@@ -7,6 +7,7 @@ then renamed over ``NAME`` (``os.replace``, atomic on POSIX): a killed writer ne
 partial file under the final name, and an existing checkpoint is never corrupted.
 """
 import datetime
+import io
 import os
 import subprocess
 import time
@@ -40,8 +41,8 @@ def provenance():
 FORMAT_VERSION = 1
 READABLE_VERSIONS = (0, 1)
 
-# test hook: seconds to sleep in the middle of every write (after the first group), so that a
-# test can kill a writer inside the window between creating NAME.tmp and renaming it
+# test hook: seconds to sleep in the middle of writing every ``NAME.tmp`` (half of it on the disk),
+# so that a test can kill a writer inside the window between creating NAME.tmp and renaming it
 DELAY_ENV = "NETFORCE_CHECKPOINT_WRITE_DELAY"
 
 # seconds of wall time between the partial checkpoints of a stage that writes them by time (the
@@ -60,21 +61,41 @@ last_written = None
 def write(path, stage, groups, attrs=None, config=None):
     """Write ``groups = {group: {name: (array, units[, description])}}`` atomically to ``path``.
 
-    Any failure (OSError such as ENOSPC, an interrupt) removes ``NAME.tmp`` and re-raises: the
-    file under the final name is the previous checkpoint, untouched."""
+    The HDF5 file is built in memory and written to ``NAME.tmp`` with ordinary file writes,
+    fsync-ed and renamed over ``NAME``: a full disk or a missing permission is an ``OSError`` of
+    that write (HDF5 never meets it: its failed flushes crash the interpreter at exit).  Any
+    failure (OSError, an interrupt) removes ``NAME.tmp`` and re-raises: the file under the final
+    name is the previous checkpoint, untouched."""
     global last_written
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
+    buf = io.BytesIO()
+    with h5py.File(buf, "w") as f:
+        _fill(f, stage, groups, attrs, config)
     try:
-        with h5py.File(tmp, "w") as f:
-            _fill(f, stage, groups, attrs, config)
-        _fsync(tmp)
+        _write_bytes(tmp, buf.getbuffer())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         tmp.unlink(missing_ok=True)
+        if isinstance(err, OSError) and err.filename is None:
+            err.filename = str(tmp)
         raise
     last_written = (path, stage)
     return path
+
+
+def _write_bytes(path, data):
+    """``data`` to a new file ``path``, flushed to the disk."""
+    delay = float(os.environ.get(DELAY_ENV, "0") or 0)
+    half = len(data) // 2 if delay > 0 else len(data)
+    with open(path, "wb") as fh:
+        fh.write(data[:half])
+        if delay > 0:
+            fh.flush()
+            time.sleep(delay)
+            fh.write(data[half:])
+        fh.flush()
+        os.fsync(fh.fileno())
 
 
 def _fill(f, stage, groups, attrs, config):
@@ -86,10 +107,7 @@ def _fill(f, stage, groups, attrs, config):
         f.attrs["config_yaml"] = yaml.safe_dump(_plain(config), sort_keys=False)
     for k, v in (attrs or {}).items():
         f.attrs[k] = v
-    delay = float(os.environ.get(DELAY_ENV, "0") or 0)
-    for i, (gname, items) in enumerate(groups.items()):
-        if i == 1 and delay > 0:
-            time.sleep(delay)
+    for gname, items in groups.items():
         g = f.require_group(gname)
         for name, spec in items.items():
             arr, units = spec[0], spec[1]
@@ -98,15 +116,6 @@ def _fill(f, stage, groups, attrs, config):
             if len(spec) > 2:
                 ds.attrs["description"] = spec[2]
     f.attrs["complete"] = True
-
-
-def _fsync(path):
-    """Flush a closed file to the disk (a rename must not publish data still in the page cache)."""
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def read(path, stage=None):
