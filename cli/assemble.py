@@ -13,6 +13,11 @@ def assemble(config: Path = typer.Argument(..., help="scene YAML (configs/*.yaml
     """Assemble a random crosslinked network by Brownian dynamics (resumes a killed run)."""
     from pipelines.assemble import assemble as run
     from pipelines.config import load_yaml
+    from pipelines.scene import parse_scene
+    from pipelines.warmup import announce
     with user_errors():
-        path = run(load_yaml(config), out, realization, progress=not quiet)
+        cfg = load_yaml(config)
+        parse_scene(cfg)  # bad input is reported before the compile announcement
+        announce(not quiet)
+        path = run(cfg, out, realization, progress=not quiet)
     typer.echo(str(path))

@@ -17,7 +17,10 @@ def equilibrate(run_dir: Path = typer.Argument(..., help="run directory holding 
     """Relax an assembled network to mechanical equilibrium (kT = k_on = k_off = 0)."""
     from pipelines.config import load_yaml
     from pipelines.equilibrate import equilibrate as run
+    from pipelines import checkpoint
+    from pipelines.warmup import announce
     with user_errors():
         cfg = load_yaml(config) if config else None
+        announce(not quiet and checkpoint.is_complete(run_dir / "assembled.h5", "assemble"))
         path = run(run_dir, cfg, method, progress=not quiet, force=force)
     typer.echo(str(path))

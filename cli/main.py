@@ -8,7 +8,7 @@ attached here, in one place.
 import typer
 
 from cli import assemble, beam, campaign, equilibrate, inspect, pull, theory
-from cli import analyze, render
+from cli import analyze, render, warmup
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="netforce: crosslinked semiflexible filament networks.")
@@ -21,6 +21,7 @@ app.command("inspect")(inspect.inspect)
 app.add_typer(theory.app, name="theory")
 app.command("analyze")(analyze.analyze)
 app.command("render")(render.render)
+app.command("warmup")(warmup.warmup)
 
 if __name__ == "__main__":
     app()

@@ -20,6 +20,8 @@ def pull(run_dir: Path = typer.Argument(..., help="run directory holding equilib
     """Point-force experiments on an equilibrated network (writes pull_<direction>.h5)."""
     from pipelines.config import load_yaml
     from pipelines.pull import pull as run
+    from pipelines import checkpoint
+    from pipelines.warmup import announce
     with user_errors():
         cfg = load_yaml(config) if config else {}
         p = dict(cfg.get("pull") or {})
@@ -34,6 +36,7 @@ def pull(run_dir: Path = typer.Argument(..., help="run directory holding equilib
                 p["s"] = s
         cfg["pull"] = p
         dirs = [d.strip() for d in direction.split(",")] if direction != "all" else "all"
+        announce(not quiet and checkpoint.is_complete(run_dir / "equilibrated.h5", "equilibrate"))
         paths = run(run_dir, dirs, cfg, progress=not quiet, force=force)
     for path in paths:
         typer.echo(str(path))

@@ -1,0 +1,112 @@
+"""The numba kernel cache: is it cold, and filling it once (``netforce warmup``).
+
+Every kernel is compiled with ``cache=True``: the first run on a fresh install compiles each one
+on its first call and stores it (``__pycache__`` beside the source, or ``NUMBA_CACHE_DIR``); later
+runs load it.  ``cache_is_cold`` tells whether this run will compile; ``warm`` compiles
+them all in this process by running a small scene through every stage (assembly, static and
+damped equilibration, a static and a dynamic pull) in a temporary directory, so that workers
+started afterwards (a campaign's) load instead of each compiling the same kernels.
+"""
+import importlib
+import pkgutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+# a few seconds of every stage, with the kernels (and argument types) of a real run: thermal
+# noise, linker kinetics with the paper's binding rule, crosslink beams, refinement, pruning
+WARMUP_SCENE = {"name": "warmup", "seed": 3, "box": [3.0, 3.0, 3.0],
+                "filaments": {"count": 23, "length": 4.0, "elements": 4},
+                "linkers": {"count": 270, "free_binding": "sphere"},
+                "assemble": {"time": 0.3, "dt": 0.01, "checkpoint_every": 100},
+                "equilibrate": {"refine": 1},
+                "pull": {"levels": [1.0, 2.0], "directions": ["+t"]}}
+PACKAGES = ("beamfem", "pipelines")
+
+
+def kernels():
+    """Every numba dispatcher defined in the project's packages (imports them all)."""
+    from numba.core.dispatcher import Dispatcher
+    out = []
+    for pkg in PACKAGES:
+        root = importlib.import_module(pkg)
+        for info in pkgutil.walk_packages(root.__path__, pkg + "."):
+            mod = importlib.import_module(info.name)
+            out += [v for v in vars(mod).values() if isinstance(v, Dispatcher) and v.__module__ == info.name]
+    return out
+
+
+# kernels every stage calls from Python: their cache index tells a cold cache from a warm one
+# (kernels of other commands, threaded variants and inner kernels may be missing from a warm one)
+SENTINELS = (("beamfem.elements._hsr_kernels", "residual"), ("beamfem.model", "_increment_kernel"),
+             ("beamfem.elements._link_kernels", "link_forces"), ("beamfem._sparse_kernels", "residual"))
+# the compile time of a first run on this machine (docs/robustness.md: cold minus warm wall time of
+# `netforce assemble configs/tiny.yaml`), for the announcement
+EXPECTED_COMPILE_S = 240.0
+
+
+def _index_exists(d):
+    index = getattr(getattr(getattr(d, "_cache", None), "_cache_file", None), "_index_path", None)
+    return index is None or Path(index).exists()
+
+
+def cache_is_cold():
+    """True if a kernel every stage needs has never been compiled into this cache."""
+    return not all(_index_exists(getattr(importlib.import_module(m), f)) for m, f in SENTINELS)
+
+
+def uncached_kernels():
+    """All the project's cached kernels without a cache index (of any command)."""
+    return [d for d in kernels() if not _index_exists(d)]
+
+
+def announce(progress=True):
+    """One stderr line if this run will compile the kernels; True if so."""
+    cold = cache_is_cold()
+    if cold and progress:
+        print(f"compiling numba kernels (first run only, ~{EXPECTED_COMPILE_S / 60:.0f} min on this machine's 2 "
+              "cores; `netforce warmup` does it ahead)", file=sys.stderr, flush=True)
+    return cold
+
+
+def warm(progress=True, report=0):
+    """Compile every kernel a run uses (cached for later processes); returns (seconds, top) where
+    ``top`` lists the ``report`` slowest compilations as (seconds, kernel name)."""
+    from numba.core import event
+
+    from pipelines.assemble import assemble
+    from pipelines.equilibrate import equilibrate
+    from pipelines.pull import pull
+    timings = {}
+
+    class Timer(event.Listener):
+        def on_start(self, ev):
+            timings.setdefault(ev.data["dispatcher"].py_func.__qualname__, []).append(time.perf_counter())
+
+        def on_end(self, ev):
+            t = timings[ev.data["dispatcher"].py_func.__qualname__]
+            t[-1] = time.perf_counter() - t[-1]
+
+    t0 = time.perf_counter()
+    listener = Timer()
+    event.register("numba:compile", listener)
+    try:
+        with tempfile.TemporaryDirectory() as d:
+            for k, method in enumerate(("static", "damped")):
+                run = Path(d) / f"r{k}"
+                cfg = {**WARMUP_SCENE, "equilibrate": {**WARMUP_SCENE["equilibrate"], "method": method,
+                                                       "time": 0.02}}
+                assemble(cfg, run, progress=False)
+                equilibrate(run, progress=False)
+                pull(run, "all", {"pull": {"mode": "static" if k == 0 else "dynamic", "ramp_time": 0.02}},
+                     progress=False)
+                if progress:
+                    print(f"\rwarmup: {k + 1}/2 runs, {time.perf_counter() - t0:.0f} s", end="", file=sys.stderr,
+                          flush=True)
+    finally:
+        event.unregister("numba:compile", listener)
+        if progress:
+            print(file=sys.stderr)
+    top = sorted(((sum(v), k) for k, v in timings.items()), reverse=True)[:report]
+    return time.perf_counter() - t0, top
