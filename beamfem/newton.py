@@ -43,6 +43,7 @@ tangent at the updated triads for the sweeps after the first update of a solve (
 whose rotation increment is the largest), where the block is then exact: one more tangent per
 solve, measured to save 1-1.5 Newton iterations per load step on the elastica (docs/benchmarks.md).
 """
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,6 +87,20 @@ class NewtonSettings:
     estimate_increment: bool = False
 
 
+_observers = []  # callbacks of ``observe``
+
+
+@contextlib.contextmanager
+def observe(callback):
+    """Call ``callback(iteration, residual_norm, target)`` at every Newton iterate of every solve
+    while the context is open (a progress display; beamfem itself never prints)."""
+    _observers.append(callback)
+    try:
+        yield
+    finally:
+        _observers.remove(callback)
+
+
 def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSettings(), length=1.0,
            limit=None, counters=None, sweep=None):
     """Iterate ``u <- u + du`` with ``K du = -R`` until converged; return the iteration count.
@@ -109,6 +124,8 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
     try:
         for it in range(settings.max_iter + 1):
             rn = float(np.linalg.norm(R))
+            for callback in _observers:
+                callback(it, rn, target)
             if not np.isfinite(rn):
                 raise NewtonFailure(f"non-finite residual at iteration {it}")
             if rn <= target and (it == 0 or inc <= settings.tol_inc):

@@ -11,6 +11,7 @@ Randomness: one generator per (seed, realization, stage, step, purpose) from
 Checkpoints: ``assembling.h5`` every ``checkpoint_every`` steps (atomic), ``assembled.h5`` at the
 end; a killed run resumes from the last partial checkpoint with identical results.
 """
+import contextlib
 import sys
 import time as _time
 from pathlib import Path
@@ -20,7 +21,7 @@ import numpy as np
 from beamfem.brownian import DragCoefficients, ThermalNoise, ViscousDrag
 from beamfem.dynamics import BrownianProblem, StepSettings
 from beamfem.linsolve import make_solver
-from beamfem.newton import REUSE_BELOW, NewtonSettings
+from beamfem.newton import REUSE_BELOW, NewtonSettings, observe
 from pipelines import checkpoint
 from pipelines.config import ConfigError
 from pipelines.network import linkers as kin
@@ -73,13 +74,21 @@ def kinetics_step(net, params, dt, rng, temperature_on=True):
 
 
 class Progress:
-    """A one-line progress display on stderr (simulated time, crosslinks, wall time, ETA)."""
+    """A one-line progress display on stderr (step or level, its numbers, wall time, ETA).
+
+    ``watching_newton()``: while open, the line also shows the Newton solve in progress (iterations
+    of the current step or level, the last residual norm and its target, elapsed time), refreshed
+    at most every ``LIVE_S`` seconds: a long relaxation or a hard load level is not silent."""
+
+    LIVE_S = 0.5
 
     def __init__(self, total_steps, label, enabled=True):
         self.total, self.label, self.enabled = total_steps, label, enabled and total_steps > 0
         self.t0 = _time.perf_counter()
+        self.step, self.iterations, self.shown = 0, 0, 0.0
 
     def update(self, step, first, **info):
+        self.step, self.iterations = step, 0
         if not self.enabled:
             return
         el = _time.perf_counter() - self.t0
@@ -90,6 +99,25 @@ class Progress:
               end="", file=sys.stderr, flush=True)
         if step == self.total:
             print(file=sys.stderr)
+
+    def live(self, it, rn, target):
+        """A Newton iterate of the step or level in progress (``beamfem.newton.observe`` callback)."""
+        self.iterations += it > 0  # updates made (the first iterate is the start of a solve)
+        now = _time.perf_counter()
+        if now - self.shown < self.LIVE_S:
+            return
+        self.shown = now
+        print(f"\r{self.label} step {min(self.step + 1, self.total)}/{self.total} running: newton {self.iterations} "
+              f"residual {rn:.2e} (target {target:.1e}) wall {now - self.t0:.0f}s   ",
+              end="", file=sys.stderr, flush=True)
+
+    @contextlib.contextmanager
+    def watching_newton(self):
+        if not self.enabled:
+            yield
+            return
+        with observe(self.live):
+            yield
 
 
 def _run_stats(stats, t0):

@@ -180,11 +180,12 @@ def _static(mech, e, progress):
     bar = Progress(e["max_steps"], "equilibrate (static)", progress)
 
     def show(k, dt, rn):
-        bar.update(k, 0, dt=f"{dt:.3g}s", residual=f"{rn:.2e}")
+        bar.update(k, 0, dt=f"{dt:.3g}s", residual=f"{rn:.2e}", newton=bar.iterations)
 
-    st = mech.relax(1.0, e["tol"], dt0=e["dt"], growth=e["growth"], h_newton=e["regularization_time"],
-                    max_steps=e["max_steps"], max_halvings=e["max_halvings"], max_iter=e["max_iter"], on_step=show,
-                    step_max_iter=e["step_max_iter"])
+    with bar.watching_newton():
+        st = mech.relax(1.0, e["tol"], dt0=e["dt"], growth=e["growth"], h_newton=e["regularization_time"],
+                        max_steps=e["max_steps"], max_halvings=e["max_halvings"], max_iter=e["max_iter"],
+                        on_step=show, step_max_iter=e["step_max_iter"])
     if bar.enabled:
         print(file=sys.stderr)
     return st
@@ -239,6 +240,13 @@ def _damped(mech, e, progress, ck=None):
     stats = {"steps": 0, "iterations": 0, "halvings": 0, "pseudo_time": 0.0}
     first, resumed = ck.load() if ck is not None else (0, None)
     stats = resumed or stats
+    bar.step = first
+    with bar.watching_newton():
+        _damped_steps(mech, e, bar, ck, stats, first, n)
+    return stats
+
+
+def _damped_steps(mech, e, bar, ck, stats, first, n):
     for k in range(first, n):
         done, h, level = 0.0, e["dt"], 0
         while done < e["dt"] * (1 - 1e-12):
@@ -256,7 +264,6 @@ def _damped(mech, e, progress, ck=None):
             done += min(h, e["dt"] - done)
         stats["steps"] += 1
         stats["pseudo_time"] += e["dt"]
-        bar.update(k + 1, first, residual=f"{mech.residual_norms()[0]:.2e}")
+        bar.update(k + 1, first, residual=f"{mech.residual_norms()[0]:.2e}", newton=bar.iterations)
         if ck is not None:
             ck.save(stats, final=k + 1 == n)
-    return stats

@@ -511,11 +511,13 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
     bar = Progress(len(p["levels"]), f"pull {token}", progress)
     t0 = _time.perf_counter()
     label = f"{Path(out_path).parent.name}/{Path(out_path).name}: "
+    bar.step = start
     try:
-        if p["mode"] == "dynamic":
-            _dynamic_levels(setup, mech, f_unit, rec, bar, label, start)
-        else:
-            _static_levels(setup, mech, f_unit, rec, bar, label, warm, start)
+        with bar.watching_newton():
+            if p["mode"] == "dynamic":
+                _dynamic_levels(setup, mech, f_unit, rec, bar, label, start)
+            else:
+                _static_levels(setup, mech, f_unit, rec, bar, label, warm, start)
     except PullError as err:
         err.states = rec.states
         raise
