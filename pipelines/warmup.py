@@ -41,9 +41,10 @@ def kernels():
 # (kernels of other commands, threaded variants and inner kernels may be missing from a warm one)
 SENTINELS = (("beamfem.elements._hsr_kernels", "residual"), ("beamfem.model", "_increment_kernel"),
              ("beamfem.elements._link_kernels", "link_forces"), ("beamfem._sparse_kernels", "residual"))
-# the compile time of a first run on this machine (docs/robustness.md: cold minus warm wall time of
-# `netforce assemble configs/tiny.yaml`), for the announcement
-EXPECTED_COMPILE_S = 240.0
+# the compile time of a first run on this machine, for the announcement: the compilation is one
+# thread; `netforce assemble configs/tiny.yaml` cold took 467 CPU-s more than warm
+# (docs/robustness.md)
+EXPECTED_COMPILE_S = 470.0
 
 
 def _index_exists(d):
@@ -65,8 +66,8 @@ def announce(progress=True):
     """One stderr line if this run will compile the kernels; True if so."""
     cold = cache_is_cold()
     if cold and progress:
-        print(f"compiling numba kernels (first run only, ~{EXPECTED_COMPILE_S / 60:.0f} min on this machine's 2 "
-              "cores; `netforce warmup` does it ahead)", file=sys.stderr, flush=True)
+        print(f"compiling numba kernels (first run only: ~{EXPECTED_COMPILE_S / 60:.0f} CPU-min, longer on a busy "
+              "machine; `netforce warmup` does it ahead)", file=sys.stderr, flush=True)
     return cold
 
 

@@ -39,3 +39,15 @@ def test_live_newton_line_and_quiet(run, args, label):
     res = CliRunner().invoke(app, argv + ["--force", "-q"])
     assert res.exit_code == 0 and res.stderr == ""
     assert newton._observers == []  # the callback is removed after the stage
+
+
+def test_a_cold_kernel_cache_is_announced(tmp_path):
+    """An empty NUMBA_CACHE_DIR (a fresh install): the stages say they will compile, and how long."""
+    import os
+    import subprocess
+    import sys
+    code = "from pipelines.warmup import announce; import sys; sys.exit(0 if announce(True) else 3)"
+    res = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[1], capture_output=True,
+                         text=True, env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)))
+    assert res.returncode == 0, res.stderr
+    assert res.stderr.startswith("compiling numba kernels (first run only: ~") and "netforce warmup" in res.stderr
