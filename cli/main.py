@@ -12,7 +12,7 @@ import typer
 from beamfem import runtime
 
 from cli import assemble, beam, campaign, equilibrate, inspect, pull, theory
-from cli import analyze, render, sweep
+from cli import analyze, render, sweep, warmup
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="netforce: crosslinked semiflexible filament networks.")
@@ -33,6 +33,7 @@ app.command("inspect")(inspect.inspect)
 app.add_typer(theory.app, name="theory")
 app.command("analyze")(analyze.analyze)
 app.command("render")(render.render)
+app.command("warmup")(warmup.warmup)
 
 if __name__ == "__main__":
     app()
