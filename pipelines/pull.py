@@ -336,12 +336,14 @@ class Recorder:
         row["iterations_attempted"].append(done - self.attempted)
         self.attempted = done
         row["reaction_sum"].append(R[s.pinned_r].reshape(-1, 3).sum(axis=0))
-        row["elastic_energy"].append(mech.elastic_energy() - self.E0)
+        ee = m.element_energies()  # once per level: the energy sum and the per-element record
+        le, lf = mech.links.forces() if mech.links.n else (np.zeros(0), np.zeros((0, 3)))
+        row["elastic_energy"].append(float(ee.sum() + (le.sum() if mech.links.n else 0.0)) - self.E0)
         row["residual_norm"].append(float(np.linalg.norm(R[mech.free])))
         row["node_displacement"].append(m.node_r - self.r0)
         row["element_axial_force"].append(element_axial_forces(m))
-        row["element_energy"].append(m.element_energies())
-        row["crosslink_force"].append(self._link_forces())
+        row["element_energy"].append(ee)
+        row["crosslink_force"].append(lf)
         row["wall_time_s"].append(_time.perf_counter() - self.t0)
         self.states.append(m.state())
         if self.checkpoint is not None:
