@@ -32,13 +32,22 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
+SOLVER_OPTIONS = {"single": {"single": True}, "est": {"estimate_increment": True}, "reuse": {"reuse_factors": True}}
+
+
 def _variant(name):
-    """(step_rtol) of a variant name: ``absolute`` -> None, ``rtolX`` -> X."""
-    if name == "absolute":
-        return None
-    if name.startswith("rtol"):
-        return float(name[4:])
-    raise SystemExit(f"unknown variant {name!r}")
+    """(step_rtol, Mechanics options) of a variant name: ``absolute`` or ``rtolX`` (step_rtol None
+    or X), then ``+single``, ``+est``, ``+reuse`` (the pull's solver settings)."""
+    head, *opts = name.split("+")
+    if head == "absolute":
+        rtol = None
+    elif head.startswith("rtol"):
+        rtol = float(head[4:])
+    else:
+        raise SystemExit(f"unknown variant {name!r}")
+    if any(o not in SOLVER_OPTIONS for o in opts):
+        raise SystemExit(f"unknown option in {name!r} (known: {sorted(SOLVER_OPTIONS)})")
+    return rtol, {k: v for o in opts for k, v in SOLVER_OPTIONS[o].items()}
 
 
 def run_one(a, name, out):
@@ -49,14 +58,14 @@ def run_one(a, name, out):
     from pipelines.mechanics import Mechanics
     from pipelines.network.refine import refined
 
-    rtol = _variant(name)
+    rtol, mopts = _variant(name)
     w0, c0 = time.perf_counter(), time.process_time()
     if a.mode == "equilibrate":
         net, _, _ = load_network(a.run_dir / "assembled.h5", "assemble")
         for _ in range(a.refine):
             net, _ = refined(net, range(len(net.model.filaments)))
         e = net.scene.equilibrate
-        mech = Mechanics(net, mixed=e["newton"] == "mixed")
+        mech = Mechanics(net, mixed=e["newton"] == "mixed", **mopts)
         scale, tol = 1.0, e["tol"]
         opts = dict(dt0=e["dt"], growth=e["growth"], h_newton=e["regularization_time"], max_steps=e["max_steps"],
                     max_halvings=e["max_halvings"], max_iter=e["max_iter"])
