@@ -68,12 +68,12 @@ def test_adaptive_pull_refines_and_restarts(run, monkeypatch, tmp_path):
     calls = []
     real = P.run_pull
 
-    def flaky(setup, direction, out_path, realization=0, progress=True, refinement=None, warm=()):
+    def flaky(setup, direction, out_path, realization=0, progress=True, refinement=None, warm=(), **resume):
         calls.append(setup.model.elements.n)
         if len(calls) == 1:
             setup.model.set_state(setup.reference_state)
             raise P.PullError("synthetic failure")
-        return real(setup, direction, out_path, realization, progress, refinement, warm)
+        return real(setup, direction, out_path, realization, progress, refinement, warm, **resume)
 
     monkeypatch.setattr(P, "run_pull", flaky)
     monkeypatch.setattr(P, "element_rotation_angles", lambda m: np.where(np.arange(m.elements.n) == 4, 2.0, 0.1))
