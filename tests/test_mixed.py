@@ -287,7 +287,7 @@ def test_a_failed_mixed_solve_is_redone_ordinary_unless_told_not_to():
             raise MixedStall("no progress")
         return 7
     model = SimpleNamespace(state=lambda: dict(state), set_state=lambda s: state.update(s))
-    fake = SimpleNamespace(mixed=True, model=model, counters={}, reuse_factors=False, _newton_once=once,
+    fake = SimpleNamespace(mixed=True, model=model, counters={}, reuse_factors=False, estimate_increment=False, _newton_once=once,
                            stresses=SimpleNamespace(watch=lambda r: None), free=slice(None))
     assert Mechanics._newton(fake, lambda tangent=True: (np.zeros(1), None), 1.0, 1e-8, 25) == 7
     assert calls == [True, False] and fake.counters["mixed_restarts"] == 1
