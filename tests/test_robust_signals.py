@@ -18,7 +18,9 @@ def run_until(d, sig, marker):
     """``netforce assemble configs/tiny.yaml``, sent ``sig`` once ``marker`` (a file) exists."""
     proc = subprocess.Popen([sys.executable, "-m", "cli.main", "assemble", "configs/tiny.yaml", "-o", str(d), "-q"],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ, NETFORCE_CHECKPOINT_WRITE_DELAY="0"))
+                            env=dict(os.environ, NETFORCE_CHECKPOINT_WRITE_DELAY="0"),
+                            # a shell's background job inherits SIGINT ignored; a user's terminal does not
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     t0 = time.monotonic()
     while not marker.exists() and proc.poll() is None and time.monotonic() - t0 < 120:
         time.sleep(0.01)
