@@ -17,10 +17,14 @@ def campaign(config: Path = typer.Argument(None, help="scene or sweep YAML (defa
     """Assemble, equilibrate and pull every realization of every sweep point; resumes a killed campaign.
 
     `netforce sweep CONFIG -o DIR` prints what this would run."""
-    from pipelines.campaign import campaign as run
+    from pipelines.campaign import campaign as run, plan
     from pipelines.config import load_yaml
+    from pipelines.warmup import announce, warm
     with user_errors():
         cfg = load_yaml(config) if config else None
+        plan(cfg, out, realizations)  # bad input is reported before the compile announcement
+        if announce(not quiet):  # compiled once here, so that no two workers compile a kernel
+            warm(progress=not quiet)
         result = run(cfg, out, realizations, jobs, progress=not quiet, backend=backend, scheduler=scheduler,
                      threads=threads)
     typer.echo(f"{len(result)} pull files in {out}")
