@@ -13,9 +13,10 @@ the crosslink set is frozen.  Two methods (config section ``equilibrate``)::
 * ``static`` (default) -- a direct static equilibrium solve: pseudo-time relaxation with a growing
   step (``dt`` times ``growth`` after every converged step, up to ``regularization_time``), then a
   regularized Newton solve (iteration matrix ``K + C/regularization_time``, unregularized static
-  residual; ``pipelines/mechanics.py``), until the static residual is below ``tol``.  This is the
-  default because it is the one that reaches a true equilibrium, and fastest (measured in
-  ``docs/benchmarks_pull.md``).
+  residual; ``pipelines/mechanics.py``), until the static residual is below ``tol``.  Each
+  pseudo-time step is solved to ``mechanics.STEP_RTOL`` of the static residual at its start (the
+  path needs no more; the end state is converged to ``tol``).  This is the default because it is
+  the one that reaches a true equilibrium.
 
 ``refine`` (n): every element of every filament is halved n times before the relaxation
 (``pipelines/network/refine.py``: centreline exact, triads interpolated, crosslinks and spots
@@ -23,7 +24,8 @@ kept), so the equilibrated network, and every pull from it, has 2^n times the as
 elements.  The assembly's 1 um elements are longer than the mean segment between crosslinks
 (0.55 um): under load they fold and produce spurious limit points; one halving made the
 paper-scale pull 5.8x faster and moved its answers by up to 10 %; the low-force compliance is
-within 3.6 % of its extrapolated limit at ``refine: 2`` (docs/benchmarks_pull.md).
+within 3.6 % of its extrapolated limit at ``refine: 2`` (docs/benchmarks.md, elements per
+filament).
 
 ``refine_at``: ``start`` (default) refines the assembled (thermal) state and relaxes the refined
 network; ``end`` relaxes at the assembly's discretization first and then, once per halving,
@@ -31,14 +33,12 @@ refines and finds the nearest equilibrium (``refined_equilibrium``: a few regula
 iterations from the refined equilibrium, relaxation only if they fail; static method only).  At
 paper scale with ``refine: 2`` both reached the same equilibrium (energies equal to 13 digits) and
 ``end`` took 1.2x the CPU time of ``start``: its re-equilibrations after each halving fall back to
-relaxation (``docs/benchmarks_pull.md``).
+relaxation.
 
 ``step_max_iter`` (default 8; null: ``max_iter``): Newton iterations allowed in one pseudo-time
 step of the static method before the step is halved (the final regularized Newton solve keeps
-``max_iter``): a step that needs more is too long, and failing it early is cheaper.  Measured at
-paper scale (realization 0, 16 elements): 230 iterations attempted and 252 CPU-s with 8, against
-305 and 430 CPU-s with 25, the same equilibrium (energies equal to 1e-13).  ``iterations`` counts
-the converged solves, ``iterations_attempted`` all.
+``max_iter``): a step that needs more is too long, and failing it early is cheaper.
+``iterations`` counts the converged solves, ``iterations_attempted`` all.
 
 ``tol`` is absolute: the 2-norm of the static residual over all DOFs, pN (forces) and pN um
 (moments and tangent-work conjugates).  Output ``equilibrated.h5`` (layout in ``docs/hdf5.md``):

@@ -30,7 +30,6 @@ from beamfem.newton import REUSE_BELOW, NewtonFailure, NewtonSettings, newton
 from pipelines.network.refine import element_rotation_angles
 
 
-
 def static_solver(single=False):
     """The linear solver of the static stages: the tangent's symmetric part factored (Cholesky,
     else LDL^T; float32 factors if ``single``) and refined against the tangent."""
@@ -59,7 +58,7 @@ class Mechanics:
         self.masks = self.full_asm.dirichlet_masks(self.fixed)
         self.free = ~self.fixed
         # the symmetric part factored (Cholesky, else LDL^T), refined against the tangent: the
-        # +t pull at paper scale in 0.81x the wall time of an LU (docs/benchmarks_pull.md)
+        # +t pull at paper scale in 0.86x the time of an LU (docs/benchmarks.md, elements per filament)
         self.solver = solver or static_solver(single)
         # accept an iterate whose residual passes when one solve with the last factors estimates
         # its remaining error below the increment tolerance (NewtonSettings.estimate_increment)
