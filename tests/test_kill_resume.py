@@ -5,7 +5,7 @@ The run (a subprocess: assemble, equilibrate with the damped method, which check
 pseudo-time steps, and one static pull) is killed with SIGKILL at moments spread over the stages:
 inside checkpoint writes (``NETFORCE_CHECKPOINT_WRITE_DELAY`` holds every write open between its
 first and second group, so that ``NAME.tmp`` is half written when the kill comes), between them
-(while a step or a load level is being computed) and at a fixed time after a start.  After every
+(while a step or a load level is being computed).  After every
 kill the same command is started again; it resumes from the last partial checkpoint.  The
 finished ``assembled.h5``, ``equilibrated.h5`` and ``pull_+t.h5`` must equal the uninterrupted
 run's dataset for dataset (bitwise; ``levels/wall_time_s`` aside) and in their root attributes
@@ -43,9 +43,11 @@ WRITE_DELAY = 0.15  # s: every checkpoint write stays open this long
 
 # (file whose NAME.tmp is watched, which appearance of it after the start, when to kill):
 # "write" kills while NAME.tmp is open; "after" 0.03 s after the rename (computing the next
-# step / level); ("start", seconds) kills at a fixed time after the start
+# step / level); ("start", seconds) kills at a fixed time after the start (not used in KILLS: how
+# far a run gets in a fixed time depends on the machine's load, and a kill after the stage it was
+# meant for misses the next kill point)
 KILLS = [("assembling.h5", 1, "write"), ("assembling.h5", 2, "after"), ("assembling.h5", 1, "write"),
-         ("start", 4.0, None), ("assembled.h5", 1, "write"), ("equilibrating.h5", 1, "write"),
+         ("assembling.h5", 3, "after"), ("assembled.h5", 1, "write"), ("equilibrating.h5", 1, "write"),
          ("equilibrating.h5", 2, "after"), ("equilibrated.h5", 1, "write"), ("pull_+t.partial.h5", 1, "write"),
          ("pull_+t.partial.h5", 2, "after"), ("pull_+t.h5", 1, "write")]
 
