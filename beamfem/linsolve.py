@@ -729,6 +729,7 @@ class CheckedSolver(LinearSolver):
             backend = self._backend(i)
             x = backend.solve(b)
             refined, last = self._refined(i) or self._stale, np.inf
+            rr = rel = np.inf  # (a non-finite first solve, e.g. float32 overflow, leaves the loop at once)
             steps = self.refine_steps if refined else 0
             for k in range(steps + 1):
                 if k > 0:

@@ -465,3 +465,19 @@ def test_gmres_completes_a_refinement_that_a_few_asymmetric_directions_stall(mon
             assert s.name == "pardiso_chol32" and s.rescues == 1 and s.fallbacks == 0
         else:
             assert s.name == "pardiso" and s.rescues == 0
+
+
+def test_a_non_finite_solve_falls_back_to_the_next_backend():
+    """A backend whose solve overflows (float32 factors of a badly scaled tangent give inf) is
+    replaced by the next one of the chain, and the solution is still checked against A."""
+    n = 800  # above the small-system size: the sparse chain serves
+    rng = np.random.default_rng(5)
+    A = sp.diags([np.full(n - 1, -1.0), 4.0 + rng.random(n), np.full(n - 1, -1.0)], [-1, 0, 1], format="csr")
+    b = rng.standard_normal(n)
+    s = L.make_solver("auto", symmetric="refine")
+    s.factorize(A)
+    first = s._backend(s._level)
+    first.solve = lambda rhs: np.full_like(np.asarray(rhs, float), np.inf)
+    x = s.solve(b)
+    assert np.abs(A @ x - b).max() <= 1e-8 * np.abs(b).max()
+    assert s.fallbacks >= 1
