@@ -447,7 +447,11 @@ def _reach_level(setup, mech, f_unit, F_prev, F, label, guess=None):
                                 f"(limit pi) ({err})") from None
             try:
                 iters += mech.relax(trial, tol, dt0=p["dt"], h_newton=h, max_iter=p["max_iter"],
-                                    max_steps=p["relax_steps"], step_max_iter=p["relax_step_max_iter"])["iterations"]
+                                    max_steps=p["relax_steps"], step_max_iter=p["relax_step_max_iter"],
+                                    # steps converged to the end tolerance: with relative steps a
+                                    # relaxation of elements that fold beyond what they represent
+                                    # goes on instead of failing early into the refinement round
+                                    step_rtol=None)["iterations"]
             except NewtonFailure as err2:
                 raise PullError(f"{label}force level {F:g} pN: no equilibrium at {trial:.6g} pN "
                                 f"(Newton: {err}; relaxation: {err2})") from None
