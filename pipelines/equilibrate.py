@@ -160,6 +160,12 @@ def refined_equilibrium(net, filaments, solver=None):
     ``newton``); raises ``NewtonFailure`` when the relaxation fails too.
     """
     net, _ = refined(net, filaments)
+    return nearest_equilibrium(net, solver)
+
+
+def nearest_equilibrium(net, solver=None):
+    """``net`` brought from a state near equilibrium (a refinement of one) to the static equilibrium
+    nearest to it: Newton first, the relaxation if Newton fails (see ``refined_equilibrium``)."""
     e = net.scene.equilibrate
     mech = Mechanics(net, solver=solver, mixed=net.scene.equilibrate["newton"] == "mixed")
     saved = net.model.state()

@@ -78,9 +78,9 @@ from beamfem.static import ConvergenceError  # the CLI maps it to exit code 1
 from pipelines import checkpoint, pull_record
 from pipelines.assemble import Progress
 from pipelines.config import ConfigError
-from pipelines.equilibrate import OUTPUT as EQUILIBRATED, load_network, refined_equilibrium
+from pipelines.equilibrate import OUTPUT as EQUILIBRATED, load_network, nearest_equilibrium, refined_equilibrium
 from pipelines.load_path import carry, load_path
-from pipelines.network.refine import element_rotation_angles, refined_state
+from pipelines.network.refine import element_rotation_angles, levels_near, refined_levels, refined_state
 from pipelines.mechanics import Mechanics
 from pipelines.scene import experiment
 
@@ -519,7 +519,7 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
     start = pull_record.restore(rec, resume) if resume is not None else 0
     rec.checkpoint = checkpoint
     bar = Progress(len(p["levels"]), f"pull {token}", progress)
-    t0 = _time.perf_counter()
+    t0, c0 = _time.perf_counter(), _time.process_time()
     label = f"{Path(out_path).parent.name}/{Path(out_path).name}: "
     bar.step = start
     try:
@@ -542,9 +542,11 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
              "wall_time_s": _time.perf_counter() - t0,
              "wall_time_total_s": _time.perf_counter() - (refinement or {}).get("t0", t0),
              "refinement_rounds": (refinement or {}).get("rounds", 0), "prerefine": p["prerefine"],
+             "refine_near_um": np.array(p["refine_near"], float),
+             "cpu_time_total_s": _time.process_time() - (refinement or {}).get("c0", c0),
              "refined_filaments": np.array((refinement or {}).get("filaments", []), np.int64),
              "attribute_units": "load_s: um; force_direction, tangent, normal1, normal2: 1; shell_um: um; "
-                                "wall_time_s, wall_time_total_s: s; tol_res: relative to the force"}
+                                "wall_time_s, wall_time_total_s, cpu_time_total_s: s; refine_near_um: um; tol_res: relative to the force"}
     if p["mode"] == "dynamic":
         attrs["ramp_time_s"] = p["ramp_time"]
         net.time += p["ramp_time"]
@@ -581,6 +583,8 @@ def pull(run_dir, directions="all", config=None, progress=True, solver=None, for
         setup = PullSetup(net, solver, at)
         for _ in range(setup.p["prerefine"]):  # every element halved, re-equilibrated (refined_setup)
             setup = refined_setup(setup, range(len(net.model.filaments)))
+        if setup.p["refine_near"]:
+            setup = locally_refined_setup(setup, setup.p["refine_near"], progress)
         for d in todo:
             if experiment(d)[1] == at:
                 run_adaptive(setup, d, run_dir / output_name(d), r, progress)
@@ -618,7 +622,7 @@ def run_adaptive(setup, direction, out_path, realization=0, progress=True):
     """
     p = setup.p
     refined_filaments, warm, rounds = [], (), []
-    t0 = _time.perf_counter()
+    t0, c0 = _time.perf_counter(), _time.process_time()
     partial = pull_record.partial_path(out_path)
     source = pull_record.digest(setup, direction)
     point = pull_record.load(partial, source, progress)
@@ -632,7 +636,7 @@ def run_adaptive(setup, direction, out_path, realization=0, progress=True):
         ck = pull_record.LevelCheckpoint(partial, source, direction, rounds, warm, setup.net.scene.raw)
         try:
             path = run_pull(setup, direction, out_path, realization, progress,
-                            refinement={"rounds": k, "filaments": sorted(refined_filaments), "t0": t0}, warm=warm,
+                            refinement={"rounds": k, "filaments": sorted(refined_filaments), "t0": t0, "c0": c0}, warm=warm,
                             resume=point, checkpoint=ck)
             partial.unlink(missing_ok=True)
             return path
@@ -688,6 +692,24 @@ def _quat_mul(p, q):
     qw, qx, qy, qz = q.T
     return np.stack([pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
                      pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw], axis=1)
+
+
+def locally_refined_setup(setup, radii, progress=False):
+    """A ``PullSetup`` on the network refined near the load point (``pull.refine_near``: radii, um;
+    ``levels_near``), re-equilibrated at zero force once after all halvings."""
+    levels = levels_near(setup.net, setup.load_point0, radii)
+    setup.model.set_state(setup.reference_state)
+    net = refined_levels(setup.net, levels)
+    try:
+        net, _, stats = nearest_equilibrium(net, setup.solver)
+    except NewtonFailure as err:
+        raise PullError(f"the network refined near the load point could not be re-equilibrated: {err}") from None
+    if progress:
+        counts = np.bincount(levels, minlength=len(radii) + 1)
+        print(f"refined near the load point: filaments halved 0..{len(radii)} times: {counts.tolist()}; "
+              f"{net.model.elements.n} elements; re-equilibrated in {stats['iterations']} Newton iteration(s)",
+              file=sys.stderr)
+    return PullSetup(net, setup.solver, setup.at)
 
 
 def refined_setup(setup, filaments):

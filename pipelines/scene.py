@@ -72,7 +72,7 @@ DEFAULTS = {
              "shell": 0.5, "shell_frame": "wrapped", "pin": "positions", "mode": "static", "ramp_time": 1.0,
              "dt": 0.01, "tol_res": 1.0e-10, "max_iter": 25, "max_cuts": 12, "relax_steps": 2000,
              "regularization_time": 1.0e4, "prune": True,
-             "refine_rounds": 3, "refine_psi": 1.0, "relax_after_cuts": 4, "prerefine": 0, "newton": "mixed",
+             "refine_rounds": 3, "refine_psi": 1.0, "relax_after_cuts": 4, "prerefine": 0, "refine_near": [], "newton": "mixed",
              "reuse_factors": True, "redo_ordinary": "first", "relax_step_max_iter": 8},
     "campaign": {"realizations": 2, "jobs": None},
 }
@@ -292,6 +292,8 @@ def parse_pull(p):
             "refine_psi": get(p, "refine_psi", "pull", kind=positive),
             "relax_after_cuts": integer(p["relax_after_cuts"], "pull.relax_after_cuts", 0),
             "prerefine": integer(p["prerefine"], "pull.prerefine", 0),
+            "refine_near": [positive(r, f"pull.refine_near[{i}]")
+                            for i, r in enumerate(items(p["refine_near"], "pull.refine_near"))],
             "newton": choice(p["newton"], "pull.newton", NEWTON),
             "reuse_factors": boolean(p["reuse_factors"], "pull.reuse_factors"),
             "redo_ordinary": choice(p["redo_ordinary"], "pull.redo_ordinary", ("always", "first", "never")),

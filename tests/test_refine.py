@@ -216,3 +216,38 @@ def test_equilibrate_refine_at_end_needs_the_static_method(run, tmp_path):
     with pytest.raises(ConfigError, match="equilibrate.refine_at"):
         equilibrate(tmp_path, {"equilibrate": {"refine": 1, "refine_at": "later"}}, progress=False)
     assert not (tmp_path / "equilibrated.h5").exists()
+
+
+def test_levels_near_counts_the_radii_that_reach_each_filament(run):
+    """``levels_near`` against a direct loop over the filaments' boundary nodes (minimum image)."""
+    from pipelines.network.refine import levels_near
+    net, _, _ = load_network(run / "equilibrated.h5", "equilibrate")
+    m, box = net.model, net.scene.box
+    point = m.node_r[np.nonzero(m.node_boundary)[0][5]] + np.array([0.1, -0.2, 0.3])
+    radii = [1.6, 0.9, 0.4]
+    levels = levels_near(net, point, radii)
+    for f, fil in enumerate(m.filaments):
+        nodes = np.unique(m.elements.nodes[fil.elements, :2])
+        d = min(np.linalg.norm((m.node_r[n] - point) - box * np.round((m.node_r[n] - point) / box)) for n in nodes)
+        assert levels[f] == sum(d < r for r in radii)
+    assert levels.max() == 3 and levels.min() < levels.max()  # the check sees more than one level
+
+
+def test_refine_near_halves_only_the_filaments_near_the_load(run, tmp_path):
+    """``pull.refine_near``: filaments within each radius halved once more, the rest as they were;
+    the refined network is in equilibrium at zero force (tiny first level), forces balance."""
+    import shutil
+    from pipelines.network.refine import levels_near
+    shutil.copy(run / "equilibrated.h5", tmp_path / "equilibrated.h5")
+    radii = [1.5, 0.75]
+    (path,) = P.pull(tmp_path, ["+t"], {"pull": {"levels": [0.5, 2.0], "refine_near": radii}}, progress=False)
+    attrs, g = checkpoint.read(path, "pull")
+    net, _, _ = load_network(run / "equilibrated.h5", "equilibrate")
+    expected = levels_near(net, P.PullSetup(net).load_point0, radii)
+    n0 = np.asarray(net.n_elements)
+    np.testing.assert_array_equal(g["filaments"]["elements_per_filament"], n0 * 2 ** expected)
+    assert 0 < (expected > 0).sum() < len(expected)
+    np.testing.assert_allclose(attrs["refine_near_um"], radii)
+    L = g["levels"]
+    F = np.asarray(attrs["force_direction"])[None] * L["force_pN"][:, None]
+    assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= 1e-8 * L["force_pN"])

@@ -34,6 +34,31 @@ def element_rotation_angles(model):
     return out
 
 
+def levels_near(net, point, radii):
+    """Halvings of every filament (nf,) for refinement near ``point`` (um, unwrapped frame).
+
+    ``radii`` (um): a filament is halved once for every radius r_k within which one of its boundary
+    nodes lies (distance to ``point``, minimum image in the periodic box): with radii (3, 2, 1) a
+    filament that comes within 1 um is halved three times, one that comes within 2.5 um once, one
+    that stays farther than 3 um not at all.
+    """
+    m, box = net.model, net.scene.box
+    d = m.node_r - np.asarray(point, float)
+    d -= box * np.round(d / box)
+    dist = np.where(m.node_boundary, np.linalg.norm(d, axis=1), np.inf)
+    closest = np.array([dist[np.unique(m.elements.nodes[f.elements, :2])].min() for f in m.filaments])
+    return (closest[:, None] < np.asarray(radii, float)[None, :]).sum(axis=1)
+
+
+def refined_levels(net, levels):
+    """``net`` with filament f's elements halved ``levels[f]`` times (``refined`` applied level by
+    level; the current state is carried over exactly on the centreline, see the module docstring)."""
+    levels = np.asarray(levels, int)
+    for k in range(1, int(levels.max(initial=0)) + 1):
+        net, _ = refined(net, np.nonzero(levels >= k)[0])
+    return net
+
+
 def refined(net, filaments):
     """A new ``Network`` with the elements of ``filaments`` split in two (see the module docstring)."""
     from pipelines.network.state import Network
