@@ -15,6 +15,9 @@ def analyze(directory: Path = typer.Argument(..., help="campaign directory (rNNN
             decay: bool = typer.Option(None, "--decay/--no-decay",
                                        help="tension decay along the loaded filament (default: elongated scene only)"),
             nu: float = typer.Option(0.3, "--nu", help="Poisson ratio of the continuum comparison"),
+            measure: str = typer.Option("assembly", "--measure",
+                                        help="element measure of energies, chain fractions and axial forces: "
+                                             "'assembly' (the assembly's elements, the paper's) or 'solved'"),
             quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress lines")):
     """Every simulation result of the paper from a campaign: numbers (summary.json), plots, 3D pictures.
 
@@ -29,7 +32,8 @@ def analyze(directory: Path = typer.Argument(..., help="campaign directory (rNNN
                 typer.echo(str(p))
             typer.echo(f"{s['rows']} sweep points, {len(s['figures'])} figure files")
             return
-        s = run(directory, out, figures, render=not no_render, decay_scene=decay, nu=nu, quiet=quiet)
+        s = run(directory, out, figures, render=not no_render, decay_scene=decay, nu=nu, quiet=quiet,
+                    measure=measure)
     typer.echo(str(Path(out or directory) / "summary.json"))
     typer.echo(f"{s['n_pulls']} pulls, k_low {s['k_low_mean']:.4g} pN/um, k_high {s['k_high_mean']:.4g} pN/um, "
                f"{len(s['figures'])} files")

@@ -55,6 +55,24 @@ def raw(path):
                                            for k in f[g]}}
 
 
+def assembly_elements(r, n0=TINY["filaments"]["elements"]):
+    """Assembly element id of every solved element of raw pull ``r``, by the arc length of its
+    midpoint along its filament (a pull's refinement rounds split the elements of some filaments)."""
+    ef, l = r["filaments/element_filament"], r["filaments/element_length"]
+    ident = np.empty(len(ef), np.int64)
+    for fi in np.unique(ef):
+        els = np.nonzero(ef == fi)[0]
+        s_mid = np.cumsum(l[els]) - 0.5 * l[els]
+        ident[els] = fi * n0 + np.floor(s_mid / (l[els].sum() / n0)).astype(int)
+    return ident
+
+
+def on_assembly(r, values):
+    """Length-weighted means of per-element ``values`` over the assembly elements."""
+    ident, l = assembly_elements(r), r["filaments/element_length"]
+    return np.bincount(ident, weights=values * l) / np.bincount(ident, weights=l)
+
+
 # --- figures --------------------------------------------------------------------------------
 
 FIGS = ["fig2a_force_displacement", "fig2be_spring_constants", "fig4_continuum", "fig5_axial_force",
@@ -124,8 +142,8 @@ def test_axial_force_statistics(camp, summary):
         r = raw(p)
         if p.parent not in seen:
             seen.add(p.parent)
-            eq.append(r["reference/element_axial_force"])
-        mx.append(r["levels/element_axial_force"][np.argmax(r["levels/force_pN"])])
+            eq.append(on_assembly(r, r["reference/element_axial_force"]))
+        mx.append(on_assembly(r, r["levels/element_axial_force"][np.argmax(r["levels/force_pN"])]))
     for key, x in (("axial_force_equilibrated", np.concatenate(eq)), ("axial_force_max", np.concatenate(mx))):
         s = summary[key]
         assert s["mean"] == pytest.approx(x.mean(), rel=1e-9, abs=1e-15)
@@ -144,8 +162,9 @@ def test_chain_fractions(camp, summary):
             for p in pull_files(camp):
                 r = raw(p)
                 k = int(np.nonzero(np.isclose(r["levels/force_pN"], F))[0][0])
-                E = r["levels/element_energy"][k].sum(axis=1)
-                l = r["filaments/element_length"]
+                ident, l = assembly_elements(r), r["filaments/element_length"]
+                E = np.bincount(ident, weights=r["levels/element_energy"][k].sum(axis=1))
+                l = np.bincount(ident, weights=l)
                 vals.append(l[E > thr].sum() / l.sum())
             assert cf[f"{thr:g}"][f"{F:g}"] == pytest.approx(np.mean(vals), rel=1e-12, abs=1e-15)
     # monotone: more force -> more chain, higher threshold -> less chain

@@ -4,7 +4,9 @@ Two pooled samples over a campaign: the *equilibrated* state (``reference/elemen
 taken once per realization: all pulls of a realization share it) and the *largest force* of every
 pull (``levels/element_axial_force`` at the largest recorded force, all elements of the network, pooled
 over all pulls).  Tension is positive.  Statistics: mean, population standard deviation (ddof 0),
-median and the (biased, Fisher-Pearson) sample skewness m3 / m2^(3/2).
+median and the (biased, Fisher-Pearson) sample skewness m3 / m2^(3/2).  One sample per element of
+the pull's element measure (``Pull.measure``: by default the assembly's elements, each the
+length-weighted mean over its sub-elements; ``pipelines/analysis/measure.py``).
 """
 import numpy as np
 
@@ -27,9 +29,9 @@ def axial_force_samples(pulls):
     for p in pulls:
         if p.run not in seen:
             seen.add(p.run)
-            eq.append(np.asarray(p.reference["element_axial_force"], float))
+            eq.append(p.measured_mean(p.reference["element_axial_force"]))
         k = int(np.argmax(p.force))
-        mx.append(np.asarray(p.levels["element_axial_force"][k], float))
+        mx.append(p.measured_mean(p.levels["element_axial_force"][k]))
         fmax.append(float(p.force[k]))
     return np.concatenate(eq), np.concatenate(mx), fmax
 

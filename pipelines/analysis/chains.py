@@ -2,8 +2,10 @@
 
 An element belongs to a force chain at threshold E_th when its elastic energy (axial + shear +
 torsion + bending, ``element_energy`` summed over its 4 parts, aJ; the total energy of the element in
-the loaded state, prestress included) exceeds E_th.  The *chain fraction* is the filament length of
-those elements over the total filament length of the network.  Crosslinks are *loaded* when the
+the loaded state, prestress included) exceeds E_th.  Elements are those of the pull's element
+measure (``Pull.measure``, ``pipelines/analysis/measure.py``; by default the assembly's, the
+paper's).  The *chain fraction* is the filament length of those elements over the total filament
+length of the network.  Crosslinks are *loaded* when the
 magnitude of their force resultant |(N, Q2, Q3)| exceeds 8 pN.
 
 Power laws: f ~ F^a fitted (least squares in log-log) over the forces in ``force_range`` where the
@@ -19,9 +21,10 @@ LOADED_CROSSLINK_PN = 8.0
 
 
 def element_energy(pull, level=None):
-    """Total elastic energy per element (aJ) at level index ``level`` (None: the equilibrated state)."""
+    """Total elastic energy per measure element (aJ) at level index ``level`` (None: the
+    equilibrated state)."""
     e = pull.reference["element_energy"] if level is None else pull.levels["element_energy"][level]
-    return np.asarray(e, float).sum(axis=-1)
+    return pull.measured_sum(np.asarray(e, float).sum(axis=-1))
 
 
 def chain_elements(pull, threshold, level):
@@ -30,14 +33,14 @@ def chain_elements(pull, threshold, level):
 
 def chain_fraction(pull, threshold, level):
     """Length fraction of the network's filaments in elements above ``threshold`` aJ."""
-    l = pull.element_length()
+    l = pull.measure_length()
     return float(l[chain_elements(pull, threshold, level)].sum() / l.sum())
 
 
 def fraction_vs_force(pull, threshold):
     """(F, fraction) over all recorded levels."""
-    l = pull.element_length()
-    E = np.asarray(pull.levels["element_energy"], float).sum(axis=-1)
+    l = pull.measure_length()
+    E = pull.measured_sum(np.asarray(pull.levels["element_energy"], float).sum(axis=-1))
     return pull.force, (l[None, :] * (E > threshold)).sum(axis=1) / l.sum()
 
 
@@ -46,7 +49,7 @@ def fraction_vs_threshold(pull, force, thresholds):
     if k is None:
         return None
     E = element_energy(pull, k)
-    l = pull.element_length()
+    l = pull.measure_length()
     return np.array([l[E > t].sum() for t in thresholds]) / l.sum()
 
 

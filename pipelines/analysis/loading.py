@@ -31,6 +31,8 @@ class Pull:
     reference: dict              # group "reference"
     network: dict                # groups "box", "filaments", "crosslinks"
     config: dict = field(default_factory=dict)
+    measure: str = "assembly"    # element measure of the per-element quantities (analysis/measure.py)
+    _sum: object = field(default=None, repr=False)
 
     @property
     def axial(self):
@@ -68,6 +70,31 @@ class Pull:
     def element_filament(self):
         return np.asarray(self.network["filaments"]["element_filament"], int)
 
+    def summing_matrix(self):
+        """(n_measure, ne) sparse matrix summing solved elements onto the measure's (identity: solved)."""
+        if self._sum is None:
+            import scipy.sparse as sp
+            from pipelines.analysis import measure as ms
+            ne = len(self.element_length())
+            if self.measure == "solved":
+                self._sum = sp.identity(ne, format="csr")
+            else:
+                n = np.asarray(self.network["filaments"]["elements_per_filament"], np.int64)
+                self._sum = ms.summing_matrix(self.element_filament(), n, ms.assembly_counts(self.config, len(n)))
+        return self._sum
+
+    def measure_length(self):
+        """Length of each measure element (um)."""
+        return self.summing_matrix() @ self.element_length()
+
+    def measured_sum(self, values):
+        """Per-element ``values`` (..., ne) summed onto the measure elements (..., n_measure)."""
+        return (self.summing_matrix() @ np.asarray(values, float).T).T
+
+    def measured_mean(self, values):
+        """Length-weighted mean of per-element ``values`` (..., ne) over each measure element."""
+        return self.measured_sum(np.asarray(values, float) * self.element_length()) / self.measure_length()
+
 
 @dataclass
 class Campaign:
@@ -103,23 +130,27 @@ def run_dirs(root):
 NETWORK_GROUPS = ("box", "filaments", "crosslinks")
 
 
-def read_pull(path, run=None):
+def read_pull(path, run=None, measure="assembly"):
+    from pipelines.analysis.measure import MEASURES
+    if measure not in MEASURES:
+        raise ConfigError(f"element measure {measure!r}: must be one of {list(MEASURES)}")
     attrs, g = checkpoint.read(path, "pull")
     cfg = yaml.safe_load(attrs.get("config_yaml", "")) or {}
     return Pull(path=Path(path), run=run or Path(path).parent.name, direction=str(attrs["direction"]),
                 attrs=attrs, levels=g["levels"], reference=g["reference"],
-                network={k: g[k] for k in NETWORK_GROUPS}, config=cfg)
+                network={k: g[k] for k in NETWORK_GROUPS}, config=cfg, measure=measure)
 
 
-def load_campaign(root):
-    """All complete pull files under ``root`` (ConfigError if there are none)."""
+def load_campaign(root, measure="assembly"):
+    """All complete pull files under ``root`` (ConfigError if there are none); per-element
+    quantities read on the element ``measure`` (``pipelines/analysis/measure.py``)."""
     from pipelines.scene import DIRECTIONS
     root = Path(root)
     runs, pulls, nets = [], [], {}
     order = {d: i for i, d in enumerate(DIRECTIONS)}
     for d in run_dirs(root):
         files = sorted(d.glob("pull_*.h5"), key=lambda p: order.get(p.stem[5:], 99))
-        ps = [read_pull(f, d.name) for f in files if checkpoint.is_complete(f, "pull")]
+        ps = [read_pull(f, d.name, measure) for f in files if checkpoint.is_complete(f, "pull")]
         if not ps:
             continue
         runs.append(d)

@@ -45,17 +45,19 @@ def _log(msg, quiet):
 def analyze(root, out_dir=None, figures_dir=None, render=True, decay_scene=None, nu=0.3,
             continuum_forces=CONTINUUM_FORCES, chain_thresholds=chains.CHAIN_THRESHOLDS,
             fraction_thresholds=chains.FRACTION_THRESHOLDS, fraction_forces=chains.FRACTION_FORCES,
-            decay_forces=decay.DECAY_FORCES, quiet=True):
+            decay_forces=decay.DECAY_FORCES, quiet=True, measure="assembly"):
     """Analyze the campaign in ``root``; returns the summary dict (also written to ``summary.json``).
 
     ``decay_scene``: None = only for the elongated scene (config ``central_filament``), True/False to force.
+    ``measure``: the element measure of energies, chain fractions and axial-force statistics
+    (``pipelines/analysis/measure.py``: ``assembly``, the paper's elements, or ``solved``).
     """
     root = Path(root)
     out_dir = Path(out_dir) if out_dir else root
     fig_dir = Path(figures_dir) if figures_dir else out_dir / "figures"
-    c = load_campaign(root)
+    c = load_campaign(root, measure)
     pulls = c.pulls
-    S = {"campaign": str(root), "n_pulls": len(pulls), "n_realizations": len(c.runs),
+    S = {"campaign": str(root), "n_pulls": len(pulls), "n_realizations": len(c.runs), "element_measure": measure,
          "directions": sorted({p.direction for p in pulls}),
          "n_axial_pulls": sum(p.axial for p in pulls), "n_transverse_pulls": sum(not p.axial for p in pulls)}
     files = []
