@@ -63,6 +63,7 @@ The paper's protocol (:289-304), config section ``pull``::
 
 Output ``pull_<direction>.h5``: layout in ``docs/hdf5.md``.
 """
+import os
 import sys
 import time as _time
 from pathlib import Path
@@ -584,7 +585,7 @@ def pull(run_dir, directions="all", config=None, progress=True, solver=None, for
         for _ in range(setup.p["prerefine"]):  # every element halved, re-equilibrated (refined_setup)
             setup = refined_setup(setup, range(len(net.model.filaments)))
         if setup.p["refine_near"]:
-            setup = locally_refined_setup(setup, setup.p["refine_near"], progress)
+            setup = cached_local_setup(run_dir, setup, progress)
         for d in todo:
             if experiment(d)[1] == at:
                 run_adaptive(setup, d, run_dir / output_name(d), r, progress)
@@ -692,6 +693,39 @@ def _quat_mul(p, q):
     qw, qx, qy, qz = q.T
     return np.stack([pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
                      pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw], axis=1)
+
+
+LOCAL_STAGE = "refine_near"  # checkpoint stage of the network refined near a load point
+
+
+def local_setup_path(run_dir, at=None):
+    return Path(run_dir) / ("refined_near.h5" if at is None else f"refined_near@{at}.h5")
+
+
+def cached_local_setup(run_dir, setup, progress=False):
+    """``locally_refined_setup`` computed once per equilibrated network and load point: the refined,
+    re-equilibrated network is kept in ``RUN_DIR/refined_near[@AT].h5`` (its key: the equilibrium,
+    the supports, the load point and the radii) and loaded by every later pull of that network.
+    An exclusive ``flock`` on ``<file>.lock`` makes a concurrent pull of the same network wait for
+    the one computing it instead of computing it twice."""
+    import fcntl
+    import hashlib
+    from pipelines.network.state import Network
+    h = hashlib.sha1(pull_record.digest(setup, "").encode())
+    h.update(np.asarray(setup.p["refine_near"], float).tobytes())
+    key, path = h.hexdigest(), local_setup_path(run_dir, setup.at)
+    fd = os.open(path.with_name(path.name + ".lock"), os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        if checkpoint.is_complete(path, LOCAL_STAGE) and checkpoint.read(path, LOCAL_STAGE)[0].get("key") == key:
+            net, _, _ = Network.load(path, setup.net.scene, LOCAL_STAGE)
+            return PullSetup(net, setup.solver, setup.at)
+        new = locally_refined_setup(setup, setup.p["refine_near"], progress)
+        new.net.save(path, LOCAL_STAGE, {"key": key, "refine_near_um": np.asarray(setup.p["refine_near"], float),
+                                         "attribute_units": "refine_near_um: um"})
+        return new
+    finally:
+        os.close(fd)  # releases the lock
 
 
 def locally_refined_setup(setup, radii, progress=False):

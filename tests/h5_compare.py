@@ -2,14 +2,14 @@
 
 Compared: every dataset, every attribute of the root, the groups and the datasets (``units``,
 ``description``, ``config_yaml``, ``git_commit``, ...).  Left out: ``created`` (the write time) and
-every attribute or dataset whose name contains ``wall_time`` (measured wall seconds).
+every attribute or dataset whose name contains ``wall_time`` or ``cpu_time`` (measured seconds).
 """
 import h5py
 import numpy as np
 
 
 def _volatile(name):
-    return name == "created" or "wall_time" in name
+    return name == "created" or "wall_time" in name or "cpu_time" in name
 
 
 def content(path):

@@ -7,6 +7,7 @@ from pipelines.equilibrate import equilibrate, load_network
 from pipelines.mechanics import Mechanics
 from pipelines.network.refine import element_rotation_angles, map_point, refined
 from pipelines import pull as P
+from tests.h5_compare import assert_same_content
 from tests.test_pull import build_network
 
 
@@ -180,6 +181,20 @@ def test_prerefine_halves_every_element_before_the_pull(run, tmp_path):
     L = g["levels"]
     F = np.asarray(attrs["force_direction"])[None] * L["force_pN"][:, None]
     assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= 1e-8 * L["force_pN"])
+    # the refined network is kept for the network's later pulls; loaded, it gives the same pull
+    cache = P.local_setup_path(tmp_path)
+    assert checkpoint.is_complete(cache, P.LOCAL_STAGE)
+    other = tmp_path / "again"
+    other.mkdir()
+    for f in ("equilibrated.h5", cache.name):
+        shutil.copy(tmp_path / f, other / f)
+    stamp = (other / cache.name).stat().st_mtime_ns
+    (again,) = P.pull(other, ["+t"], {"pull": {"levels": [0.5, 2.0], "refine_near": radii}}, progress=False)
+    assert (other / cache.name).stat().st_mtime_ns == stamp  # loaded, not recomputed
+    assert_same_content(path, again)
+    # other radii: another key, recomputed
+    P.pull(other, ["+t"], {"pull": {"levels": [0.5], "refine_near": [1.0]}}, progress=False, force=True)
+    assert checkpoint.read(other / cache.name, P.LOCAL_STAGE)[0]["key"] != checkpoint.read(cache, P.LOCAL_STAGE)[0]["key"]
 
 
 @pytest.mark.parametrize("refine_at,refine", [("start", 1), ("end", 1), ("end", 2)])
