@@ -6,7 +6,7 @@ The paper's protocol (:289-304), config section ``pull``::
            shell: 0.5, shell_frame: wrapped, pin: positions, mode: static, ramp_time: 1.0, dt: 0.01,
            tol_res: 1.0e-10, max_iter: 25, max_cuts: 12, relax_steps: 2000,
            regularization_time: 1.0e4, prune: true, refine_rounds: 3, refine_psi: 1.0,
-           relax_after_cuts: 4, prerefine: 0}
+           relax_after_cuts: 4, prerefine: 0, refine_near: []}
 
 * **Periodicity removed.**  Positions are stored unwrapped, so every filament is a continuous curve;
   during the pull nothing is wrapped or re-imaged any more and the box does not deform.  The
@@ -54,6 +54,14 @@ The paper's protocol (:289-304), config section ``pull``::
 * **Uniform refinement** (``prerefine``: n).  Every element of every filament is halved n times
   (``pipelines/network/refine.py``) and the network re-equilibrated at zero force before the
   pulls: the assembled network is the same, its filaments are discretized finer for the pull.
+* **Refinement near the load** (``refine_near``: radii r_1, r_2, ... in um).  A filament with a
+  boundary node within r_k of the load point (equilibrated state, minimum image) has its elements
+  halved once for every such radius (``pipelines/network/refine.py: levels_near``); the others keep
+  the equilibrated discretization.  The refined network is re-equilibrated at zero force once
+  (``nearest_equilibrium``), kept in ``RUN/refined_near.h5`` and loaded by the network's other
+  pulls (``cached_local_setup``).  The load deforms a region around its point: elements are fine
+  where the filaments bend and coarse (the assembly's) in the far field, which carries little
+  force (accuracy and run time against uniform refinement: ``docs/benchmarks.md``).
 * **Adaptive refinement** (``refine_rounds``, ``refine_psi``).  A level that cannot be converged
   because a filament folds more tightly than its elements can represent (the triad interpolation
   of an element needs less than pi of rotation between its middle and end nodes) triggers a

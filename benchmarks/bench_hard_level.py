@@ -1,0 +1,89 @@
+"""One hard pull level (past a limit point) under variants of the pull's step-cutting settings.
+
+    python benchmarks/bench_hard_level.py EQUILIBRATED_H5 --direction -n1 --before 70 --at 80
+        [--set '{refine_near: [2.0, 1.0, 0.5]}'] [--variants 'base={}' 'iter12={max_iter: 12}' ...]
+
+The network of ``EQUILIBRATED_H5`` (with the ``pull`` keys of ``--set``; ``refine_near`` refines
+it near the load point first, as the pull stage does) is pulled along ``--direction`` with the
+pull's own continuation (``pipelines.pull._reach_level``) up to ``--before`` pN; from that state
+each variant (``name={pull keys}``, YAML) reaches ``--at`` pN, one after the other in this process
+(one thread).  Printed per variant: Newton iterations and tangents of all attempts (failed ones
+too: ``Mechanics.counters``), CPU seconds, the final static residual, and the largest node distance
+to the first variant's end state (the same equilibrium: round-off; another: visibly more).
+"""
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import yaml  # noqa: E402
+
+
+def variant(text):
+    name, _, body = text.partition("=")
+    return name, (yaml.safe_load(body) or {})
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("equilibrated", type=Path)
+    ap.add_argument("--direction", default="-n1")
+    ap.add_argument("--before", type=float, required=True)
+    ap.add_argument("--at", type=float, required=True)
+    ap.add_argument("--set", type=yaml.safe_load, default={})
+    ap.add_argument("--variants", type=variant, nargs="+", default=[("base", {})])
+    a = ap.parse_args(argv)
+
+    from beamfem import runtime
+    runtime.configure()
+    from pipelines import pull as P
+    from pipelines.equilibrate import load_network
+    net, _, _ = load_network(a.equilibrated, "equilibrate", {"pull": a.set})
+    setup = P.PullSetup(net)
+    if setup.p["refine_near"]:
+        setup = P.locally_refined_setup(setup, setup.p["refine_near"])
+    mech = setup.mechanics()
+    mech.watch_rotations = True
+    _, f = setup.unit_force_vector(a.direction)
+    prev = 0.0
+    for F in [F for F in setup.p["levels"] if F <= a.before]:
+        P._reach_level(setup, mech, f, prev, F, "")
+        prev = F
+    start = setup.model.state()
+    base_p = dict(setup.p)
+    print(f"{a.equilibrated} {a.direction}: {setup.model.elements.n} elements, from {prev:g} to {a.at:g} pN; "
+          f"machine {os.popen('lscpu').read().split('Model name:')[1].split(chr(10))[0].strip()}", flush=True)
+    print(f"{'variant':12s} {'iterations':>10s} {'tangents':>8s} {'CPU s':>7s} {'residual':>9s} {'max |dr| um':>11s}")
+    ref = None
+    for name, keys in a.variants:
+        setup.p = {**base_p, **keys}
+        setup.model.set_state(start)
+        mech = setup.mechanics()
+        mech.watch_rotations = True
+        c0 = time.process_time()
+        try:
+            P._reach_level(setup, mech, f, prev, a.at, "")
+            ok = True
+        except P.PullError as err:
+            ok = False
+            print(f"{name:12s} failed: {err}")
+        cpu = time.process_time() - c0
+        if not ok:
+            continue
+        r = setup.model.node_r[setup.model.node_boundary].copy()
+        ref = r if ref is None else ref
+        rn, _ = mech.residual_norms()
+        print(f"{name:12s} {mech.counters.get('iterations', 0):10d} {mech.counters.get('tangents', 0):8d} "
+              f"{cpu:7.1f} {rn:9.2e} {np.abs(r - ref).max():11.2e}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
