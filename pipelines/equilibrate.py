@@ -70,7 +70,7 @@ from pipelines.config import ConfigError, loads_yaml
 from pipelines.mechanics import Mechanics
 from pipelines.network.refine import refined
 from pipelines.network.state import Network
-from pipelines.scene import parse_scene
+from pipelines.scene import parse_scene, stage_overrides
 
 OUTPUT = "equilibrated.h5"
 PARTIAL = "equilibrating.h5"
@@ -82,9 +82,11 @@ class EquilibrationError(ConvergenceError):
 
 
 def scene_of(path, override=None):
-    """The scene stored in a checkpoint (``config_yaml``), with stage sections of ``override`` on top."""
+    """The scene stored in a checkpoint (``config_yaml``), with stage sections of ``override`` (and its
+    ``numerics`` subsections) on top."""
     attrs, _ = checkpoint.read(path)
     cfg = loads_yaml(attrs["config_yaml"])
+    override = stage_overrides(override)
     for k in ("equilibrate", "pull", "campaign"):
         if override and k in override:
             cfg[k] = {**(cfg.get(k) or {}), **(override[k] or {})}

@@ -10,10 +10,12 @@
         filaments.length: [2.0, 3.0]
         filaments.elements: [2, 3]
 
-A path is a dotted key of the resolved scene config (``pipelines.scene.DEFAULTS`` filled in by
-``merged``, plus the config's own optional sections such as ``central_filament``): e.g.
-``linkers.count``, ``filaments.length``, ``material.E``, ``linkers.material.E``, ``pull.levels``,
-``pull.directions``, ``pull.s``, ``equilibrate.refine``, ``box``.  A point's value replaces the
+A path is a dotted key of the config schema (``docs/config.md``; the config's own optional
+sections such as ``central_filament`` included): e.g. ``linkers.count``, ``filaments.length``,
+``material.E``, ``linkers.material.E``, ``pull.levels``, ``pull.directions``, ``pull.s``,
+``equilibrate.refine``, ``box``, ``numerics.pull.max_cuts``.  Points are resolved in the stage form
+(``pipelines.scene.merged``), where ``numerics.S.K`` is ``S.K``; the old path of a numerics key
+(``pull.max_cuts``) is read with a warning naming the new one.  A point's value replaces the
 resolved value at its path; the point's full config is that resolved config.  ``campaign`` and
 ``name`` cannot be swept (they do not change results).
 
@@ -32,6 +34,7 @@ from dataclasses import dataclass
 from pipelines import checkpoint
 from pipelines.config import ConfigError, no_unknown
 from pipelines.scene import merged, parse_scene
+from pipelines.schema import moved_to, stage_path, warn_moved
 
 KINDS = ("grid", "zip")
 MANIFEST = "sweep.json"  # a sweep folder's list of points (pipelines/campaign.py)
@@ -86,7 +89,9 @@ def _axes(sweep, resolved):
             if path in seen:
                 raise ConfigError(f"key {where!r}: {path!r} is swept twice")
             seen.add(path)
-            _check_path(resolved, str(path), where)
+            _check_path(resolved, stage_path(path), where)
+            if moved_to(path):
+                warn_moved(str(path), moved_to(path))
             if not isinstance(values, list) or not values:
                 raise ConfigError(f"key {where!r}: must be a non-empty list of values, got {values!r}")
         if kind == "grid":
@@ -142,7 +147,7 @@ def expand(cfg):
             values.update(zip(paths, vals))
         pc = copy.deepcopy(resolved)
         for p, v in values.items():
-            _set(pc, p, v)
+            _set(pc, stage_path(p), v)
         name = point_name(values)
         try:
             parse_scene(pc)
