@@ -12,7 +12,7 @@ import typer
 from beamfem import runtime
 
 from cli import assemble, beam, campaign, equilibrate, inspect, pull, theory
-from cli import analyze, render, sweep, warmup
+from cli import analyze, config, render, sweep, warmup
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="netforce: crosslinked semiflexible filament networks.")
@@ -21,6 +21,7 @@ app = typer.Typer(add_completion=False, no_args_is_help=True,
 @app.callback()
 def _configure_runtime():
     runtime.configure()
+    config.one_line_warnings()
 
 
 app.command("beam")(beam.beam)
@@ -31,6 +32,7 @@ app.command("campaign")(campaign.campaign)
 app.command("sweep")(sweep.sweep)
 app.command("inspect")(inspect.inspect)
 app.add_typer(theory.app, name="theory")
+app.add_typer(config.app, name="config")
 app.command("analyze")(analyze.analyze)
 app.command("render")(render.render)
 app.command("warmup")(warmup.warmup)

@@ -64,7 +64,7 @@ class Filaments(Section):
 class CentralFilament(Section):
     length: Num = key(..., "length (required)", "um", gt=0)
     elements: Int = key(..., "beam elements (required)", ge=1)
-    axis: Vec3 = key([1.0, 0.0, 0.0], "direction through the box centre (normalized)")
+    axis: Vec3 = key([1.0, 0.0, 0.0], "direction through the box centre (normalized)", type="[x, y, z], not zero")
 
 
 class Material(Section):
@@ -125,7 +125,8 @@ class Equilibrate(Section):
                                               "to `numerics.equilibrate.tol`; damped: the paper's damped dynamics")
     time: Num = key(1.0, "damped dynamics time (method damped)", "s", ge=0)
     dt: Num = key(0.01, "time step (damped) or first pseudo-time step (static)", "s", gt=0)
-    refine: Int = key(0, "halvings of every element before the relaxation (the paper scenes: 2)", ge=0)
+    refine: Int = key(0, "halvings of every element before the relaxation; 0 keeps the assembly's elements (the "
+                      "quick and tiny scenes, fast); the paper scenes set 2 and say why", ge=0)
 
 
 class Pull(Section):
@@ -207,7 +208,7 @@ class Scene(Section):
     name: Any = key(None, "label of the scene", type="text or null")
     seed: Int = key(1, "random seed (with the realization index)", ge=0)
     box: Annotated[list[Annotated[Num, Field(gt=0)]], Field(min_length=3, max_length=3)] = key(
-        [10.0, 10.0, 10.0], "periodic box edges", "um")
+        [10.0, 10.0, 10.0], "periodic box edges", "um", "[x, y, z], each > 0")
     filaments: Filaments = key(Filaments(), "random filaments")
     central_filament: Optional[CentralFilament] = key(None, "one long filament through the box centre (elongated "
                                                       "scene) or null")
@@ -417,11 +418,9 @@ def _ann_name(ann, metadata=()):
     if origin is list:
         return f"list of {_ann_name(args[0]).replace('number', 'numbers')}"
     base = {float: "number", int: "integer", bool: "boolean"}.get(ann, getattr(ann, "__name__", str(ann)))
-    for m in metadata:
-        for attr, op in (("gt", ">"), ("ge", ">="), ("lt", "<")):
-            if getattr(m, attr, None) is not None:
-                base += f" {op} {getattr(m, attr):g}"
-    return base
+    bounds = [f"{op} {getattr(m, attr):g}" for m in metadata
+              for attr, op in (("gt", ">"), ("ge", ">="), ("lt", "<")) if getattr(m, attr, None) is not None]
+    return " ".join([base, ", ".join(bounds)]) if bounds else base
 
 
 def _default(f):
@@ -434,7 +433,13 @@ def _default(f):
         return "null"
     if isinstance(v, bool):
         return str(v).lower()
-    return ", ".join(map(str, v)) if isinstance(v, list) else str(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_default_value(x) for x in v) + "]"
+    return _default_value(v)
+
+
+def _default_value(v):
+    return f"{v:g}" if isinstance(v, float) else str(v)
 
 
 def rows(model=Scene, prefix=""):
@@ -467,7 +472,7 @@ def markdown():
             section = head
             lines += ["", f"## {head}", "", "| key | type | default | unit | tier | description |",
                       "|---|---|---|---|---|---|"]
-        lines.append(f"| `{path}` | {typ} | {default} | {unit} | {tier} | {doc.replace('|', '/')} |")
+        lines.append(f"| `{path}` | {typ} | {default} | {unit} | {tier} | {doc.replace('|', chr(92) + '|')} |")
     return "\n".join(lines) + "\n"
 
 
