@@ -51,8 +51,10 @@ def test_linker_binds_singly_then_doubly_and_the_crosslink_is_born_stress_free(t
 
 
 def test_no_binding_outside_the_shell_or_without_k_on(tmp_path):
-    _, g = run_two(tmp_path / "a", [1.5, 1.052, 1.0])
+    _, g = run_two(tmp_path / "a", [1.5, 1.052, 1.0], free_binding="shell")
     assert g["linkers"]["state"][0] == 0
+    _, g = run_two(tmp_path / "c", [1.5, 1.052, 1.0])  # the default rule, sphere: 48 nm from filament 1 binds
+    assert g["linkers"]["state"][0] == 2
     _, g = run_two(tmp_path / "b", [1.5, 1.05, 1.0], k_on=0.0)
     assert g["linkers"]["state"][0] == 0
 
