@@ -18,7 +18,7 @@ import numpy as np
 
 from pipelines import schema
 from pipelines.beam_problem import parse_stiffness
-from pipelines.config import ConfigError, choice, integer, items, nonnegative, number, positive, vector3
+from pipelines.config import ConfigError, choice, items, nonnegative, number, positive, vector3
 
 KB = 1.380649e-5  # Boltzmann constant, pN um / K
 
@@ -46,9 +46,14 @@ def stage_overrides(cfg):
     if not isinstance(num, dict):
         raise ConfigError(f"key 'numerics': must be a mapping, got {num!r}")
     for stage, sec in num.items():
-        if stage not in schema.STAGES or not isinstance(sec, dict):
-            return cfg  # refused, naming the key, when the merged config is validated
+        if stage not in schema.STAGES:
+            raise ConfigError(f"key 'numerics.{stage}' is not recognised (allowed: {list(schema.STAGES)})")
+        if not isinstance(sec, dict):
+            raise ConfigError(f"key 'numerics.{stage}': must be a mapping, got {sec!r}")
         for k in sec:
+            if k not in schema.numerics_keys(stage):
+                raise ConfigError(f"key 'numerics.{stage}.{k}' is not recognised "
+                                  f"(allowed: {sorted(schema.numerics_keys(stage))})")
             if k in (out.get(stage) or {}):
                 raise ConfigError(f"key '{stage}.{k}': moved to 'numerics.{stage}.{k}', which is also given; "
                                   "keep one")

@@ -276,10 +276,12 @@ def surface(cfg):
         sec = out.get(stage)
         if not isinstance(sec, dict) or not set(sec) & set(numerics_keys(stage)):
             continue
-        num = dict(out.get("numerics") or {})
+        num = out.get("numerics") or {}
+        if not isinstance(num, dict):
+            raise ConfigError(f"key 'numerics': must be a mapping, got {num!r}")
+        if not isinstance(num.get(stage) or {}, dict):
+            raise ConfigError(f"key 'numerics.{stage}': must be a mapping, got {num[stage]!r}")
         target = dict(num.get(stage) or {})
-        if not isinstance(out.get("numerics") or {}, dict) or not isinstance(num.get(stage) or {}, dict):
-            raise ConfigError(f"key 'numerics.{stage}': must be a mapping, got {num.get(stage, num)!r}")
         resolved = set(LEGACY[stage]) <= set(sec)
         for k in [k for k in sec if k in numerics_keys(stage)]:
             old, new = f"{stage}.{k}", f"numerics.{stage}.{k}"

@@ -79,6 +79,10 @@ def test_stage_override_with_numerics_is_laid_over_the_stored_scene():
     assert scene.pull["max_cuts"] == 3 and scene.pull["levels"] == [1.0, 5.0]
     with pytest.raises(ConfigError, match=r"'numerics\.pull\.max_iter': must be >= 1, got 0"):
         scene_of(FORMAT0 / "equilibrated.h5", {"numerics": {"pull": {"max_iter": 0}}})
+    for bad, words in (({"pul": {}}, "'numerics.pul' is not recognised"), ({"pull": 3}, "'numerics.pull': must be a mapping"),
+                       ({"pull": {"foo": 1}}, "'numerics.pull.foo' is not recognised")):
+        with pytest.raises(ConfigError, match=words):
+            scene_of(FORMAT0 / "equilibrated.h5", {"numerics": bad})
     with pytest.raises(ConfigError, match="'pull.max_cuts': moved to 'numerics.pull.max_cuts', which is also given"):
         stage_overrides({"pull": {"max_cuts": 2}, "numerics": {"pull": {"max_cuts": 3}}})
 
@@ -90,6 +94,8 @@ def test_stage_override_with_numerics_is_laid_over_the_stored_scene():
     ({"numerics": {"pul": {}}}, ["'numerics.pul' is not recognised"]),
     ({"pull": {"foo": 1}}, ["'pull.foo' is not recognised", "numerics.pull"]),
     ({"numerics": 3}, ["'numerics'", "mapping", "3"]),
+    ({"numerics": 3, "pull": {"max_cuts": 1}}, ["'numerics'", "mapping", "3"]),
+    ({"numerics": {"pull": [1]}, "pull": {"max_cuts": 1}}, ["'numerics.pull'", "mapping", "[1]"]),
     ({"pull": {"max_cuts": 2}, "numerics": {"pull": {"max_cuts": 3}}}, ["'pull.max_cuts'", "also given"]),
     ({"numerics": {"assemble": {"newton": "quasi"}}}, ["'numerics.assemble.newton'", "'quasi'", "'mixed'"]),
     ({"linkers": {"free_binding": "ball"}}, ["'linkers.free_binding'", "'ball'", "'sphere'"]),
