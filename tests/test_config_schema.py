@@ -1,6 +1,7 @@
 """The config schema (pipelines/schema.py): two tiers, old key locations, the generated docs, the
 `netforce config` commands, sweeps over numerics paths and layout-independent task keys."""
 import copy
+import math
 import subprocess
 import sys
 import warnings
@@ -8,6 +9,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from hypothesis import given, settings, strategies as st
 from typer.testing import CliRunner
 
 from cli.main import app
@@ -186,3 +188,28 @@ def test_sweep_over_a_numerics_key_and_over_its_old_path():
         expand({**base, "sweep": {"grid": {"numerics.pull.max_cuts": [-1]}}})
     with pytest.raises(ConfigError, match=r"'sweep\.grid\.numerics\.pull\.nope'.*unknown parameter path"):
         expand({**base, "sweep": {"grid": {"numerics.pull.nope": [1]}}})
+
+
+LEAF_PATHS = [r[0] for r in schema.rows() if not r[0].startswith("central_filament.")]
+bad_values = st.one_of(st.just(math.nan), st.just(math.inf), st.just(0), st.just(-1), st.just(-0.5), st.just(10**30),
+                       st.text(max_size=6), st.booleans(), st.none(), st.lists(st.integers(), max_size=3),
+                       st.dictionaries(st.text(max_size=3), st.integers(), max_size=1))
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.sampled_from(LEAF_PATHS), bad_values)
+def test_a_bad_value_at_any_schema_path_is_refused_naming_it(path, value):
+    """The schema's layout (numerics paths included): a config validates or its ConfigError names the
+    key (numerics keys have no checks between keys: their full path)."""
+    cfg = copy.deepcopy({**TINY, "pull": {"levels": [1.0, 5.0], "directions": ["+t"]}})
+    *head, last = path.split(".")
+    node = cfg
+    for seg in head:
+        node = node.setdefault(seg, {})
+    node[last] = value
+    try:
+        parse_scene(cfg)
+    except ConfigError as err:
+        msg = str(err)
+        assert "\n" not in msg and (path if path.startswith("numerics.") else head[0] if head else path) in msg, \
+            (path, value, msg)
