@@ -1,11 +1,13 @@
 """Stage 2, ``netforce equilibrate``: the assembled network relaxes to mechanical equilibrium.
 
 Temperature and the binding/unbinding rates are off (paper :286-288): no noise, no linker moves,
-the crosslink set is frozen.  Two methods (config section ``equilibrate``)::
+the crosslink set is frozen.  Two methods (config section ``equilibrate``, its solver tuning under
+``numerics.equilibrate``; every key in ``docs/config.md``)::
 
-    equilibrate: {method: static, time: 1.0, dt: 0.01, tol: 1.0e-8, growth: 4.0, max_steps: 400,
-                  max_halvings: 12, max_iter: 25, regularization_time: 1.0e4, refine: 0,
-                  refine_at: start, step_max_iter: 8}
+    equilibrate: {method: static, time: 1.0, dt: 0.01, refine: 0}
+    numerics:
+      equilibrate: {tol: 1.0e-8, growth: 4.0, max_steps: 400, max_halvings: 12, max_iter: 25,
+                    regularization_time: 1.0e4, refine_at: start, step_max_iter: 8}
 
 * ``damped`` -- the paper's protocol: ``time`` (1 s) of implicit Euler dynamics with the filament
   drag at step ``dt`` (halved on Newton failure).  The static residual reached is stored; it is
