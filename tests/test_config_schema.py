@@ -213,3 +213,12 @@ def test_a_bad_value_at_any_schema_path_is_refused_naming_it(path, value):
         msg = str(err)
         assert "\n" not in msg and (path if path.startswith("numerics.") else head[0] if head else path) in msg, \
             (path, value, msg)
+
+
+def test_config_show_of_a_sweep_keeps_its_block_and_checks_its_paths(tmp_path):
+    p = tmp_path / "sweep.yaml"
+    res = CliRunner().invoke(app, ["config", "show", str(ROOT / "configs" / "sweeps" / "linker_count.yaml")])
+    assert res.exit_code == 0 and yaml.safe_load(res.stdout)["sweep"] == {"grid": {"linkers.count": [320, 640, 960, 1280]}}
+    p.write_text(yaml.safe_dump({**TINY, "sweep": {"grid": {"numerics.pull.max_cutz": [1]}}}))
+    res = CliRunner().invoke(app, ["config", "show", str(p)])
+    assert res.exit_code == 2 and "numerics.pull.max_cutz" in res.stderr, res.output
