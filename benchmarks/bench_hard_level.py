@@ -1,6 +1,6 @@
 """One hard pull level (past a limit point) under variants of the pull's step-cutting settings.
 
-    python benchmarks/bench_hard_level.py EQUILIBRATED_H5 --direction -n1 --before 70 --at 80
+    python benchmarks/bench_hard_level.py EQUILIBRATED_H5 --direction=-n1 --before 70 --at 80
         [--set '{refine_near: [2.0, 1.0, 0.5]}'] [--variants 'base={}' 'iter12={max_iter: 12}' ...]
 
 The network of ``EQUILIBRATED_H5`` (with the ``pull`` keys of ``--set``; ``refine_near`` refines

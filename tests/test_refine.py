@@ -181,20 +181,7 @@ def test_prerefine_halves_every_element_before_the_pull(run, tmp_path):
     L = g["levels"]
     F = np.asarray(attrs["force_direction"])[None] * L["force_pN"][:, None]
     assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= 1e-8 * L["force_pN"])
-    # the refined network is kept for the network's later pulls; loaded, it gives the same pull
-    cache = P.local_setup_path(tmp_path)
-    assert checkpoint.is_complete(cache, P.LOCAL_STAGE)
-    other = tmp_path / "again"
-    other.mkdir()
-    for f in ("equilibrated.h5", cache.name):
-        shutil.copy(tmp_path / f, other / f)
-    stamp = (other / cache.name).stat().st_mtime_ns
-    (again,) = P.pull(other, ["+t"], {"pull": {"levels": [0.5, 2.0], "refine_near": radii}}, progress=False)
-    assert (other / cache.name).stat().st_mtime_ns == stamp  # loaded, not recomputed
-    assert_same_content(path, again)
-    # other radii: another key, recomputed
-    P.pull(other, ["+t"], {"pull": {"levels": [0.5], "refine_near": [1.0]}}, progress=False, force=True)
-    assert checkpoint.read(other / cache.name, P.LOCAL_STAGE)[0]["key"] != checkpoint.read(cache, P.LOCAL_STAGE)[0]["key"]
+
 
 
 @pytest.mark.parametrize("refine_at,refine", [("start", 1), ("end", 1), ("end", 2)])
@@ -266,3 +253,17 @@ def test_refine_near_halves_only_the_filaments_near_the_load(run, tmp_path):
     L = g["levels"]
     F = np.asarray(attrs["force_direction"])[None] * L["force_pN"][:, None]
     assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= 1e-8 * L["force_pN"])
+    # the refined network is kept for the network's later pulls; loaded, it gives the same pull
+    cache = P.local_setup_path(tmp_path)
+    assert checkpoint.is_complete(cache, P.LOCAL_STAGE)
+    other = tmp_path / "again"
+    other.mkdir()
+    for f in ("equilibrated.h5", cache.name):
+        shutil.copy(tmp_path / f, other / f)
+    stamp = (other / cache.name).stat().st_mtime_ns
+    (again,) = P.pull(other, ["+t"], {"pull": {"levels": [0.5, 2.0], "refine_near": radii}}, progress=False)
+    assert (other / cache.name).stat().st_mtime_ns == stamp  # loaded, not recomputed
+    assert_same_content(path, again)
+    # other radii: another key, recomputed
+    P.pull(other, ["+t"], {"pull": {"levels": [0.5], "refine_near": [1.0]}}, progress=False, force=True)
+    assert checkpoint.read(other / cache.name, P.LOCAL_STAGE)[0]["key"] != checkpoint.read(cache, P.LOCAL_STAGE)[0]["key"]
