@@ -1,12 +1,15 @@
 """Stage 3, ``netforce pull``: a point force of fixed direction on the equilibrated network.
 
-The paper's protocol (:289-304), config section ``pull``::
+The paper's protocol (:289-304), config section ``pull``, its solver tuning under
+``numerics.pull`` (every key in ``docs/config.md``)::
 
     pull: {directions: [+t, -t, +n1, -n1, +n2, -n2], levels: null, filament: null, s: null,
            shell: 0.5, shell_frame: wrapped, pin: positions, mode: static, ramp_time: 1.0, dt: 0.01,
-           tol_res: 1.0e-10, max_iter: 25, max_cuts: 12, relax_steps: 2000,
-           regularization_time: 1.0e4, prune: true, refine_rounds: 3, refine_psi: 1.0,
-           relax_after_cuts: 4, prerefine: 0, refine_near: []}
+           prerefine: 0, refine_near: []}
+    numerics:
+      pull: {tol_res: 1.0e-10, max_iter: 25, max_cuts: 12, relax_steps: 2000, regularization_time: 1.0e4,
+             prune: true, refine_rounds: 3, refine_psi: 1.0, relax_after_cuts: 4, newton: mixed,
+             reuse_factors: true, redo_ordinary: first, relax_step_max_iter: 8}
 
 * **Periodicity removed.**  Positions are stored unwrapped, so every filament is a continuous curve;
   during the pull nothing is wrapped or re-imaged any more and the box does not deform.  The
