@@ -9,7 +9,7 @@ The paper's protocol (:289-304), config section ``pull``, its solver tuning unde
     numerics:
       pull: {tol_res: 1.0e-10, max_iter: 25, max_cuts: 12, relax_steps: 2000, regularization_time: 1.0e4,
              prune: true, refine_rounds: 3, refine_psi: 1.0, relax_after_cuts: 4, newton: mixed,
-             reuse_factors: true, redo_ordinary: first, relax_step_max_iter: 8}
+             reuse_factors: true, redo_ordinary: first, relax_step_max_iter: 8, relax_step_rtol: null}
 
 * **Periodicity removed.**  Positions are stored unwrapped, so every filament is a continuous curve;
   during the pull nothing is wrapped or re-imaged any more and the box does not deform.  The
@@ -420,6 +420,17 @@ def _warm_level(setup, mech, f_unit, F, guess):
         return None
 
 
+def _fold_check(mech):
+    """A relaxation callback ending it (NewtonFailure) once an iterate folds an element beyond
+    ``FOLD_LIMIT``: loosely solved steps would otherwise relax on through folds that the elements
+    cannot represent, where the refinement round is the way out."""
+    def check(step, dt, rn):
+        if mech.worst_rotation.max(initial=0.0) > FOLD_LIMIT:
+            raise NewtonFailure(f"relaxation step {step}: an element folds to |Psi| = "
+                                f"{mech.worst_rotation.max():.3f} rad")
+    return check
+
+
 def _reach_level(setup, mech, f_unit, F_prev, F, label, guess=None):
     """Continue from the equilibrium at F_prev to F (pN); Newton iterations used.
 
@@ -460,10 +471,8 @@ def _reach_level(setup, mech, f_unit, F_prev, F, label, guess=None):
             try:
                 iters += mech.relax(trial, tol, dt0=p["dt"], h_newton=h, max_iter=p["max_iter"],
                                     max_steps=p["relax_steps"], step_max_iter=p["relax_step_max_iter"],
-                                    # steps converged to the end tolerance: with relative steps a
-                                    # relaxation of elements that fold beyond what they represent
-                                    # goes on instead of failing early into the refinement round
-                                    step_rtol=None)["iterations"]
+                                    step_rtol=p["relax_step_rtol"],
+                                    on_step=None if p["relax_step_rtol"] is None else _fold_check(mech))["iterations"]
             except NewtonFailure as err2:
                 raise PullError(f"{label}force level {F:g} pN: no equilibrium at {trial:.6g} pN "
                                 f"(Newton: {err}; relaxation: {err2})") from None

@@ -199,6 +199,9 @@ class NumericsPull(Section):
         "first", "a failed mixed solve is redone with ordinary Newton before the step is cut: always, first "
         "(a level's first attempt only) or never")
     relax_step_max_iter: Optional[Int] = key(8, "Newton iterations of one relaxation step; null: max_iter", ge=1)
+    relax_step_rtol: Optional[Num] = key(
+        None, "a hard level's relaxation step is converged at this fraction of the static residual at its "
+        "start (folded iterates then end the relaxation: refinement); null: every step to tol_res", gt=0)
 
 
 class Numerics(Section):
