@@ -8,8 +8,8 @@ The paper's protocol (:289-304), config section ``pull``, its solver tuning unde
            prerefine: 0, refine_near: []}
     numerics:
       pull: {tol_res: 1.0e-10, max_iter: 25, max_cuts: 12, relax_steps: 2000, regularization_time: 1.0e4,
-             prune: true, refine_rounds: 3, refine_psi: 1.0, relax_after_cuts: 4, newton: mixed,
-             reuse_factors: true, redo_ordinary: first, relax_step_max_iter: 8, relax_step_rtol: null}
+             prune: true, refine_rounds: 3, refine_psi: 1.0, relax_after_cuts: 1, newton: mixed,
+             reuse_factors: true, redo_ordinary: first, relax_step_max_iter: 8, relax_step_rtol: 0.1}
 
 * **Periodicity removed.**  Positions are stored unwrapped, so every filament is a continuous curve;
   during the pull nothing is wrapped or re-imaged any more and the box does not deform.  The
@@ -39,9 +39,10 @@ The paper's protocol (:289-304), config section ``pull``, its solver tuning unde
   15, 20, 30, ..., 100).  ``mode: static`` (default): load continuation through the levels, each
   level a regularized Newton solve (iteration matrix ``K + C/regularization_time``, exact static
   residual; ``pipelines/mechanics.py``) from the previous level, the increment halved on failure
-  (``relax_after_cuts`` = 4 times, at most ``max_cuts``), then a pseudo-time relaxation (past a
-  limit point smaller load steps cannot help); converged when the static
-  residual's 2-norm is below ``tol_res * F``.  ``mode: dynamic``: the paper's ramp, the force rising
+  (``relax_after_cuts`` = 1 time, at most ``max_cuts``), then a pseudo-time relaxation (past a
+  limit point smaller load steps cannot help; its steps solved to ``relax_step_rtol`` = 0.1 of the
+  static residual at their start, folded iterates ending it for the refinement round); converged
+  when the static residual's 2-norm is below ``tol_res * F``.  ``mode: dynamic``: the paper's ramp, the force rising
   linearly to the last level over ``ramp_time`` with the filament drag (implicit Euler, step ``dt``
   and the level times).
 * **Disconnected parts.**  Only filaments connected to the loaded filament through crosslinks are

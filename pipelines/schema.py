@@ -192,7 +192,7 @@ class NumericsPull(Section):
     prune: Bool = key(True, "load-free parts left out of the static solve and carried rigidly (exact)")
     refine_rounds: Int = key(3, "adaptive refinement reruns of a level that folds an element", ge=0)
     refine_psi: Num = key(1.0, "filaments with |Psi| above this are refined", "rad", gt=0)
-    relax_after_cuts: Int = key(4, "cuts of a load increment before the pseudo-time relaxation", ge=0)
+    relax_after_cuts: Int = key(1, "cuts of a load increment before the pseudo-time relaxation", ge=0)
     newton: NEWTON = key("mixed", NEWTON_DOC)
     reuse_factors: Bool = key(True, REUSE_DOC)
     redo_ordinary: Literal["always", "first", "never"] = key(
@@ -200,7 +200,7 @@ class NumericsPull(Section):
         "(a level's first attempt only) or never")
     relax_step_max_iter: Optional[Int] = key(8, "Newton iterations of one relaxation step; null: max_iter", ge=1)
     relax_step_rtol: Optional[Num] = key(
-        None, "a hard level's relaxation step is converged at this fraction of the static residual at its "
+        0.1, "a hard level's relaxation step is converged at this fraction of the static residual at its "
         "start (folded iterates then end the relaxation: refinement); null: every step to tol_res", gt=0)
 
 

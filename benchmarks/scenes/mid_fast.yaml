@@ -1,0 +1,18 @@
+# The mid scene refined near the load point (as benchmarks/scenes/mid_local.yaml, radii 2, 1,
+# 0.5 um) with a hard level's relaxation after one cut and loosely solved relaxation steps
+# (numerics.pull: relax_after_cuts 1, relax_step_rtol 0.1), against mid_local's defaults.
+#   netforce campaign benchmarks/scenes/mid_fast.yaml -o runs/mid_fast -j 1
+name: mid-refine  # the name of mid_refine.yaml: the assembly stage key is shared
+seed: 1
+box: [6.0, 6.0, 6.0]
+filaments: {count: 180, length: 4.0, elements: 4}
+linkers: {count: 2160, free_binding: sphere}
+assemble: {time: 1.5, dt: 0.01, checkpoint_every: 10}
+equilibrate: {refine: 0}
+pull: {refine_near: [2.0, 1.0, 0.5]}
+numerics:
+  pull: {relax_after_cuts: 1}
+campaign: {realizations: 2}
+sweep:
+  grid:
+    numerics.pull.relax_step_rtol: [0.1]
