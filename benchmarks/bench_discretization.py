@@ -13,16 +13,19 @@ the analysis' own functions (element measure: the assembly's elements) and compa
 * ``W100``: the stored energy change at 100 pN (``levels/elastic_energy``), relative error; max
   over pulls;
 * ``k_low``, ``k_high`` (per pull, max relative error), ``E_eff`` (the pooled continuum fit), the
-  axial-force statistics at the largest force (mean, std, median, skewness: the largest relative
-  error of the four) and the chain fractions (thresholds 0.01, 0.1, 1 aJ at 2, 20, 100 pN: the
-  largest relative error of the nine, pull-averaged), each against the reference's value;
+  axial-force statistics at the largest force (mean, std and median: the largest difference in
+  units of the reference's std, since the median and mean are near zero; the skewness: relative)
+  and the chain fractions (thresholds 0.01, 0.1, 1 aJ at 2, 20, 100 pN: the largest relative
+  error of the nine, pull-averaged), each against the reference's value;
 * time per network: the equilibration's wall time plus the six pulls' (``wall_time_s`` of the
   equilibrated file, ``wall_time_total_s`` of the pull files: the campaign ran one task at a time,
   ``-j 1``), median over networks, and the solved elements.
 
 A scheme whose pulls refine at setup (``pull.refine_near``) spends the refinement and its
-re-equilibration before each pull's clock starts: ``--setup`` times one such setup per network
-(``locally_refined_setup``, one thread) and adds it six times (once per pull, as the campaign does).
+re-equilibration before the first pull's clock starts (``RUN/refined_near.h5``, loaded by the
+others): ``--setup`` times one such setup per network (``locally_refined_setup``, one thread) and
+adds it once.  Pull files that record ``cpu_time_total_s`` also give the median and largest pull
+CPU seconds.
 """
 import argparse
 import os
@@ -115,29 +118,32 @@ def main(argv=None):
     ref_pooled = pooled(camp[a.reference])
     print(f"reference {a.reference}: {len(ref)} pulls; machine: {os.popen('lscpu').read().split('Model name:')[1].split(chr(10))[0].strip()}")
     head = (f"{'scheme':34s} {'pulls':>5s} {'elements':>8s} {'t/net s':>8s} {'u.f max':>8s} {'u.f med':>8s} "
-            f"{'W100':>7s} {'k_low':>7s} {'k_high':>7s} {'E_eff':>7s} {'axial':>7s} {'chains':>7s}")
+            f"{'W100':>7s} {'k_low':>7s} {'k_high':>7s} {'E_eff':>7s} {'N/std':>7s} {'skew':>7s} {'chains':>7s}")
     print(head)
     for name, pulls in camp.items():
         pairs = [(p, ref[(p.run, p.direction)]) for p in pulls if (p.run, p.direction) in ref]
         errs = [per_pull(p, q) for p, q in pairs]
         po = pooled([p for p, _ in pairs])
         rq = pooled([q for _, q in pairs]) if len(pairs) < len(ref) else ref_pooled
-        ax = max(rel(po["axial"][k], rq["axial"][k]) for k in po["axial"])
+        ax = max(abs(po["axial"][k] - rq["axial"][k]) / rq["axial"]["std"] for k in ("mean", "std", "median"))
+        skew = rel(po["axial"]["skewness"], rq["axial"]["skewness"])
         ch = max(rel(po["chains"][k], rq["chains"][k]) for k in po["chains"]
                  if po["chains"][k] is not None and rq["chains"][k])
         times = network_times(pts[name], pulls)
-        extra = {run: 6 * setup_time(pts[name], run) for run in times} if a.setup and "refine_near" in name else {}
+        extra = {run: setup_time(pts[name], run) for run in times} if a.setup and "refine_near" in name else {}
+        cpu = [float(p.attrs["cpu_time_total_s"]) for p in pulls if "cpu_time_total_s" in p.attrs]
         t_net = np.median([t_eq + t_p + extra.get(run, 0.0) for run, (t_eq, t_p, _) in times.items()])
         ne = int(np.median([v[2] for v in times.values()]))
         col = lambda k: max(e[k] for e in errs)
         print(f"{name:34s} {len(pairs):5d} {ne:8d} {t_net:8.1f} {100 * col('uf'):7.2f}% "
               f"{100 * np.median([e['uf'] for e in errs]):7.2f}% {100 * col('W100'):6.2f}% {100 * col('k_low'):6.2f}% "
-              f"{100 * col('k_high'):6.2f}% {100 * rel(po['E_eff'], rq['E_eff']):6.2f}% {100 * ax:6.2f}% "
-              f"{100 * ch:6.2f}%" + ("" if all(e["same_load_filament"] for e in errs) else "  (load filament differs)"))
+              f"{100 * col('k_high'):6.2f}% {100 * rel(po['E_eff'], rq['E_eff']):6.2f}% {100 * ax:6.2f}% {100 * skew:6.2f}% "
+              f"{100 * ch:6.2f}%" + (f"  pull CPU s median {np.median(cpu):.1f}, max {max(cpu):.1f}" if cpu else "") + ("" if all(e["same_load_filament"] for e in errs) else "  (load filament differs)"))
         if extra:
-            print(f"{'':34s} (setups: {', '.join(f'{r} {v / 6:.1f} CPU-s' for r, v in extra.items())}, x6 included)")
+            print(f"{'':34s} (setups: {', '.join(f'{r} {v:.1f} CPU-s' for r, v in extra.items())}, included once)")
     print("errors: relative to the reference, max over pulls (u.f: over levels too; med: median over pulls); "
-          "axial: worst of mean/std/median/skewness at the largest force; chains: worst of 9 fractions")
+          "N/std: worst of mean/std/median of the axial force at the largest force over the reference's std; "
+          "chains: worst of 9 fractions")
 
 
 if __name__ == "__main__":

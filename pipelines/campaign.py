@@ -243,7 +243,11 @@ def campaign(config=None, out="runs/campaign", realizations=None, jobs=None, pro
                        "finished": _now(), "jobs": workers, "backend": be.name}
                 _log_line(p.out, {**rec, **({"error": res[4]} if res[0] == "failed" else {})})
 
-            failed = execute(p.tasks, be, record, progress, timeout)
+            try:
+                failed = execute(p.tasks, be, record, progress, timeout)
+            except BaseException:  # an interrupt: the workers' tasks must not run on unattended
+                be.close(abort=True)
+                raise
         finally:
             be.close()
         if todo:

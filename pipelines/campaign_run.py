@@ -50,8 +50,11 @@ class LocalBackend:
     def result(self, future, task):
         return future.result()
 
-    def close(self):
-        pass
+    def close(self, abort=False):
+        """``abort`` (an interrupt): kill the workers and their running tasks, whose stages resume
+        from their checkpoints; otherwise keep the reusable pool for the next campaign."""
+        if abort:
+            self.pool.shutdown(wait=False, kill_workers=True)
 
 
 class DaskBackend:
@@ -90,7 +93,7 @@ class DaskBackend:
         except KilledWorker as err:  # lost with its worker more times than the scheduler retries
             return ("failed", task.id, float("nan"), 0, f"{task.id}: {err}")
 
-    def close(self):
+    def close(self, abort=False):
         if self.own:
             self.client.close()
 

@@ -44,3 +44,24 @@ def test_signal_stops_with_one_line_and_resumes(tmp_path, sig, code):
     attrs, _ = checkpoint.read(partial, "assemble-partial")  # what the message says was kept is intact
     assert attrs["step"] >= 10
     assert not (tmp_path / "assembling.h5.tmp").exists()
+
+
+def test_sigterm_stops_a_campaign_and_its_workers(tmp_path):
+    """SIGTERM to ``netforce campaign`` while a worker assembles: the campaign exits 143 within
+    seconds with one line, and no worker process is left running its task."""
+    out = tmp_path / "camp"
+    proc = subprocess.Popen([sys.executable, "-m", "cli.main", "campaign", "-o", str(out), "-j", "1", "-n", "1",
+                             "-q"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    t0 = time.monotonic()
+    while not list(out.glob("**/assembling.h5")) and proc.poll() is None and time.monotonic() - t0 < 300:
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.communicate()
+    children = [int(p) for p in Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()]
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 143, err
+    assert "Traceback" not in err and "interrupted (SIGTERM)" in err
+    time.sleep(1.0)
+    alive = [c for c in children if Path(f"/proc/{c}").exists() and "Z" not in Path(f"/proc/{c}/stat").read_text().split()[2]]
+    assert not alive, f"worker processes {alive} still run after the campaign stopped"
