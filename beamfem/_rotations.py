@@ -27,7 +27,7 @@ _SMALL = 1e-2  # |x| = |psi.psi| below which series are used (truncation < 1e-16
 _SMALL_ATAN = 1e-4  # tan^2(a/2) below which the atan series is used (truncation < 1e-21)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def dot3(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
@@ -315,19 +315,19 @@ _SER_C2 = (1.0 / 6.0, -1.0 / 120.0, 1.0 / 5040.0, -1.0 / 362880.0, 1.0 / 3991680
            1.0 / 121645100408832000.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _horner9(c, x):
     return c[0] + x * (c[1] + x * (c[2] + x * (c[3] + x * (c[4] + x * (c[5] + x * (c[6] + x * (c[7] + x * c[8])))))))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _dhorner9(c, x):
     """2 d/dx of the series c (8 terms kept: the 9th coefficient's derivative)."""
     return 2.0 * (c[1] + x * (2.0 * c[2] + x * (3.0 * c[3] + x * (4.0 * c[4] + x * (5.0 * c[5] + x * (
         6.0 * c[6] + x * (7.0 * c[7] + x * 8.0 * c[8])))))))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _ddhorner9(c, x):
     """4 d^2/dx^2 of the series c."""
     return 4.0 * (2.0 * c[2] + x * (6.0 * c[3] + x * (12.0 * c[4] + x * (20.0 * c[5] + x * (
@@ -374,38 +374,38 @@ def coef_bundle(x):
 # ------------------------------------------------------------------------------------------------
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def add(a, b):
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def sub(a, b):
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def scale(s, a):
     return (s * a[0], s * a[1], s * a[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def axpy(s, a, b):
     """s a + b."""
     return (s * a[0] + b[0], s * a[1] + b[1], s * a[2] + b[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _odd_even(psi, v, c_odd, c_even):
     pv = cross(psi, v)
     ppv = cross(psi, pv)
@@ -469,7 +469,7 @@ def curvature_gradient(psi, psip, M):
             c1 * t1[2] + c2 * t2[2] + s * psi[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def qrot(q, v):
     """R(q) v for a unit quaternion q = (w, u) (array of 4)."""
     u = (q[1], q[2], q[3])
@@ -480,7 +480,7 @@ def qrot(q, v):
             v[2] + w2 * uv[2] + 2.0 * uuv[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def qrot_t(q, v):
     """R(q)^T v."""
     u = (q[1], q[2], q[3])
@@ -513,60 +513,60 @@ def rel_rotvec(qa, qb):
 # --- 3x3 matrices as row-major 9-tuples (stack-allocated, for the analytic tangents) ----------
 # m = (m00, m01, m02, m10, m11, m12, m20, m21, m22); every helper works for float64 tuples.
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_skew(v):
     """skew(v): skew(v) u = v x u."""
     z = 0.0 * v[0]
     return (z, -v[2], v[1], v[2], z, -v[0], -v[1], v[0], z)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_eye(s):
     """s I."""
     z = 0.0 * s
     return (s, z, z, z, s, z, z, z, s)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_outer(a, b):
     """a b^T."""
     return (a[0] * b[0], a[0] * b[1], a[0] * b[2], a[1] * b[0], a[1] * b[1], a[1] * b[2],
             a[2] * b[0], a[2] * b[1], a[2] * b[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_add(A, B):
     return (A[0] + B[0], A[1] + B[1], A[2] + B[2], A[3] + B[3], A[4] + B[4], A[5] + B[5],
             A[6] + B[6], A[7] + B[7], A[8] + B[8])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_sub(A, B):
     return (A[0] - B[0], A[1] - B[1], A[2] - B[2], A[3] - B[3], A[4] - B[4], A[5] - B[5],
             A[6] - B[6], A[7] - B[7], A[8] - B[8])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_axpy(s, A, B):
     """s A + B."""
     return (s * A[0] + B[0], s * A[1] + B[1], s * A[2] + B[2], s * A[3] + B[3], s * A[4] + B[4],
             s * A[5] + B[5], s * A[6] + B[6], s * A[7] + B[7], s * A[8] + B[8])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_scale(s, A):
     """s A (``m_axpy(s, A, 0)`` without the additions of zero: the same values, but for the sign
     of an exact zero)."""
     return (s * A[0], s * A[1], s * A[2], s * A[3], s * A[4], s * A[5], s * A[6], s * A[7], s * A[8])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_t(A):
     """A^T."""
     return (A[0], A[3], A[6], A[1], A[4], A[7], A[2], A[5], A[8])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_mul(A, B):
     """A B."""
     return (A[0] * B[0] + A[1] * B[3] + A[2] * B[6], A[0] * B[1] + A[1] * B[4] + A[2] * B[7],
@@ -577,33 +577,33 @@ def m_mul(A, B):
             A[6] * B[2] + A[7] * B[5] + A[8] * B[8])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_tmul(A, B):
     """A^T B."""
     return m_mul(m_t(A), B)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_mult(A, B):
     """A B^T."""
     return m_mul(A, m_t(B))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_vec(A, v):
     """A v."""
     return (A[0] * v[0] + A[1] * v[1] + A[2] * v[2], A[3] * v[0] + A[4] * v[1] + A[5] * v[2],
             A[6] * v[0] + A[7] * v[1] + A[8] * v[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_tvec(A, v):
     """A^T v."""
     return (A[0] * v[0] + A[3] * v[1] + A[6] * v[2], A[1] * v[0] + A[4] * v[1] + A[7] * v[2],
             A[2] * v[0] + A[5] * v[1] + A[8] * v[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_sandwich(A, c):
     """A diag(c) A^T (symmetric)."""
     a00 = c[0] * A[0] * A[0] + c[1] * A[1] * A[1] + c[2] * A[2] * A[2]
@@ -615,14 +615,14 @@ def m_sandwich(A, c):
     return (a00, a01, a02, a01, a11, a12, a02, a12, a22)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_diag_right(A, c):
     """A diag(c)."""
     return (A[0] * c[0], A[1] * c[1], A[2] * c[2], A[3] * c[0], A[4] * c[1], A[5] * c[2],
             A[6] * c[0], A[7] * c[1], A[8] * c[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_odd_even(psi, a, b):
     """I + a S + b S^2 with S = skew(psi), S^2 = psi psi^T - (psi.psi) I."""
     x = dot(psi, psi)
@@ -633,7 +633,7 @@ def m_odd_even(psi, a, b):
             -a * p1 + b * p2 * p0, a * p0 + b * p2 * p1, d + b * p2 * p2)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_odd_even_dir(psi, v, a, b, da, db):
     """d/dpsi of (v + a psi x v + b psi x (psi x v)) at fixed v, with a, b functions of
     x = psi.psi and da = 2 da/dx, db = 2 db/dx:
@@ -658,7 +658,7 @@ def m_odd_even_dir(psi, v, a, b, da, db):
             nb * (v[2] * psi[2] - pdv) + w[2] * psi[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def m_quat(q):
     """R(q) of a unit quaternion q = (w, x, y, z)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -669,7 +669,7 @@ def m_quat(q):
 
 # --- quaternions as tuples ------------------------------------------------------------------------
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def quat_mul_t(p, q):
     """Hamilton product p q as a 4-tuple (R(p q) = R(p) R(q)); p, q arrays or tuples."""
     return (p[0] * q[0] - p[1] * q[1] - p[2] * q[2] - p[3] * q[3],

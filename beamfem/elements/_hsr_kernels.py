@@ -86,7 +86,7 @@ def lagrange3(xi):
     return 0.5 * xi * (xi - 1.0), 0.5 * xi * (xi + 1.0), xi - 0.5, xi + 0.5
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _centreline_t(x, l, d0, d1, d2, d3):
     """Tuple sum_a d_a x_a with the l/2 factor on tangent DOFs; x = [r1, t1, r2, t2]."""
     h = 0.5 * l
@@ -204,7 +204,7 @@ _YB = (0, 2, 3, 5)
 _PB = (1, 4)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _blk(K, bi, bj):
     """The 3x3 block (bi, bj) of K as a 9-tuple."""
     i = 3 * bi
@@ -213,7 +213,7 @@ def _blk(K, bi, bj):
             K[i + 2, j], K[i + 2, j + 1], K[i + 2, j + 2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _blk_set(K, bi, bj, A):
     i = 3 * bi
     j = 3 * bj
@@ -222,7 +222,7 @@ def _blk_set(K, bi, bj, A):
     K[i + 2, j], K[i + 2, j + 1], K[i + 2, j + 2] = A[6], A[7], A[8]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _blk_add(K, bi, bj, s, A):
     """K[block bi, bj] += s A."""
     i = 3 * bi
@@ -238,7 +238,7 @@ def _blk_add(K, bi, bj, s, A):
     K[i + 2, j + 2] += s * A[8]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _mul_skew(A, v):
     """A skew(v) (cheaper than a general product)."""
     return (A[1] * v[2] - A[2] * v[1], A[2] * v[0] - A[0] * v[2], A[0] * v[1] - A[1] * v[0],
@@ -246,7 +246,7 @@ def _mul_skew(A, v):
             A[7] * v[2] - A[8] * v[1], A[8] * v[0] - A[6] * v[2], A[6] * v[1] - A[7] * v[0])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _skew_mul(v, A):
     """skew(v) A: column-wise v x A[:, j]."""
     return (v[1] * A[6] - v[2] * A[3], v[1] * A[7] - v[2] * A[4], v[1] * A[8] - v[2] * A[5],
