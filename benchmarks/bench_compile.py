@@ -7,21 +7,24 @@ Each TREE is a checkout of netforce (default: this one; e.g. ``git worktree add 
 ``NUMBA_CACHE_DIR`` and ``NUMBA_NUM_THREADS=1`` builds the paper-scale stand-in network of
 ``bench_tangent.py`` (834 filaments of 4 elements in a 10 um box, ``--links`` crosslinks, all
 elements and linkers loaded) and a 12-filament, 40-linker one (below the parallel thresholds),
-then times the first call of each production path (cold compile, the call included) and the
-median of ``--repeats`` warm calls at paper scale:
+then times the first call of each production path (cold compile, the call included).  Then one
+process imports every tree in turn (on the caches the cold runs filled) and times ``--repeats``
+warm calls of each path at paper scale, the trees' calls interleaved (median and minimum):
 
 * ``hsr``/``links`` ordinary: residuals and tangents (``evaluate(tangent=True)``);
 * ``hsr``/``links`` mixed: tangents at given stresses (``evaluate(tangent=True, stresses=...)``);
+* ``links residual``: residuals only (``evaluate(tangent=False)``);
 * each once on the small network (serial kernels) and once on the paper-scale one (parallel).
 
 The cold column is what a clean clone (the CI) pays once per kernel signature; the warm column
-is what every Newton iteration pays.  Trees are run in turn, ``--rounds`` times (medians over
-rounds), so that machine load affects them alike.  Also checks that every tree gives the same
+is what every Newton iteration pays.  The cold runs of the trees alternate, ``--rounds`` times
+(medians over rounds), so that machine load affects them alike.  Also checks that every tree gives the same
 residuals and tangents (max |difference| against the first tree).
 """
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -31,13 +34,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 
-CHILD = r"""
-import json, sys, time
-import numpy as np
-sys.path.insert(0, {tree!r} + "/benchmarks")
-from bench_tangent import paper_network
-from beamfem.elements.linker import Crosslinks
-
+PATHS = r"""
 def timed(f):
     t0 = time.perf_counter(); out = f(); return time.perf_counter() - t0, out
 
@@ -46,15 +43,25 @@ def paths(m, cl):
     args = (m.node_r, m.node_t, m.node_q)
     sh = el.stresses(el.strains(*args))
     sl = cl.stresses(cl.strains())
-    return {{
+    return {
         "hsr ordinary": lambda: el.evaluate(*args, tangent=True),
         "hsr mixed": lambda: el.evaluate(*args, tangent=True, stresses=sh),
         "links ordinary": lambda: cl.evaluate(tangent=True),
         "links mixed": lambda: cl.evaluate(tangent=True, stresses=sl),
-    }}
+        "links residual": lambda: cl.evaluate(tangent=False),
+    }
 
-out = {{"cold": {{}}, "warm": {{}}, "check": {{}}}}
-small = paper_network_small = None
+"""
+
+CHILD = r"""
+import json, sys, time
+import numpy as np
+sys.path.insert(0, {tree!r} + "/benchmarks")
+from bench_tangent import paper_network
+from beamfem.elements.linker import Crosslinks
+{paths}
+
+out = {{"cold": {{}}}}
 t_build, (m_big, cl_big) = timed(lambda: paper_network({links}, 0))
 import bench_tangent as bt
 def small_net():
@@ -78,29 +85,80 @@ for size, (m, cl) in (("serial", (m_small, cl_small)), ("parallel", (m_big, cl_b
     for name, f in paths(m, cl).items():
         out["cold"][name + " " + size] = timed(f)[0]
 for name, f in paths(m_big, cl_big).items():
-    f()
-    ts = []
-    for _ in range({repeats}):
-        ts.append(timed(f)[0])
-    out["warm"][name] = float(np.median(ts))
     r = f()
-    res, kt = (r[0], r[1]) if name.startswith("hsr") else (r[0][0], r[1][0])
+    res, kt = (r[0], r[1]) if name.startswith("hsr") else (r[0][0], r[1] and r[1][0])
     np.save({scratch!r} + "/" + name.replace(" ", "_") + "_res.npy", res)
-    np.save({scratch!r} + "/" + name.replace(" ", "_") + "_kt.npy", kt)
+    if kt is not None:
+        np.save({scratch!r} + "/" + name.replace(" ", "_") + "_kt.npy", kt)
 print("RESULT " + json.dumps(out))
 """
 
+# every tree's kernels in one process (each tree's modules imported in turn from the merged
+# caches the cold runs filled), their warm calls interleaved: the trees share the machine's state
+WARM = r"""
+import importlib, json, sys, time
+import numpy as np
+{paths}
+per_tree = []
+for tree in {trees!r}:
+    for mod in [k for k in sys.modules if k.split(".")[0] in ("beamfem", "pipelines", "bench_tangent", "oracles")]:
+        del sys.modules[mod]
+    sys.path[:0] = [tree, tree + "/benchmarks"]
+    m, cl = importlib.import_module("bench_tangent").paper_network({links}, 0)
+    p = paths(m, cl)
+    for f in p.values():
+        f()
+    per_tree.append(p)
+    del sys.path[:2]
+ts = {{}}
+for _ in range({repeats}):
+    for name in per_tree[0]:
+        for i, p in enumerate(per_tree):
+            ts.setdefault(name, [[] for _ in per_tree])[i].append(timed(p[name])[0])
+print("RESULT " + json.dumps(ts))
+"""
 
-def run_tree(tree, links, repeats, scratch):
-    with tempfile.TemporaryDirectory(prefix="nbcache_") as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache, NUMBA_NUM_THREADS="1", MKL_NUM_THREADS="1",
-                   OMP_NUM_THREADS="1", PYTHONPATH=str(tree))
-        code = CHILD.format(tree=str(tree), links=links, repeats=repeats, scratch=str(scratch))
-        p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, cwd=str(tree))
+
+def child_env(tree, cache):
+    return dict(os.environ, NUMBA_CACHE_DIR=str(cache), NUMBA_NUM_THREADS="1", MKL_NUM_THREADS="1",
+                OMP_NUM_THREADS="1", PYTHONPATH=str(tree))
+
+
+def run_child(code, env, cwd):
+    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, cwd=str(cwd))
     if p.returncode != 0:
-        raise SystemExit(f"{tree}: child failed\n{p.stderr[-3000:]}")
+        raise SystemExit(f"{cwd}: child failed\n{p.stderr[-3000:]}")
     line = [x for x in p.stdout.splitlines() if x.startswith("RESULT ")][-1]
     return json.loads(line[len("RESULT "):])
+
+
+def run_cold(tree, links, cache, scratch):
+    """Cold first calls of ``tree`` in a fresh process on the empty cache folder ``cache``."""
+    code = CHILD.format(tree=str(tree), links=links, scratch=str(scratch), paths=PATHS)
+    return run_child(code, child_env(tree, cache), tree)["cold"]
+
+
+def run_warm(trees, links, repeats, cache):
+    """Warm calls of every tree's kernels interleaved in one process on the merged cache ``cache``:
+    {path: [times of tree 0, times of tree 1, ...]}."""
+    code = WARM.format(trees=[str(t) for t in trees], links=links, repeats=repeats, paths=PATHS)
+    return run_child(code, child_env(trees[0], cache), trees[0])
+
+
+def max_difference(a_dir, b_dir):
+    d = 0.0
+    for f in sorted(a_dir.glob("*.npy")):
+        a, b = np.load(f), np.load(b_dir / f.name)
+        d = max(d, float(np.abs(a - b).max() / max(np.abs(a).max(), 1e-300)))
+    return d
+
+
+def table(title, rows, names, fmt):
+    print(f"\n{title}\n")
+    print("| path | " + " | ".join(names) + " |")
+    print("|---|" + "---|" * len(names))
+    for n, vals in rows.items():
+        print(f"| {n} | " + " | ".join(fmt(v) for v in vals) + " |")
 
 
 def main(argv=None):
@@ -111,35 +169,29 @@ def main(argv=None):
     ap.add_argument("--rounds", type=int, default=1)
     args = ap.parse_args(argv)
     trees = [t.resolve() for t in args.trees]
-    results = {t: [] for t in trees}
+    cold = {t: [] for t in trees}
     with tempfile.TemporaryDirectory() as tmp:
-        scratch = {t: Path(tmp) / f"t{i}" for i, t in enumerate(trees)}
+        tmp = Path(tmp)
+        scratch = {t: tmp / f"t{i}" for i, t in enumerate(trees)}
+        merged = tmp / "merged-cache"
         for r in range(args.rounds):
-            for t in trees:
+            for i, t in enumerate(trees):
                 scratch[t].mkdir(exist_ok=True)
-                results[t].append(run_tree(t, args.links, args.repeats, scratch[t]))
-                print(f"round {r + 1}/{args.rounds} {t}: done", file=sys.stderr, flush=True)
-        diffs = {}
-        for t in trees[1:]:
-            d = 0.0
-            for f in sorted(scratch[trees[0]].glob("*.npy")):
-                a, b = np.load(f), np.load(scratch[t] / f.name)
-                d = max(d, float(np.abs(a - b).max() / max(np.abs(a).max(), 1e-300)))
-            diffs[t] = d
-    med = {t: {k: {n: float(np.median([r[k][n] for r in rs])) for n in rs[0][k]} for k in ("cold", "warm")}
-           for t, rs in results.items()}
+                cache = tmp / f"cache-{r}-{i}"
+                cold[t].append(run_cold(t, args.links, cache, scratch[t]))
+                # numba names a cache folder after the source folder's full path: no two trees collide
+                shutil.copytree(cache, merged, dirs_exist_ok=True)
+                print(f"round {r + 1}/{args.rounds} {t}: cold done", file=sys.stderr, flush=True)
+        warm = run_warm(trees, args.links, args.repeats, merged)
+        diffs = {t: max_difference(scratch[trees[0]], scratch[t]) for t in trees[1:]}
     names = [t.name or str(t) for t in trees]
-    print(f"\ncold compile + first call, s (fresh cache; median of {args.rounds} round(s))\n")
-    print("| path | " + " | ".join(names) + " |")
-    print("|---|" + "---|" * len(trees))
-    for n in med[trees[0]]["cold"]:
-        print(f"| {n} | " + " | ".join(f"{med[t]['cold'][n]:.1f}" for t in trees) + " |")
-    print("| **sum** | " + " | ".join(f"**{sum(med[t]['cold'].values()):.1f}**" for t in trees) + " |")
-    print(f"\nwarm call at paper scale, ms (median of {args.repeats}; {args.links} links, 1 thread)\n")
-    print("| path | " + " | ".join(names) + " |")
-    print("|---|" + "---|" * len(trees))
-    for n in med[trees[0]]["warm"]:
-        print(f"| {n} | " + " | ".join(f"{1e3 * med[t]['warm'][n]:.1f}" for t in trees) + " |")
+    rows = {n: [float(np.median([c[n] for c in cold[t]])) for t in trees] for n in cold[trees[0]][0]}
+    rows["**sum**"] = [sum(v[i] for v in rows.values()) for i in range(len(trees))]
+    table(f"cold compile + first call, s (fresh cache; median of {args.rounds} round(s))", rows, names,
+          lambda v: f"{v:.1f}")
+    table(f"warm call at paper scale, ms: median (min) of {args.repeats}, trees interleaved in one process "
+          f"({args.links} links, 1 thread)", {n: v for n, v in warm.items()}, names,
+          lambda v: f"{1e3 * float(np.median(v)):.1f} ({1e3 * min(v):.1f})")
     for t, d in diffs.items():
         print(f"\nmax relative difference of residuals and tangents, {t.name} against {names[0]}: {d:.1e}")
 

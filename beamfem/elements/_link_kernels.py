@@ -281,7 +281,7 @@ _POSB = (0, 2, 3, 5)  # element 3-blocks of r1, t1, r2, t2
 _ROTB = (1, 4, 6)     # element 3-blocks of theta_1, theta_2, theta_3
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True)
 def _spot_residual(res, k, o, n, It, f, m):
     """res[k, o:o+21] = B^T (f, m) of one spot: n_a f on r1, t1, r2, t2, I_j^T m on theta_j."""
     for a in range(4):
@@ -321,7 +321,7 @@ def _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_
                   not no_kg)
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True)
 def _link_tangent(K, B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes, elem_l, ea, eb, xi, kg_on):
     """K (42, 42) = B^T K_l B + d(Itilde^T m)/dtheta of one linker from its 9 blocks B and spot
     moments grad[1], grad[3] (kg_on: True, passed as a run-time bool; see ``_evaluate_link``)."""
@@ -339,7 +339,7 @@ def _link_tangent(K, B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes
     _add_kg(K, 7, kg)
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True)
 def _pos_blocks(K, bi, bj, n, A, row):
     """Blocks n_a A at (position block a of row/column group bi, block bj) for a = 0..3."""
     for a in range(4):
@@ -349,7 +349,7 @@ def _pos_blocks(K, bi, bj, n, A, row):
             hk._blk_set(K, bj, bi + _POSB[a], V.m_scale(n[a], A))
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True)
 def _pair(K, bs, bt, ns, nt, Is, It, spp, Kpp, spr, Kpr, srp, Krp, Krr):
     """Spot pair (s, t) of B^T K_l B into the element blocks starting at bs (rows), bt (columns):
     [pos, pos] = n_a n_b Kpp, [pos, rot_j] = n_a Kpr I_j, [rot_i, pos] = I_i^T Krp n_b,
@@ -379,7 +379,7 @@ def _pair(K, bs, bt, ns, nt, Is, It, spp, Kpp, spr, Kpr, srp, Krp, Krr):
     hk._blk_set(K, bs + 6, bt + 6, V.m_tmul(J3, A3))
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True)
 def _add_kg(K, b0, kg):
     """Add the 3x3 blocks kg (rows/columns theta_1, theta_2, theta_3) at element block offset b0."""
     hk._blk_add(K, b0 + 1, b0 + 1, 1.0, kg[0])
