@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit, prange
 
 from beamfem import _rotations as V
+from beamfem.elements._hsr_kernels import threaded
 
 XD, WD = np.polynomial.legendre.leggauss(4)
 
@@ -174,7 +175,7 @@ def rotational_drag_all(node_q, node_qn, coef, dt, want_tangent):
     nn = node_q.shape[0]
     m = np.empty((nn, 3))
     K = np.zeros((nn if want_tangent else 0, 3, 3))
-    kern = _rotational_parallel if nn >= PARALLEL_MIN else _rotational_serial
+    kern = _rotational_parallel if threaded(nn, PARALLEL_MIN) else _rotational_serial
     kern(node_q, node_qn, coef, dt, want_tangent, m, K)
     return m, K
 
@@ -237,7 +238,7 @@ def translational_drag_all(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, 
     ne = elem_nodes.shape[0]
     f = np.empty((ne, 12))
     K = np.empty((ne if want_tangent else 0, 12, 12))
-    kern = _translational_parallel if ne >= PARALLEL_MIN else _translational_serial
+    kern = _translational_parallel if threaded(ne, PARALLEL_MIN) else _translational_serial
     kern(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent, f, K)
     return f, K
 

@@ -71,9 +71,12 @@ def announce(progress=True):
     return cold
 
 
-def warm(progress=True, report=0):
-    """Compile every kernel a run uses (cached for later processes); returns (seconds, top) where
-    ``top`` lists the ``report`` slowest compilations as (seconds, kernel name)."""
+def warm(progress=True, report=0, threads=1):
+    """Compile every kernel a run on ``threads`` numba threads uses (cached for later processes):
+    with one thread, the default of a campaign's workers, only the serial twins of the threaded
+    loops (``beamfem.elements._hsr_kernels.threaded``).  Returns (seconds, top) where ``top``
+    lists the ``report`` slowest compilations as (seconds, kernel name)."""
+    import numba
     from numba.core import event
 
     from pipelines.assemble import assemble
@@ -92,6 +95,8 @@ def warm(progress=True, report=0):
     t0 = time.perf_counter()
     listener = Timer()
     event.register("numba:compile", listener)
+    threads_before = numba.get_num_threads()
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     try:
         with tempfile.TemporaryDirectory() as d:
             for k, method in enumerate(("static", "damped")):
@@ -106,6 +111,7 @@ def warm(progress=True, report=0):
                     print(f"\rwarmup: {k + 1}/2 runs, {time.perf_counter() - t0:.0f} s", end="", file=sys.stderr,
                           flush=True)
     finally:
+        numba.set_num_threads(threads_before)
         event.unregister("numba:compile", listener)
         if progress:
             print(file=sys.stderr)

@@ -1,6 +1,6 @@
 """Every kernel with a parallel loop gives the serial loop's results bit for bit (each element or
 node is computed alone, so splitting the loop over threads must not change a digit); the public
-wrappers pick the parallel loop from 256 elements or nodes on."""
+wrappers pick the parallel loop from 256 elements or nodes on, with more than one numba thread."""
 import numpy as np
 
 from beamfem import _drag_kernels as dk
@@ -120,3 +120,25 @@ def test_spot_states_parallel_equals_serial():
     pos, g1 = lk.spot_states_all(r, t, q, nodes, l, elem, xi)
     np.testing.assert_array_equal(pos, out[0][0])
     np.testing.assert_array_equal(g1, out[0][1])
+
+
+def test_one_numba_thread_takes_the_serial_loops(monkeypatch):
+    """On one numba thread the wrappers take the serial loop whatever the size (a campaign worker
+    then never compiles a parallel twin); on two, the parallel one from the threshold on."""
+    import numba
+    import pytest
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs two numba threads")
+    calls = []
+    monkeypatch.setattr(dk, "_rotational_parallel", lambda *a: calls.append("parallel"))
+    monkeypatch.setattr(dk, "_rotational_serial", lambda *a: calls.append("serial"))
+    _, _, _, q, _, _ = _state(5)
+    before = numba.get_num_threads()
+    try:
+        for n in (1, 2):
+            numba.set_num_threads(n)
+            dk.rotational_drag_all(q, q, 1.0, 0.01, False)
+            dk.rotational_drag_all(q[:10], q[:10], 1.0, 0.01, False)
+    finally:
+        numba.set_num_threads(before)
+    assert calls == ["serial", "serial", "parallel", "serial"]

@@ -28,6 +28,7 @@ It is tested against the complex-step derivative of the residual (``tests/oracle
 ``tangent_complex_step``, exact to round-off).  Both are exactly the derivative a Newton step with
 multiplicative rotation updates needs (not symmetric away from equilibrium).
 """
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -470,6 +471,13 @@ def gather(node_r, node_t, node_q, nodes):
 PARALLEL_MIN_ELEMENTS = 256  # below this, thread start-up costs more than the work (measured)
 
 
+def threaded(n, n_min):
+    """True if a loop over n items takes its parallel kernel: n >= n_min and more than one numba
+    thread (on one thread the serial twin gives the same numbers, and a process that never runs
+    threaded, like a campaign worker, never compiles the parallel twin)."""
+    return n >= n_min and numba.get_num_threads() > 1
+
+
 def _no_stresses():
     """Typed stand-ins for the stresses of the ordinary tangent (never read): the ordinary and the
     mixed path then share one compiled kernel (each extra signature of ``_tangent_core`` costs
@@ -494,7 +502,7 @@ def evaluate_mixed_all(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf
 
 
 def _evaluate(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent, sF, sM, given):
-    kern = _evaluate_parallel if elem_nodes.shape[0] >= PARALLEL_MIN_ELEMENTS else _evaluate_serial
+    kern = _evaluate_parallel if threaded(elem_nodes.shape[0], PARALLEL_MIN_ELEMENTS) else _evaluate_serial
     return kern(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent, sF, sM, given)
 
 
@@ -540,7 +548,7 @@ def strains_all(node_r, node_t, node_q, elem_nodes, l, jf, jm):
     ne = elem_nodes.shape[0]
     G = np.empty((ne, 3, 3))
     Kp = np.empty((ne, 3, 3))
-    kern = _strains_parallel if ne >= PARALLEL_MIN_ELEMENTS else _strains_serial
+    kern = _strains_parallel if threaded(ne, PARALLEL_MIN_ELEMENTS) else _strains_serial
     kern(node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp)
     return G, Kp
 

@@ -413,7 +413,7 @@ def link_strains_all(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link
     nl = link_elem.shape[0]
     G = np.empty((nl, 3))
     Kp = np.empty((nl, 3))
-    kern = _link_strains_parallel if nl >= PARALLEL_MIN_LINKS else _link_strains_serial
+    kern = _link_strains_parallel if hk.threaded(nl, PARALLEL_MIN_LINKS) else _link_strains_serial
     kern(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift, link_L0, G, Kp)
     return G, Kp
 
@@ -471,7 +471,7 @@ def evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_x
 
 def _evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
                     link_L0, cf, cm, want_tangent, sF, sM, given):
-    kern = _evaluate_links_parallel if link_elem.shape[0] >= PARALLEL_MIN_LINKS else _evaluate_links_serial
+    kern = _evaluate_links_parallel if hk.threaded(link_elem.shape[0], PARALLEL_MIN_LINKS) else _evaluate_links_serial
     return kern(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
                 link_L0, cf, cm, want_tangent, sF, sM, given)
 
@@ -550,6 +550,6 @@ def spot_states_all(node_r, node_t, node_q, elem_nodes, elem_l, elem, xi):
     n = elem.shape[0]
     pos = np.empty((n, 3))
     g1 = np.empty((n, 3))
-    kern = _spot_states_parallel if n >= PARALLEL_MIN_SPOTS else _spot_states_serial
+    kern = _spot_states_parallel if hk.threaded(n, PARALLEL_MIN_SPOTS) else _spot_states_serial
     kern(node_r, node_t, node_q, elem_nodes, elem_l, elem, xi, pos, g1)
     return pos, g1
