@@ -413,19 +413,22 @@ def _tangent_core(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, sF, sM, given):
             _blk_set(K, b, pb, V.m_mul(_blk(K, b, pb), Tis[i]))
         for b in range(6):
             _blk_set(K, pb, b, V.m_tmul(Tis[i], _blk(K, pb, b)))
+    # blocks of theta_1, theta_2, theta_3 as run-time int64: literal ints would give each block
+    # a compiled signature of the block helpers of its own
+    th1, th2, th3 = np.int64(1), np.int64(4), np.int64(6)
     # theta_3 row and column: dy_a = ... + skew(y_a) w_3, dPsi_i = ... - T_i^{-1} w_3
     ys = (y0, y1, y2, y3)
     Z = V.m_eye(0.0)
     for b in range(6):
-        acc = V.m_sub(Z, V.m_add(_blk(K, b, 1), _blk(K, b, 4)))
+        acc = V.m_sub(Z, V.m_add(_blk(K, b, th1), _blk(K, b, th2)))
         for a in range(4):
             acc = V.m_add(acc, _mul_skew(_blk(K, b, _YB[a]), ys[a]))
-        _blk_set(K, b, 6, acc)
+        _blk_set(K, b, th3, acc)
     for b in range(7):
-        acc = V.m_sub(Z, V.m_add(_blk(K, 1, b), _blk(K, 4, b)))
+        acc = V.m_sub(Z, V.m_add(_blk(K, th1, b), _blk(K, th2, b)))
         for a in range(4):
             acc = V.m_sub(acc, _skew_mul(ys[a], _blk(K, _YB[a], b)))
-        _blk_set(K, 6, b, acc)
+        _blk_set(K, th3, b, acc)
     # geometric terms at fixed grad Pi
     gh1 = V.m_tvec(Ti1, G1)  # T_i^{-T} G_i: the local theta_i residuals
     gh2 = V.m_tvec(Ti2, G2)
@@ -437,20 +440,20 @@ def _tangent_core(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, sF, sM, given):
         D = V.m_mul(V.m_tmul(Tis[i], V.m_odd_even_dir(psis[i], ghs[i], -b1, b2, -db1, db2)), Tis[i])
         pb = _PB[i]
         _blk_add(K, pb, pb, -1.0, D)
-        _blk_add(K, pb, 6, 1.0, D)
-        _blk_add(K, 6, pb, 1.0, D)
-        _blk_add(K, 6, 6, -1.0, D)
+        _blk_add(K, pb, th3, 1.0, D)
+        _blk_add(K, th3, pb, 1.0, D)
+        _blk_add(K, th3, th3, -1.0, D)
     gys = (gy0, gy1, gy2, gy3)
     r3 = V.sub(z3, V.add(gh1, gh2))
     for a in range(4):
         S = V.m_skew(gys[a])
-        _blk_add(K, 6, _YB[a], 1.0, S)
-        _blk_add(K, 6, 6, 1.0, _mul_skew(S, ys[a]))
-        _blk_add(K, _YB[a], 6, -1.0, S)  # d Lambda_3 [.] of the position residual
+        _blk_add(K, th3, _YB[a], 1.0, S)
+        _blk_add(K, th3, th3, 1.0, _mul_skew(S, ys[a]))
+        _blk_add(K, _YB[a], th3, -1.0, S)  # d Lambda_3 [.] of the position residual
         r3 = V.add(r3, V.cross(gys[a], ys[a]))
-    _blk_add(K, 1, 6, -1.0, V.m_skew(gh1))
-    _blk_add(K, 4, 6, -1.0, V.m_skew(gh2))
-    _blk_add(K, 6, 6, -1.0, V.m_skew(r3))
+    _blk_add(K, th1, th3, -1.0, V.m_skew(gh1))
+    _blk_add(K, th2, th3, -1.0, V.m_skew(gh2))
+    _blk_add(K, th3, th3, -1.0, V.m_skew(r3))
     # back to spatial components: every block K_b <- Lambda_3 K_b Lambda_3^T
     for bi in range(7):
         for bj in range(7):

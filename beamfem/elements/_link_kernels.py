@@ -310,8 +310,9 @@ def _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_
     pa, qa, na, Ia, _ = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], z3, no_kg)
     pb, qb, nb, Ib, _ = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], z3, no_kg)
     grad, B = _link_blocks(pa, qa, pb, qb, link_Q[k, 0], link_Q[k, 1], link_shift[k], link_L0[k], cf, cm)
-    _spot_residual(res, k, 0, na, Ia, grad[0], grad[1])
-    _spot_residual(res, k, 21, nb, Ib, grad[2], grad[3])
+    # DOF offsets as run-time int64, not literals: one compiled signature of each helper
+    _spot_residual(res, k, np.int64(0), na, Ia, grad[0], grad[1])
+    _spot_residual(res, k, np.int64(21), nb, Ib, grad[2], grad[3])
     if not want_tangent:
         return
     if given:  # sF, sM are one-row stand-ins otherwise
@@ -328,15 +329,18 @@ def _link_tangent(K, B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes
     # B^T K_l B pair by pair of spots; the blocks are passed one by one (literal tuple indices:
     # runtime indexing into tuples of 3x3 tuples made numba copy them and cost 10 us per linker)
     Kuu, Kua, Kub, Kau, Kaa, Kab, Kbu, Kba, Kbb = B
-    _pair(K, 0, 0, na, na, Ia, Ia, 1.0, Kuu, -1.0, Kua, -1.0, Kau, Kaa)  # d = p_b - p_a
-    _pair(K, 0, 7, na, nb, Ia, Ib, -1.0, Kuu, -1.0, Kub, 1.0, Kau, Kab)
-    _pair(K, 7, 0, nb, na, Ib, Ia, -1.0, Kuu, 1.0, Kua, -1.0, Kbu, Kba)
-    _pair(K, 7, 7, nb, nb, Ib, Ib, 1.0, Kuu, 1.0, Kub, 1.0, Kbu, Kbb)
+    # block offsets of spots a and b as run-time int64: literal ints would give each call a
+    # compiled signature of its own (four of _pair, ~1.5 s each)
+    a0, b0 = np.int64(0), np.int64(7)
+    _pair(K, a0, a0, na, na, Ia, Ia, 1.0, Kuu, -1.0, Kua, -1.0, Kau, Kaa)  # d = p_b - p_a
+    _pair(K, a0, b0, na, nb, Ia, Ib, -1.0, Kuu, -1.0, Kub, 1.0, Kau, Kab)
+    _pair(K, b0, a0, nb, na, Ib, Ia, -1.0, Kuu, 1.0, Kua, -1.0, Kbu, Kba)
+    _pair(K, b0, b0, nb, nb, Ib, Ib, 1.0, Kuu, 1.0, Kub, 1.0, Kbu, Kbb)
     # triad dependence of the rotation interpolation at fixed spot moments
     _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], xi[0], grad[1], kg_on)
-    _add_kg(K, 0, kg)
+    _add_kg(K, a0, kg)
     _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], xi[1], grad[3], kg_on)
-    _add_kg(K, 7, kg)
+    _add_kg(K, b0, kg)
 
 
 @njit(cache=True)
@@ -359,12 +363,13 @@ def _pair(K, bs, bt, ns, nt, Is, It, spp, Kpp, spr, Kpr, srp, Krp, Krr):
             hk._blk_set(K, bs + _POSB[a], bt + _POSB[b], V.m_scale(spp * ns[a] * nt[b], Kpp))
     I1, I2, I3 = It
     J1, J2, J3 = Is
-    _pos_blocks(K, bs, bt + 1, ns, V.m_scale(spr, V.m_mul(Kpr, I1)), True)
-    _pos_blocks(K, bs, bt + 4, ns, V.m_scale(spr, V.m_mul(Kpr, I2)), True)
-    _pos_blocks(K, bs, bt + 6, ns, V.m_scale(spr, V.m_mul(Kpr, I3)), True)
-    _pos_blocks(K, bt, bs + 1, nt, V.m_scale(srp, V.m_tmul(J1, Krp)), False)
-    _pos_blocks(K, bt, bs + 4, nt, V.m_scale(srp, V.m_tmul(J2, Krp)), False)
-    _pos_blocks(K, bt, bs + 6, nt, V.m_scale(srp, V.m_tmul(J3, Krp)), False)
+    row, col = np.bool_(True), np.bool_(False)  # run-time bools: one signature of _pos_blocks
+    _pos_blocks(K, bs, bt + 1, ns, V.m_scale(spr, V.m_mul(Kpr, I1)), row)
+    _pos_blocks(K, bs, bt + 4, ns, V.m_scale(spr, V.m_mul(Kpr, I2)), row)
+    _pos_blocks(K, bs, bt + 6, ns, V.m_scale(spr, V.m_mul(Kpr, I3)), row)
+    _pos_blocks(K, bt, bs + 1, nt, V.m_scale(srp, V.m_tmul(J1, Krp)), col)
+    _pos_blocks(K, bt, bs + 4, nt, V.m_scale(srp, V.m_tmul(J2, Krp)), col)
+    _pos_blocks(K, bt, bs + 6, nt, V.m_scale(srp, V.m_tmul(J3, Krp)), col)
     A1 = V.m_mul(Krr, I1)
     A2 = V.m_mul(Krr, I2)
     A3 = V.m_mul(Krr, I3)
