@@ -281,7 +281,7 @@ _POSB = (0, 2, 3, 5)  # element 3-blocks of r1, t1, r2, t2
 _ROTB = (1, 4, 6)     # element 3-blocks of theta_1, theta_2, theta_3
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def _spot_residual(res, k, o, n, It, f, m):
     """res[k, o:o+21] = B^T (f, m) of one spot: n_a f on r1, t1, r2, t2, I_j^T m on theta_j."""
     for a in range(4):
@@ -343,7 +343,7 @@ def _link_tangent(K, B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes
     _add_kg(K, b0, kg)
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def _pos_blocks(K, bi, bj, n, A, row):
     """Blocks n_a A at (position block a of row/column group bi, block bj) for a = 0..3."""
     for a in range(4):
@@ -384,7 +384,7 @@ def _pair(K, bs, bt, ns, nt, Is, It, spp, Kpp, spr, Kpr, srp, Krp, Krr):
     hk._blk_set(K, bs + 6, bt + 6, V.m_tmul(J3, A3))
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def _add_kg(K, b0, kg):
     """Add the 3x3 blocks kg (rows/columns theta_1, theta_2, theta_3) at element block offset b0."""
     hk._blk_add(K, b0 + 1, b0 + 1, 1.0, kg[0])
