@@ -1,6 +1,6 @@
 """Cold numba compile time against warm run time of the element and linker evaluation kernels.
 
-    python benchmarks/bench_compile.py [TREE ...] [--links 3000] [--repeats 7] [--rounds 1]
+    python benchmarks/bench_compile.py [TREE ...] [--links 3000] [--repeats 7] [--rounds 1] [--warm-only]
 
 Each TREE is a checkout of netforce (default: this one; e.g. ``git worktree add /tmp/old
 <commit>`` to compare with an older commit).  For every tree, a fresh subprocess with an empty
@@ -8,23 +8,23 @@ Each TREE is a checkout of netforce (default: this one; e.g. ``git worktree add 
 ``bench_tangent.py`` (834 filaments of 4 elements in a 10 um box, ``--links`` crosslinks, all
 elements and linkers loaded) and a 12-filament, 40-linker one (below the parallel thresholds),
 then times the first call of each production path (cold compile, the call included).  Then one
-process imports every tree in turn (on the caches the cold runs filled) and times ``--repeats``
-warm calls of each path at paper scale, the trees' calls interleaved (median and minimum):
+process imports (and compiles) every tree in turn and times ``--repeats`` warm calls of each path
+at paper scale, the trees' calls interleaved (median and minimum):
 
 * ``hsr``/``links`` ordinary: residuals and tangents (``evaluate(tangent=True)``);
 * ``hsr``/``links`` mixed: tangents at given stresses (``evaluate(tangent=True, stresses=...)``);
 * ``links residual``: residuals only (``evaluate(tangent=False)``);
-* each once on the small network (serial kernels) and once on the paper-scale one (parallel).
+* each once on the small network (serial kernels) and once on the paper-scale one (the parallel
+  kernels if the tree takes them on one thread; with ``_hsr_kernels.threaded``, the serial ones).
 
 The cold column is what a clean clone (the CI) pays once per kernel signature; the warm column
 is what every Newton iteration pays.  The cold runs of the trees alternate, ``--rounds`` times
-(medians over rounds), so that machine load affects them alike.  Also checks that every tree gives the same
-residuals and tangents (max |difference| against the first tree).
+(medians over rounds), so that machine load affects them alike.  Also checks that every tree
+gives the same residuals and tangents (max |difference| against the first tree).
 """
 import argparse
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -93,8 +93,9 @@ for name, f in paths(m_big, cl_big).items():
 print("RESULT " + json.dumps(out))
 """
 
-# every tree's kernels in one process (each tree's modules imported in turn from the merged
-# caches the cold runs filled), their warm calls interleaved: the trees share the machine's state
+# every tree's kernels in one process (each tree's modules imported in turn and compiled there, on
+# an empty cache: two trees' cache entries of one function may share a numba environment name),
+# their warm calls interleaved: the trees share the machine's state
 WARM = r"""
 import importlib, json, sys, time
 import numpy as np
@@ -139,8 +140,8 @@ def run_cold(tree, links, cache, scratch):
 
 
 def run_warm(trees, links, repeats, cache):
-    """Warm calls of every tree's kernels interleaved in one process on the merged cache ``cache``:
-    {path: [times of tree 0, times of tree 1, ...]}."""
+    """Warm calls of every tree's kernels interleaved in one process (compiled there on the empty
+    cache folder ``cache``): {path: [times of tree 0, times of tree 1, ...]}."""
     code = WARM.format(trees=[str(t) for t in trees], links=links, repeats=repeats, paths=PATHS)
     return run_child(code, child_env(trees[0], cache), trees[0])
 
@@ -167,28 +168,29 @@ def main(argv=None):
     ap.add_argument("--links", type=int, default=3000)
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--rounds", type=int, default=1)
+    ap.add_argument("--warm-only", action="store_true", help="only the interleaved warm calls")
     args = ap.parse_args(argv)
     trees = [t.resolve() for t in args.trees]
+    if args.warm_only:
+        args.rounds = 0
     cold = {t: [] for t in trees}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         scratch = {t: tmp / f"t{i}" for i, t in enumerate(trees)}
-        merged = tmp / "merged-cache"
         for r in range(args.rounds):
             for i, t in enumerate(trees):
                 scratch[t].mkdir(exist_ok=True)
                 cache = tmp / f"cache-{r}-{i}"
                 cold[t].append(run_cold(t, args.links, cache, scratch[t]))
-                # numba names a cache folder after the source folder's full path: no two trees collide
-                shutil.copytree(cache, merged, dirs_exist_ok=True)
                 print(f"round {r + 1}/{args.rounds} {t}: cold done", file=sys.stderr, flush=True)
-        warm = run_warm(trees, args.links, args.repeats, merged)
-        diffs = {t: max_difference(scratch[trees[0]], scratch[t]) for t in trees[1:]}
+        warm = run_warm(trees, args.links, args.repeats, tmp / "warm-cache")
+        diffs = {t: max_difference(scratch[trees[0]], scratch[t]) for t in trees[1:]} if args.rounds else {}
     names = [t.name or str(t) for t in trees]
-    rows = {n: [float(np.median([c[n] for c in cold[t]])) for t in trees] for n in cold[trees[0]][0]}
-    rows["**sum**"] = [sum(v[i] for v in rows.values()) for i in range(len(trees))]
-    table(f"cold compile + first call, s (fresh cache; median of {args.rounds} round(s))", rows, names,
-          lambda v: f"{v:.1f}")
+    if args.rounds:
+        rows = {n: [float(np.median([c[n] for c in cold[t]])) for t in trees] for n in cold[trees[0]][0]}
+        rows["**sum**"] = [sum(v[i] for v in rows.values()) for i in range(len(trees))]
+        table(f"cold compile + first call, s (fresh cache; median of {args.rounds} round(s))", rows, names,
+              lambda v: f"{v:.1f}")
     table(f"warm call at paper scale, ms: median (min) of {args.repeats}, trees interleaved in one process "
           f"({args.links} links, 1 thread)", {n: v for n, v in warm.items()}, names,
           lambda v: f"{1e3 * float(np.median(v)):.1f} ({1e3 * min(v):.1f})")

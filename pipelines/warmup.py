@@ -42,9 +42,9 @@ def kernels():
 SENTINELS = (("beamfem.elements._hsr_kernels", "residual"), ("beamfem.model", "_increment_kernel"),
              ("beamfem.elements._link_kernels", "link_forces"), ("beamfem._sparse_kernels", "residual"))
 # the compile time of a first run on this machine, for the announcement: the compilation is one
-# thread; `netforce assemble configs/tiny.yaml` cold took 467 CPU-s more than warm
-# (docs/robustness.md)
-EXPECTED_COMPILE_S = 470.0
+# thread; `netforce assemble configs/tiny.yaml` cold took 76 CPU-s more than warm, the warm-up
+# 85 (docs/robustness.md)
+EXPECTED_COMPILE_S = 90.0
 
 
 def _index_exists(d):
