@@ -28,6 +28,7 @@ It is tested against the complex-step derivative of the residual (``tests/oracle
 ``tangent_complex_step``, exact to round-off).  Both are exactly the derivative a Newton step with
 multiplicative rotation updates needs (not symmetric away from equilibrium).
 """
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -86,7 +87,7 @@ def lagrange3(xi):
     return 0.5 * xi * (xi - 1.0), 0.5 * xi * (xi + 1.0), xi - 0.5, xi + 0.5
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _centreline_t(x, l, d0, d1, d2, d3):
     """Tuple sum_a d_a x_a with the l/2 factor on tangent DOFs; x = [r1, t1, r2, t2]."""
     h = 0.5 * l
@@ -204,7 +205,7 @@ _YB = (0, 2, 3, 5)
 _PB = (1, 4)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _blk(K, bi, bj):
     """The 3x3 block (bi, bj) of K as a 9-tuple."""
     i = 3 * bi
@@ -213,7 +214,7 @@ def _blk(K, bi, bj):
             K[i + 2, j], K[i + 2, j + 1], K[i + 2, j + 2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _blk_set(K, bi, bj, A):
     i = 3 * bi
     j = 3 * bj
@@ -222,7 +223,7 @@ def _blk_set(K, bi, bj, A):
     K[i + 2, j], K[i + 2, j + 1], K[i + 2, j + 2] = A[6], A[7], A[8]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _blk_add(K, bi, bj, s, A):
     """K[block bi, bj] += s A."""
     i = 3 * bi
@@ -238,7 +239,7 @@ def _blk_add(K, bi, bj, s, A):
     K[i + 2, j + 2] += s * A[8]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _mul_skew(A, v):
     """A skew(v) (cheaper than a general product)."""
     return (A[1] * v[2] - A[2] * v[1], A[2] * v[0] - A[0] * v[2], A[0] * v[1] - A[1] * v[0],
@@ -246,7 +247,7 @@ def _mul_skew(A, v):
             A[7] * v[2] - A[8] * v[1], A[8] * v[0] - A[6] * v[2], A[6] * v[1] - A[7] * v[0])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _skew_mul(v, A):
     """skew(v) A: column-wise v x A[:, j]."""
     return (v[1] * A[6] - v[2] * A[3], v[1] * A[7] - v[2] * A[4], v[1] * A[8] - v[2] * A[5],
@@ -412,19 +413,22 @@ def _tangent_core(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, sF, sM, given):
             _blk_set(K, b, pb, V.m_mul(_blk(K, b, pb), Tis[i]))
         for b in range(6):
             _blk_set(K, pb, b, V.m_tmul(Tis[i], _blk(K, pb, b)))
+    # blocks of theta_1, theta_2, theta_3 as run-time int64: literal ints would give each block
+    # a compiled signature of the block helpers of its own
+    th1, th2, th3 = np.int64(1), np.int64(4), np.int64(6)
     # theta_3 row and column: dy_a = ... + skew(y_a) w_3, dPsi_i = ... - T_i^{-1} w_3
     ys = (y0, y1, y2, y3)
     Z = V.m_eye(0.0)
     for b in range(6):
-        acc = V.m_sub(Z, V.m_add(_blk(K, b, 1), _blk(K, b, 4)))
+        acc = V.m_sub(Z, V.m_add(_blk(K, b, th1), _blk(K, b, th2)))
         for a in range(4):
             acc = V.m_add(acc, _mul_skew(_blk(K, b, _YB[a]), ys[a]))
-        _blk_set(K, b, 6, acc)
+        _blk_set(K, b, th3, acc)
     for b in range(7):
-        acc = V.m_sub(Z, V.m_add(_blk(K, 1, b), _blk(K, 4, b)))
+        acc = V.m_sub(Z, V.m_add(_blk(K, th1, b), _blk(K, th2, b)))
         for a in range(4):
             acc = V.m_sub(acc, _skew_mul(ys[a], _blk(K, _YB[a], b)))
-        _blk_set(K, 6, b, acc)
+        _blk_set(K, th3, b, acc)
     # geometric terms at fixed grad Pi
     gh1 = V.m_tvec(Ti1, G1)  # T_i^{-T} G_i: the local theta_i residuals
     gh2 = V.m_tvec(Ti2, G2)
@@ -436,20 +440,20 @@ def _tangent_core(K, x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, sF, sM, given):
         D = V.m_mul(V.m_tmul(Tis[i], V.m_odd_even_dir(psis[i], ghs[i], -b1, b2, -db1, db2)), Tis[i])
         pb = _PB[i]
         _blk_add(K, pb, pb, -1.0, D)
-        _blk_add(K, pb, 6, 1.0, D)
-        _blk_add(K, 6, pb, 1.0, D)
-        _blk_add(K, 6, 6, -1.0, D)
+        _blk_add(K, pb, th3, 1.0, D)
+        _blk_add(K, th3, pb, 1.0, D)
+        _blk_add(K, th3, th3, -1.0, D)
     gys = (gy0, gy1, gy2, gy3)
     r3 = V.sub(z3, V.add(gh1, gh2))
     for a in range(4):
         S = V.m_skew(gys[a])
-        _blk_add(K, 6, _YB[a], 1.0, S)
-        _blk_add(K, 6, 6, 1.0, _mul_skew(S, ys[a]))
-        _blk_add(K, _YB[a], 6, -1.0, S)  # d Lambda_3 [.] of the position residual
+        _blk_add(K, th3, _YB[a], 1.0, S)
+        _blk_add(K, th3, th3, 1.0, _mul_skew(S, ys[a]))
+        _blk_add(K, _YB[a], th3, -1.0, S)  # d Lambda_3 [.] of the position residual
         r3 = V.add(r3, V.cross(gys[a], ys[a]))
-    _blk_add(K, 1, 6, -1.0, V.m_skew(gh1))
-    _blk_add(K, 4, 6, -1.0, V.m_skew(gh2))
-    _blk_add(K, 6, 6, -1.0, V.m_skew(r3))
+    _blk_add(K, th1, th3, -1.0, V.m_skew(gh1))
+    _blk_add(K, th2, th3, -1.0, V.m_skew(gh2))
+    _blk_add(K, th3, th3, -1.0, V.m_skew(r3))
     # back to spatial components: every block K_b <- Lambda_3 K_b Lambda_3^T
     for bi in range(7):
         for bj in range(7):
@@ -468,6 +472,13 @@ def gather(node_r, node_t, node_q, nodes):
 
 
 PARALLEL_MIN_ELEMENTS = 256  # below this, thread start-up costs more than the work (measured)
+
+
+def threaded(n, n_min):
+    """True if a loop over n items takes its parallel kernel: n >= n_min and more than one numba
+    thread (on one thread the serial twin gives the same numbers, and a process that never runs
+    threaded, like a campaign worker, never compiles the parallel twin)."""
+    return n >= n_min and numba.get_num_threads() > 1
 
 
 def _no_stresses():
@@ -494,7 +505,7 @@ def evaluate_mixed_all(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf
 
 
 def _evaluate(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent, sF, sM, given):
-    kern = _evaluate_parallel if elem_nodes.shape[0] >= PARALLEL_MIN_ELEMENTS else _evaluate_serial
+    kern = _evaluate_parallel if threaded(elem_nodes.shape[0], PARALLEL_MIN_ELEMENTS) else _evaluate_serial
     return kern(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent, sF, sM, given)
 
 
@@ -540,7 +551,7 @@ def strains_all(node_r, node_t, node_q, elem_nodes, l, jf, jm):
     ne = elem_nodes.shape[0]
     G = np.empty((ne, 3, 3))
     Kp = np.empty((ne, 3, 3))
-    kern = _strains_parallel if ne >= PARALLEL_MIN_ELEMENTS else _strains_serial
+    kern = _strains_parallel if threaded(ne, PARALLEL_MIN_ELEMENTS) else _strains_serial
     kern(node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp)
     return G, Kp
 

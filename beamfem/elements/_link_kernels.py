@@ -79,12 +79,12 @@ def _spots_of_link(node_r, node_t, node_q, elem_nodes, elem_l, elems, xis):
 
 # --- analytic linker tangent ---------------------------------------------------------------------
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _neg(A):
     return V.m_scale(-1.0, A)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _rot_blk(L, A):
     """L A L^T (a local 3x3 block to spatial components)."""
     return V.m_mult(V.m_mul(L, A), L)
@@ -188,7 +188,7 @@ def link_stiffness(pa, qa, pb, qb, Qa, Qb, shift, L0, cf, cm):
     return K
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _link_block(B, r, c):
     """Block (r, c) of K_l over (p_a, theta_a, p_b, theta_b) from the 9 (u, a, b) blocks."""
     ir = (0, 1, 0, 2)[r]
@@ -281,7 +281,7 @@ _POSB = (0, 2, 3, 5)  # element 3-blocks of r1, t1, r2, t2
 _ROTB = (1, 4, 6)     # element 3-blocks of theta_1, theta_2, theta_3
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _spot_residual(res, k, o, n, It, f, m):
     """res[k, o:o+21] = B^T (f, m) of one spot: n_a f on r1, t1, r2, t2, I_j^T m on theta_j."""
     for a in range(4):
@@ -310,8 +310,9 @@ def _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_
     pa, qa, na, Ia, _ = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], z3, no_kg)
     pb, qb, nb, Ib, _ = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], z3, no_kg)
     grad, B = _link_blocks(pa, qa, pb, qb, link_Q[k, 0], link_Q[k, 1], link_shift[k], link_L0[k], cf, cm)
-    _spot_residual(res, k, 0, na, Ia, grad[0], grad[1])
-    _spot_residual(res, k, 21, nb, Ib, grad[2], grad[3])
+    # DOF offsets as run-time int64, not literals: one compiled signature of each helper
+    _spot_residual(res, k, np.int64(0), na, Ia, grad[0], grad[1])
+    _spot_residual(res, k, np.int64(21), nb, Ib, grad[2], grad[3])
     if not want_tangent:
         return
     if given:  # sF, sM are one-row stand-ins otherwise
@@ -321,25 +322,28 @@ def _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_
                   not no_kg)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _link_tangent(K, B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes, elem_l, ea, eb, xi, kg_on):
     """K (42, 42) = B^T K_l B + d(Itilde^T m)/dtheta of one linker from its 9 blocks B and spot
     moments grad[1], grad[3] (kg_on: True, passed as a run-time bool; see ``_evaluate_link``)."""
     # B^T K_l B pair by pair of spots; the blocks are passed one by one (literal tuple indices:
     # runtime indexing into tuples of 3x3 tuples made numba copy them and cost 10 us per linker)
     Kuu, Kua, Kub, Kau, Kaa, Kab, Kbu, Kba, Kbb = B
-    _pair(K, 0, 0, na, na, Ia, Ia, 1.0, Kuu, -1.0, Kua, -1.0, Kau, Kaa)  # d = p_b - p_a
-    _pair(K, 0, 7, na, nb, Ia, Ib, -1.0, Kuu, -1.0, Kub, 1.0, Kau, Kab)
-    _pair(K, 7, 0, nb, na, Ib, Ia, -1.0, Kuu, 1.0, Kua, -1.0, Kbu, Kba)
-    _pair(K, 7, 7, nb, nb, Ib, Ib, 1.0, Kuu, 1.0, Kub, 1.0, Kbu, Kbb)
+    # block offsets of spots a and b as run-time int64: literal ints would give each call a
+    # compiled signature of its own (four of _pair, ~1.5 s each)
+    a0, b0 = np.int64(0), np.int64(7)
+    _pair(K, a0, a0, na, na, Ia, Ia, 1.0, Kuu, -1.0, Kua, -1.0, Kau, Kaa)  # d = p_b - p_a
+    _pair(K, a0, b0, na, nb, Ia, Ib, -1.0, Kuu, -1.0, Kub, 1.0, Kau, Kab)
+    _pair(K, b0, a0, nb, na, Ib, Ia, -1.0, Kuu, 1.0, Kua, -1.0, Kbu, Kba)
+    _pair(K, b0, b0, nb, nb, Ib, Ib, 1.0, Kuu, 1.0, Kub, 1.0, Kbu, Kbb)
     # triad dependence of the rotation interpolation at fixed spot moments
     _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], xi[0], grad[1], kg_on)
-    _add_kg(K, 0, kg)
+    _add_kg(K, a0, kg)
     _, _, _, _, kg = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], xi[1], grad[3], kg_on)
-    _add_kg(K, 7, kg)
+    _add_kg(K, b0, kg)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _pos_blocks(K, bi, bj, n, A, row):
     """Blocks n_a A at (position block a of row/column group bi, block bj) for a = 0..3."""
     for a in range(4):
@@ -349,7 +353,7 @@ def _pos_blocks(K, bi, bj, n, A, row):
             hk._blk_set(K, bj, bi + _POSB[a], V.m_scale(n[a], A))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _pair(K, bs, bt, ns, nt, Is, It, spp, Kpp, spr, Kpr, srp, Krp, Krr):
     """Spot pair (s, t) of B^T K_l B into the element blocks starting at bs (rows), bt (columns):
     [pos, pos] = n_a n_b Kpp, [pos, rot_j] = n_a Kpr I_j, [rot_i, pos] = I_i^T Krp n_b,
@@ -359,12 +363,13 @@ def _pair(K, bs, bt, ns, nt, Is, It, spp, Kpp, spr, Kpr, srp, Krp, Krr):
             hk._blk_set(K, bs + _POSB[a], bt + _POSB[b], V.m_scale(spp * ns[a] * nt[b], Kpp))
     I1, I2, I3 = It
     J1, J2, J3 = Is
-    _pos_blocks(K, bs, bt + 1, ns, V.m_scale(spr, V.m_mul(Kpr, I1)), True)
-    _pos_blocks(K, bs, bt + 4, ns, V.m_scale(spr, V.m_mul(Kpr, I2)), True)
-    _pos_blocks(K, bs, bt + 6, ns, V.m_scale(spr, V.m_mul(Kpr, I3)), True)
-    _pos_blocks(K, bt, bs + 1, nt, V.m_scale(srp, V.m_tmul(J1, Krp)), False)
-    _pos_blocks(K, bt, bs + 4, nt, V.m_scale(srp, V.m_tmul(J2, Krp)), False)
-    _pos_blocks(K, bt, bs + 6, nt, V.m_scale(srp, V.m_tmul(J3, Krp)), False)
+    row, col = np.bool_(True), np.bool_(False)  # run-time bools: one signature of _pos_blocks
+    _pos_blocks(K, bs, bt + 1, ns, V.m_scale(spr, V.m_mul(Kpr, I1)), row)
+    _pos_blocks(K, bs, bt + 4, ns, V.m_scale(spr, V.m_mul(Kpr, I2)), row)
+    _pos_blocks(K, bs, bt + 6, ns, V.m_scale(spr, V.m_mul(Kpr, I3)), row)
+    _pos_blocks(K, bt, bs + 1, nt, V.m_scale(srp, V.m_tmul(J1, Krp)), col)
+    _pos_blocks(K, bt, bs + 4, nt, V.m_scale(srp, V.m_tmul(J2, Krp)), col)
+    _pos_blocks(K, bt, bs + 6, nt, V.m_scale(srp, V.m_tmul(J3, Krp)), col)
     A1 = V.m_mul(Krr, I1)
     A2 = V.m_mul(Krr, I2)
     A3 = V.m_mul(Krr, I3)
@@ -379,7 +384,7 @@ def _pair(K, bs, bt, ns, nt, Is, It, spp, Kpp, spr, Kpr, srp, Krp, Krr):
     hk._blk_set(K, bs + 6, bt + 6, V.m_tmul(J3, A3))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _add_kg(K, b0, kg):
     """Add the 3x3 blocks kg (rows/columns theta_1, theta_2, theta_3) at element block offset b0."""
     hk._blk_add(K, b0 + 1, b0 + 1, 1.0, kg[0])
@@ -413,7 +418,7 @@ def link_strains_all(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link
     nl = link_elem.shape[0]
     G = np.empty((nl, 3))
     Kp = np.empty((nl, 3))
-    kern = _link_strains_parallel if nl >= PARALLEL_MIN_LINKS else _link_strains_serial
+    kern = _link_strains_parallel if hk.threaded(nl, PARALLEL_MIN_LINKS) else _link_strains_serial
     kern(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift, link_L0, G, Kp)
     return G, Kp
 
@@ -471,7 +476,7 @@ def evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_x
 
 def _evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
                     link_L0, cf, cm, want_tangent, sF, sM, given):
-    kern = _evaluate_links_parallel if link_elem.shape[0] >= PARALLEL_MIN_LINKS else _evaluate_links_serial
+    kern = _evaluate_links_parallel if hk.threaded(link_elem.shape[0], PARALLEL_MIN_LINKS) else _evaluate_links_serial
     return kern(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
                 link_L0, cf, cm, want_tangent, sF, sM, given)
 
@@ -550,6 +555,6 @@ def spot_states_all(node_r, node_t, node_q, elem_nodes, elem_l, elem, xi):
     n = elem.shape[0]
     pos = np.empty((n, 3))
     g1 = np.empty((n, 3))
-    kern = _spot_states_parallel if n >= PARALLEL_MIN_SPOTS else _spot_states_serial
+    kern = _spot_states_parallel if hk.threaded(n, PARALLEL_MIN_SPOTS) else _spot_states_serial
     kern(node_r, node_t, node_q, elem_nodes, elem_l, elem, xi, pos, g1)
     return pos, g1
