@@ -3,8 +3,9 @@
     python benchmarks/bench_discretization.py UNIFORM_DIR [LOCAL_DIR ...] [--reference 'equilibrate.refine=3']
 
 UNIFORM_DIR: the sweep folder of ``benchmarks/scenes/mid_refine.yaml`` (points
-``equilibrate.refine=n``, n = 0..3); LOCAL_DIR: sweep folders of other schemes on the same
-networks (``benchmarks/scenes/mid_local.yaml``: ``pull.refine_near=...``).  Every point is read with
+``equilibrate.refine=n``, n = 0..3); LOCAL_DIR: sweep or campaign folders of other schemes on the
+same networks (``benchmarks/scenes/mid_local.yaml``: points ``pull.refine_near=...``;
+``mid_previous.yaml``: a campaign, named by its folder).  Every point is read with
 the analysis' own functions (element measure: the assembly's elements) and compared pull by pull
 (same realization and direction) with the reference point:
 
@@ -43,8 +44,12 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 THRESHOLDS, FORCES = (0.01, 0.1, 1.0), (2.0, 20.0, 100.0)
 
 
-def points(sweep_dir):
-    return {d.name: d for d in sorted((Path(sweep_dir) / "points").iterdir()) if d.is_dir()}
+def points(campaign_dir):
+    """{name: folder}: the points of a sweep folder, or the campaign folder itself (its name)."""
+    root = Path(campaign_dir)
+    if not (root / "points").is_dir():
+        return {root.name: root}
+    return {d.name: d for d in sorted((root / "points").iterdir()) if d.is_dir()}
 
 
 def rel(a, b):

@@ -110,10 +110,11 @@ def test_errors_name_the_key_as_written_and_the_value(cfg, words):
 
 
 def test_shipped_scenes_use_the_defaults_of_the_numerics_tier_and_of_free_binding():
-    """Defaults are what the shipped scenes use: none of them sets a numerics key, and every one binds
-    by the default rule (free_binding: sphere, configs/paper.yaml says why)."""
+    """Defaults are what the shipped scenes use: none of the user's scenes (configs/, the built-in
+    quick scene) sets a numerics key (benchmark scenes may: they compare settings), and every one
+    binds by the default rule (free_binding: sphere, configs/paper.yaml says why)."""
     assert DEFAULTS["linkers"]["free_binding"] == "sphere"
-    for cfg in [load_yaml(p) for p in SHIPPED] + [QUICK_SCENE]:
+    for cfg in [load_yaml(p) for p in SHIPPED if "benchmarks" not in p.parts] + [QUICK_SCENE]:
         assert "numerics" not in cfg
         for stage in schema.STAGES:
             assert not set(cfg.get(stage) or {}) & set(schema.numerics_keys(stage)), (cfg.get("name"), stage)
