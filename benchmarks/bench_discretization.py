@@ -91,18 +91,15 @@ def network_times(point_dir, pulls):
     return out
 
 
-def setup_time(point_dir, run):
-    """CPU seconds of one pull setup with its local refinement (``pull.refine_near``), one thread."""
+def setup_time(point_dir, run, radii):
+    """CPU seconds of one pull setup with its local refinement (``radii``, um), one thread."""
     from beamfem import runtime
     from pipelines import pull as P
     from pipelines.equilibrate import load_network
     runtime.configure()
     net, _, _ = load_network(Path(point_dir) / run / "equilibrated.h5", "equilibrate")
-    p = net.scene.pull
     c0 = time.process_time()
-    setup = P.PullSetup(net)
-    if p["refine_near"]:
-        P.locally_refined_setup(setup, p["refine_near"])
+    P.locally_refined_setup(P.PullSetup(net), list(radii))
     return time.process_time() - c0
 
 
@@ -135,7 +132,8 @@ def main(argv=None):
         ch = max(rel(po["chains"][k], rq["chains"][k]) for k in po["chains"]
                  if po["chains"][k] is not None and rq["chains"][k])
         times = network_times(pts[name], pulls)
-        extra = {run: setup_time(pts[name], run) for run in times} if a.setup and "refine_near" in name else {}
+        radii = [float(x) for x in np.atleast_1d(pulls[0].attrs.get("refine_near_um", []))]
+        extra = {run: setup_time(pts[name], run, radii) for run in times} if a.setup and radii else {}
         cpu = [float(p.attrs["cpu_time_total_s"]) for p in pulls if "cpu_time_total_s" in p.attrs]
         t_net = np.median([t_eq + t_p + extra.get(run, 0.0) for run, (t_eq, t_p, _) in times.items()])
         ne = int(np.median([v[2] for v in times.values()]))

@@ -96,8 +96,8 @@ def parse_scene(cfg):
     f = c["filaments"]
     L, ne = f["length"], f["elements"]
     if L / ne >= 0.5 * box.min():
-        raise ConfigError(f"keys 'filaments.length' and 'filaments.elements': element length {L!r} um / {ne!r} "
-                          f"= {L / ne:g} um must be below half the smallest box edge {box.min():g} um")
+        raise ConfigError(f"key 'filaments.elements': element length filaments.length / filaments.elements = "
+                          f"{L!r} um / {ne!r} = {L / ne:g} um must be below half the smallest box edge {box.min():g} um")
     stiffness = parse_stiffness(c["material"], c["section"])
     fl, lk = c["fluid"], c["linkers"]
     radius = fl["drag_radius"]
