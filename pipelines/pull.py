@@ -738,9 +738,13 @@ def cached_local_setup(run_dir, setup, progress=False):
     fd = os.open(path.with_name(path.name + ".lock"), os.O_RDWR | os.O_CREAT, 0o644)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)
-        if checkpoint.is_complete(path, LOCAL_STAGE) and checkpoint.read(path, LOCAL_STAGE)[0].get("key") == key:
-            net, _, _ = Network.load(path, setup.net.scene, LOCAL_STAGE)
-            return PullSetup(net, setup.solver, setup.at)
+        if path.is_file():
+            try:
+                net, attrs, _ = Network.load(path, setup.net.scene, LOCAL_STAGE)
+            except ConfigError:  # partial, damaged or another stage's file: recomputed below
+                attrs = {}
+            if attrs.get("key") == key:
+                return PullSetup(net, setup.solver, setup.at)
         new = locally_refined_setup(setup, setup.p["refine_near"], progress)
         new.net.save(path, LOCAL_STAGE, {"key": key, "refine_near_um": np.asarray(setup.p["refine_near"], float),
                                          "attribute_units": "refine_near_um: um"})
