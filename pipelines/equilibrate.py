@@ -49,13 +49,17 @@ the ``Network.save`` groups plus root attributes ``method``, ``residual_norm``, 
 ``assembled_elastic_energy_aJ``.  ``time_s`` is the assembly time plus the damped relaxation time
 (the static method adds no physical time).
 
-Resume: the damped method writes ``equilibrating.h5`` (stage ``equilibrate-partial``: the state
-after its last finished step, ``filaments/node_position``, ``node_tangent``, ``node_quaternion``,
-and the step count and statistics) at most every ``checkpoint.interval_s()`` seconds of wall
-time; a killed run redoes the deterministic start (load, refinement) and continues after that
-step, with the same result as an uninterrupted run (each step starts from the state alone).  A
-partial of another start (another assembled state or ``equilibrate`` section: ``source_digest``)
-is ignored.  The static method's pseudo-time relaxation restarts from the assembled state.
+Resume: both methods write ``equilibrating.h5`` (stage ``equilibrate-partial``,
+``PartialCheckpoint``: the state after the last finished step, ``filaments/node_position``,
+``node_tangent``, ``node_quaternion``, and the step count and statistics; the static method adds
+what its relaxation carries to the next attempt, ``mechanics.RelaxState``, as ``relax_dt``,
+``relax_fails``, ``relax_hold``, ``relax_residual``) at most every ``checkpoint.interval_s()``
+seconds of wall time (60 s: one write costs milliseconds to a few tenths of a second, a
+paper-scale step seconds); a killed run redoes the deterministic start (load, refinement) and
+continues after that step, with the same result as an uninterrupted run (each step starts from
+the state alone).  A partial of another start (another assembled state or ``equilibrate``
+section, the method included: ``source_digest``) is ignored.  A finished equilibration removes it.
+With ``refine_at: end`` only the relaxation at the assembly's discretization is checkpointed.
 """
 import hashlib
 import sys
@@ -69,7 +73,7 @@ from beamfem.static import ConvergenceError  # the CLI maps it to exit code 1
 from pipelines import checkpoint
 from pipelines.assemble import OUTPUT as ASSEMBLED, Progress
 from pipelines.config import ConfigError, loads_yaml
-from pipelines.mechanics import Mechanics
+from pipelines.mechanics import Mechanics, RelaxState
 from pipelines.network.refine import refined
 from pipelines.network.state import Network
 from pipelines.scene import parse_scene, stage_overrides
@@ -124,10 +128,8 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
     t0 = _time.perf_counter()
     attempted = 0  # Newton iterations of the Mechanics replaced by a refinement
     try:
-        if e["method"] == "damped":
-            stats = _damped(mech, e, progress, DampedCheckpoint(run_dir / PARTIAL, mech, e, progress))
-        else:
-            stats = _static(mech, e, progress)
+        ck = PartialCheckpoint(run_dir / PARTIAL, mech, e, progress)
+        stats = (_damped if e["method"] == "damped" else _static)(mech, e, progress, ck)
         for _ in range(e["refine"] - at_start):
             attempted += mech.counters.get("iterations", 0)
             net, mech, more = refined_equilibrium(net, range(len(net.model.filaments)), solver)
@@ -186,24 +188,46 @@ def nearest_equilibrium(net, solver=None):
     return net, mech, {**st, "newton": False}
 
 
-def _static(mech, e, progress):
+def _static(mech, e, progress, ck=None):
     bar = Progress(e["max_steps"], "equilibrate (static)", progress)
+    resumed = ck.load() if ck is not None else None
+    start = _relax_state(resumed) if resumed else None
+    first = start.stats["steps"] if start else 0
 
     def show(k, dt, rn):
-        bar.update(k, 0, dt=f"{dt:.3g}s", residual=f"{rn:.2e}", newton=bar.iterations)
+        bar.update(k, first, dt=f"{dt:.3g}s", residual=f"{rn:.2e}", newton=bar.iterations)
 
     with bar.watching_newton():
         st = mech.relax(1.0, e["tol"], dt0=e["dt"], growth=e["growth"], h_newton=e["regularization_time"],
                         max_steps=e["max_steps"], max_halvings=e["max_halvings"], max_iter=e["max_iter"],
-                        on_step=show, step_max_iter=e["step_max_iter"])
+                        on_step=show, step_max_iter=e["step_max_iter"], start=start,
+                        on_resume_point=None if ck is None else lambda state: ck.save(_relax_attrs(state)))
     if bar.enabled:
         print(file=sys.stderr)
     return st
 
 
-class DampedCheckpoint:
-    """The partial checkpoint of the damped method: ``load()`` the step to resume from (and the
-    state), ``save(k, stats)`` after step k when ``checkpoint.interval_s()`` has passed."""
+STATS = ("steps", "iterations", "halvings", "pseudo_time")  # statistics of both methods
+RELAX_FIELDS = ("dt", "fails", "hold", "residual")  # of a RelaxState, stored as attributes relax_<field>
+
+
+def _relax_attrs(state):
+    """The partial checkpoint's attributes of a ``RelaxState``."""
+    return {**state.stats, **{f"relax_{k}": getattr(state, k) for k in RELAX_FIELDS}}
+
+
+def _relax_state(attrs):
+    """The ``RelaxState`` stored by ``_relax_attrs``."""
+    return RelaxState(*(attrs[f"relax_{k}"] for k in RELAX_FIELDS),
+                      {k: attrs[k] for k in STATS + ("newton_finish",)})
+
+
+class PartialCheckpoint:
+    """The partial checkpoint of an equilibration, ``equilibrating.h5`` (stage ``equilibrate-partial``):
+    the model state after the last finished step and the method's attributes (statistics, and for
+    the static method the ``RelaxState`` as ``relax_*``).  ``load()`` sets the model to a matching
+    partial's state and returns its attributes (None: start afresh); ``save(attrs)`` writes when
+    ``checkpoint.interval_s()`` has passed since the last write (or the start)."""
 
     def __init__(self, path, mech, e, progress=True):
         self.path, self.mech, self.progress = Path(path), mech, progress
@@ -214,9 +238,9 @@ class DampedCheckpoint:
         self.last = _time.perf_counter()
 
     def load(self):
-        """(next step, statistics) from a matching partial (the model set to its state), else (0, None)."""
+        """The attributes of a matching partial (plain Python values; the model set to its state), else None."""
         if not self.path.exists():
-            return 0, None
+            return None
         try:
             attrs, g = checkpoint.read(self.path, PARTIAL_STAGE)
             if attrs.get("source_digest") != self.digest:
@@ -226,19 +250,18 @@ class DampedCheckpoint:
         except (ConfigError, KeyError) as err:
             if self.progress:
                 print(f"note: not resuming from {self.path.name}: {err}", file=sys.stderr)
-            return 0, None
-        stats = {k: attrs[k].item() for k in ("steps", "iterations", "halvings", "pseudo_time")}
+            return None
         self.mech.counters["iterations"] = int(attrs["iterations_attempted"])  # failed solves included
         if self.progress:
-            print(f"resuming {self.path.name}: {stats['steps']} step(s) done", file=sys.stderr)
-        return int(stats["steps"]), stats
+            print(f"resuming {self.path.name}: {attrs['steps']} step(s) done", file=sys.stderr)
+        return {k: v.item() if isinstance(v, np.generic) else v for k, v in attrs.items()}
 
-    def save(self, stats, final=False):
+    def save(self, attrs, final=False):
         if final or _time.perf_counter() - self.last < checkpoint.interval_s():
             return
         r, t, q = self.mech.model.state()
         groups = {"filaments": {"node_position": (r, "um"), "node_tangent": (t, "1"), "node_quaternion": (q, "1")}}
-        attrs = {**stats, "iterations_attempted": self.mech.counters.get("iterations", 0), "source_digest": self.digest}
+        attrs = {**attrs, "iterations_attempted": self.mech.counters.get("iterations", 0), "source_digest": self.digest}
         checkpoint.write(self.path, PARTIAL_STAGE, groups, attrs,
                          config=self.mech.net.scene.raw)
         self.last = _time.perf_counter()
@@ -247,10 +270,10 @@ class DampedCheckpoint:
 def _damped(mech, e, progress, ck=None):
     n = int(round(e["time"] / e["dt"]))
     bar = Progress(n, "equilibrate (damped)", progress)
-    stats = {"steps": 0, "iterations": 0, "halvings": 0, "pseudo_time": 0.0}
-    first, resumed = ck.load() if ck is not None else (0, None)
-    stats = resumed or stats
-    bar.step = first
+    resumed = ck.load() if ck is not None else None
+    stats = {k: resumed[k] if resumed else 0 for k in STATS}
+    stats["pseudo_time"] = float(stats["pseudo_time"])
+    first = bar.step = int(stats["steps"])
     with bar.watching_newton():
         _damped_steps(mech, e, bar, ck, stats, first, n)
     return stats

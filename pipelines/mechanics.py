@@ -20,6 +20,8 @@ pseudo time ``h``:
 Convergence is always judged on ``R_static`` at the free DOFs (forces in pN, moments in pN um;
 2-norm), which is what is reported.
 """
+from dataclasses import dataclass
+
 import numpy as np
 
 from beamfem.assembly import Assembler
@@ -34,6 +36,19 @@ def static_solver(single=False):
     """The linear solver of the static stages: the tangent's symmetric part factored (Cholesky,
     else LDL^T; float32 factors if ``single``) and refined against the tangent."""
     return make_solver("auto", symmetric="refine", check_tol=1e-6, single=single)
+
+
+@dataclass(frozen=True)
+class RelaxState:
+    """Where ``Mechanics.relax`` stands between two attempts, the model state aside: ``dt`` (s) of
+    the next attempt, ``fails`` (successive failed attempts before it), ``hold`` (converged steps
+    still to take before dt grows again), ``residual`` (2-norm of the static residual after the
+    last converged step, or at the start, pN: the next step's convergence scale), ``stats`` (the statistics so far)."""
+    dt: float
+    fails: int
+    hold: int
+    residual: float
+    stats: dict
 
 
 # a pseudo-time step of ``Mechanics.relax`` is converged once the residual of its implicit Euler
@@ -187,7 +202,8 @@ class Mechanics:
                             scale, tol_res, max_iter, redo_ordinary=redo_ordinary, tol_inc=tol_inc)
 
     def relax(self, scale, tol_res, dt0=0.01, growth=4.0, h_newton=1.0e4, max_steps=400, max_halvings=12,
-              max_iter=25, on_step=None, step_tol_res=None, step_max_iter=None, step_rtol=STEP_RTOL):
+              max_iter=25, on_step=None, step_tol_res=None, step_max_iter=None, step_rtol=STEP_RTOL,
+              start=None, on_resume_point=None):
         """Pseudo-time relaxation to static equilibrium (||R_static|| <= tol_res * scale).
 
         Implicit Euler steps starting at dt0, multiplied by ``growth`` after every converged step
@@ -209,15 +225,27 @@ class Mechanics:
         not to the end tolerance.  ``None``: every step converged to ``step_tol_res`` (default
         ``tol_res``) with the increment test, a failed mixed solve redone ordinary (the measured
         alternative of ``benchmarks/bench_relaxation.py``).
+
+        ``on_step(steps, dt, residual)``: after every converged step.  ``on_resume_point(state)``:
+        a ``RelaxState`` each time the model holds the state that the next attempt starts from
+        (after every attempt that does not end the relaxation); ``start``: such a state, the model
+        set to the state it was taken with, to continue from (the same attempts follow as in the
+        run it was taken from: each depends on the model state and ``start`` alone).
         """
         step_tol = tol_res if step_tol_res is None else max(step_tol_res, tol_res)
         step_iter = max_iter if step_max_iter is None else step_max_iter
         target = tol_res * scale
-        stats = {"steps": 0, "iterations": 0, "halvings": 0, "pseudo_time": 0.0, "newton_finish": False}
-        rn, _ = self.residual_norms()
-        if rn <= target:
-            return stats
-        dt, fails, hold = dt0, 0, 0
+        if start is None:
+            start = RelaxState(dt0, 0, 0, self.residual_norms()[0],
+                               {"steps": 0, "iterations": 0, "halvings": 0, "pseudo_time": 0.0, "newton_finish": False})
+            if start.residual <= target:
+                return start.stats
+        stats = dict(start.stats)
+        dt, fails, hold, rn = start.dt, start.fails, start.hold, start.residual
+
+        def resume_point():
+            if on_resume_point is not None:
+                on_resume_point(RelaxState(dt, fails, hold, rn, dict(stats)))
         while stats["steps"] < max_steps:
             saved = self.model.state()
             try:
@@ -235,6 +263,7 @@ class Mechanics:
                                         f"dt = {dt:.3g} s, residual {rn:.3e}")
                 dt *= 0.5
                 hold = 3  # after a failure, keep dt for 3 converged steps before growing again
+                resume_point()
                 continue
             fails = 0
             stats["steps"] += 1
@@ -256,6 +285,7 @@ class Mechanics:
                 hold -= 1
             else:
                 dt = min(dt * growth, h_newton)
+            resume_point()
         raise NewtonFailure(f"pseudo-time relaxation: residual {rn:.3e} above {target:.3e} after {max_steps} steps")
 
     def solve_static(self, scale, tol_res, h=1.0e4, max_iter=25, **relax_options):
