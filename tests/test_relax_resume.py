@@ -78,7 +78,7 @@ def run_dir(tmp_path, name, assembled):
     return d
 
 
-@pytest.mark.parametrize("writes", [1, 5])
+@pytest.mark.parametrize("writes", [3, 10])  # resume points with hold = 2
 def test_equilibrate_stopped_after_a_partial_write_resumes_to_the_same_file(tmp_path, assembled, monkeypatch, writes):
     monkeypatch.setenv(checkpoint.INTERVAL_ENV, "0")
     ref = run_dir(tmp_path, "ref", assembled)
@@ -95,7 +95,7 @@ def test_equilibrate_stopped_after_a_partial_write_resumes_to_the_same_file(tmp_
     with pytest.raises(Stop):
         equilibrate(d, SECTION, progress=False)
     attrs, _ = checkpoint.read(d / eq.PARTIAL, eq.PARTIAL_STAGE)
-    assert attrs["steps"] == done[-1] and "relax_dt" in attrs
+    assert attrs["steps"] == done[-1] and attrs["relax_hold"] > 0
     monkeypatch.setattr(eq.PartialCheckpoint, "save", save)
     equilibrate(d, SECTION, progress=False)
     assert sorted(p.name for p in d.iterdir()) == ["assembled.h5", "equilibrated.h5"]
