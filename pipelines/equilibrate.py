@@ -50,12 +50,12 @@ the ``Network.save`` groups plus root attributes ``method``, ``residual_norm``, 
 (the static method adds no physical time).
 
 Resume: both methods write ``equilibrating.h5`` (stage ``equilibrate-partial``,
-``PartialCheckpoint``: the state after the last finished step, ``filaments/node_position``,
+``PartialCheckpoint``: the state the next step starts from, ``filaments/node_position``,
 ``node_tangent``, ``node_quaternion``, and the step count and statistics; the static method adds
 what its relaxation carries to the next attempt, ``mechanics.RelaxState``, as ``relax_dt``,
 ``relax_fails``, ``relax_hold``, ``relax_residual``) at most every ``checkpoint.interval_s()``
-seconds of wall time (60 s: one write costs milliseconds to a few tenths of a second, a
-paper-scale step seconds); a killed run redoes the deterministic start (load, refinement) and
+seconds of wall time (60 s; a paper-scale partial is written in tens of milliseconds,
+``docs/robustness.md``); a killed run redoes the deterministic start (load, refinement) and
 continues after that step, with the same result as an uninterrupted run (each step starts from
 the state alone).  A partial of another start (another assembled state or ``equilibrate``
 section, the method included: ``source_digest``) is ignored.  A finished equilibration removes it.
