@@ -43,7 +43,8 @@ class RelaxState:
     """Where ``Mechanics.relax`` stands between two attempts, the model state aside: ``dt`` (s) of
     the next attempt, ``fails`` (successive failed attempts before it), ``hold`` (converged steps
     still to take before dt grows again), ``residual`` (2-norm of the static residual after the
-    last converged step, or at the start, pN: the next step's convergence scale), ``stats`` (the statistics so far)."""
+    last converged step, or at the start, pN: the next step's convergence scale), ``stats`` (the
+    statistics so far, ``relax``'s return value)."""
     dt: float
     fails: int
     hold: int
