@@ -20,6 +20,11 @@ every tangent evaluation page-faults its fresh element blocks and CSR values in 
 and are reused.  The price is a heap that does not shrink: the process keeps its peak memory until
 it exits.  Measurements: docs/benchmarks.md, section "Runtime settings".
 
+Compilation (``share_compilation=True``).  A kernel declared with ``cache=True`` is compiled
+under a file lock beside its cache entry (``beamfem._compile_lock``), so that processes starting
+together on a cold cache (a campaign's workers, pytest-xdist's) compile each kernel once and the
+others load it, instead of all compiling the same kernels at the same time.
+
 Every setting yields to the environment: ``KMP_BLOCKTIME`` / ``OPENBLAS_NUM_THREADS`` if already
 set, and the malloc settings are left alone if ``MALLOC_MMAP_MAX_`` or ``MALLOC_TRIM_THRESHOLD_``
 (glibc's own variables) is set, or where glibc is absent.
@@ -27,25 +32,29 @@ set, and the malloc settings are left alone if ``MALLOC_MMAP_MAX_`` or ``MALLOC_
 import ctypes
 import os
 
+from beamfem import _compile_lock
+
 THREAD_DEFAULTS = {"KMP_BLOCKTIME": "0", "OPENBLAS_NUM_THREADS": "1"}
 _M_TRIM_THRESHOLD, _M_MMAP_MAX = -1, -4  # glibc's mallopt parameters (malloc.h)
 _malloc_done = False
 
 
-def configure(*, threads=True, malloc=True):
+def configure(*, threads=True, malloc=True, share_compilation=True):
     """Apply the runtime settings to this process; returns what was applied.
 
     ``threads``: set the ``THREAD_DEFAULTS`` environment variables that are not set yet.
     ``malloc``: keep freed large blocks in glibc's heap (once per process).
-    Returns ``{"env": {name: value set}, "malloc": bool}`` (``malloc`` True if mallopt was called
-    by this or an earlier call).
+    ``share_compilation``: compile each cached kernel under its file lock (once per process).
+    Returns ``{"env": {name: value set}, "malloc": bool, "share_compilation": bool}`` (``malloc``
+    True if mallopt was called by this or an earlier call).
     """
     env = {}
     if threads:
         for key, value in THREAD_DEFAULTS.items():
             if key not in os.environ:
                 os.environ[key] = env[key] = value
-    return {"env": env, "malloc": _keep_heap() if malloc else _malloc_done}
+    shared = _compile_lock.install() if share_compilation else _compile_lock.installed()
+    return {"env": env, "malloc": _keep_heap() if malloc else _malloc_done, "share_compilation": shared}
 
 
 def _keep_heap():
