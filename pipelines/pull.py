@@ -94,6 +94,7 @@ from pipelines.config import ConfigError
 from pipelines.equilibrate import OUTPUT as EQUILIBRATED, load_network, nearest_equilibrium, refined_equilibrium
 from pipelines.load_path import carry, load_path
 from pipelines.network.refine import element_rotation_angles, levels_near, refined_levels, refined_state
+from pipelines.network import components
 from pipelines.mechanics import Mechanics
 from pipelines.scene import experiment
 
@@ -109,22 +110,8 @@ def output_name(direction):
 # --- set-up -------------------------------------------------------------------------------------
 
 def filament_components(net):
-    """Component label (nf,) of every filament in the filament-crosslink graph."""
-    nf = len(net.model.filaments)
-    parent = np.arange(nf)
-
-    def find(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    fil = net.crosslink_topology()["filament"]
-    for a, b in fil:
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-    return np.array([find(i) for i in range(nf)])
+    """Component label (nf,) of every filament in the filament-crosslink graph (its smallest index)."""
+    return components.filament_components(len(net.model.filaments), net.crosslink_topology()["filament"])
 
 
 def filament_nodes(model, f):

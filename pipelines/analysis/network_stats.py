@@ -10,6 +10,8 @@
 """
 import numpy as np
 
+from pipelines.network.components import filament_components
+
 
 def segment_lengths(network):
     cl = network["crosslinks"]
@@ -27,21 +29,8 @@ def crosslinks_per_filament(network):
 
 
 def components(network):
-    """Component label of every filament (union-find over crosslinks)."""
-    nf = len(network["filaments"]["endpoints"])
-    parent = np.arange(nf)
-
-    def find(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for a, b in np.asarray(network["crosslinks"]["filament"]).reshape(-1, 2):
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-    return np.array([find(i) for i in range(nf)])
+    """Component label of every filament (its component's smallest filament index)."""
+    return filament_components(len(network["filaments"]["endpoints"]), network["crosslinks"]["filament"])
 
 
 def largest_component_fraction(network):
