@@ -33,6 +33,7 @@ runtime.configure()
 from standin_network import standin_network  # noqa: E402
 
 from beamfem import linsolve as L  # noqa: E402
+from beamfem.linsolve._base import _sym_part  # noqa: E402
 
 
 def _t(f, *a):
@@ -47,7 +48,7 @@ def bench_backend(kind, A, b, repeats):
     A2 = A * 1.01
     for _ in range(repeats):
         s = L.BACKENDS[kind]()
-        M, M2 = (L._sym_part(A), L._sym_part(A2)) if s.symmetric else (A, A2)
+        M, M2 = (_sym_part(A), _sym_part(A2)) if s.symmetric else (A, A2)
         if hasattr(s, "analyze"):
             ta, _ = _t(s.analyze, M)
             ana.append(ta)

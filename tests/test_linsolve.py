@@ -7,6 +7,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
 from beamfem import linsolve as L
+from beamfem.linsolve import checked
 
 N = 240
 # the exact backends (single-precision ones serve only under refinement: their own tests below)
@@ -373,7 +374,7 @@ def test_single_precision_cholesky_serves_under_refinement_and_hands_over_to_dou
     stall = (D @ D + 1e-6 * sp.eye(n)).tocsr()  # cond ~1.6e7: the float32 Cholesky factors, but its refinement stalls
     stall.sort_indices()
     for rescue in (0, L.RESCUE_SOLVES):
-        monkeypatch.setattr(L, "RESCUE_SOLVES", rescue)
+        monkeypatch.setattr(checked, "RESCUE_SOLVES", rescue)
         s = L.make_solver("auto", symmetric="refine", single=True)  # the default backward-error bound, 1e-8
         s.factorize(bad)
         with warnings.catch_warnings():
@@ -452,7 +453,7 @@ def test_gmres_completes_a_refinement_that_a_few_asymmetric_directions_stall(mon
     A.sort_indices()
     b = rng.standard_normal(n)
     for rescue in (0, L.RESCUE_SOLVES):
-        monkeypatch.setattr(L, "RESCUE_SOLVES", rescue)
+        monkeypatch.setattr(checked, "RESCUE_SOLVES", rescue)
         s = L.make_solver("auto", symmetric="refine", single=True)
         s.factorize(A)
         with warnings.catch_warnings():

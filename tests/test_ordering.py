@@ -5,6 +5,7 @@ import scipy.sparse as sp
 
 from beamfem import _ordering as od
 from beamfem import linsolve as L
+from beamfem.linsolve import pardiso
 from beamfem.assembly import Assembler
 
 
@@ -81,7 +82,7 @@ def test_order_reduces_fill_against_the_natural_one():
 
 @pytest.mark.skipif("pardiso_chol" not in L.available_backends(), reason="PARDISO not installed")
 def test_pardiso_with_the_compressed_graph_ordering_solves_to_the_check(monkeypatch):
-    monkeypatch.setattr(L, "_ORDER_CACHE", [None])
+    monkeypatch.setattr(pardiso, "_ORDER_CACHE", [None])
     a, _ = _beam_pattern(n_fil=40, seed=3)
     rng = np.random.default_rng(4)
     blocks = [rng.normal(size=(d.shape[0], d.shape[1], d.shape[1])) for d in a.dofmaps]
