@@ -23,7 +23,7 @@ directory, once per variant, each in its own process (thread counts are process-
   on / off; ``+tr6`` sets ``tol_res`` to 1e-6 (``sym1rs+e+tr6``); ``+mr0.5`` sets
   ``StepSettings.max_rotation`` to 0.5 rad; ``+rb0.3`` ``NewtonSettings.reuse_below`` to 0.3;
   ``+ti5`` ``NewtonSettings.tol_inc`` to 1e-5 um / rad; ``+pord`` PARDISO's own METIS ordering
-  (``beamfem.linsolve._node_order`` switched off) instead of the compressed graph's;
+  (``beamfem.linsolve.pardiso._node_order`` switched off) instead of the compressed graph's;
   unmarked, the scene's and the defaults.
 
 Printed per variant: wall and CPU seconds per step, Newton iterations per step, the share of the
@@ -114,7 +114,7 @@ def child(src, steps, out_json, variant):
         bm.MixedStresses.__init__ = lambda self, model, parts, patience=bm.PATIENCE, iterations=None: init(
             self, model, parts, patience, mixed)
     if solver_flags.get("ordering") == "pardiso":  # PARDISO's own METIS for the analyses
-        linsolve._node_order = lambda A: None
+        linsolve.pardiso._node_order = lambda A: None
     made = []
 
     def make(kind="auto", **kw):

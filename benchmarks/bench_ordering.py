@@ -4,7 +4,7 @@
 
 On the tangent of an assembled network (its symmetric part, as the assembly's float32 Cholesky
 sees it) times, interleaved, medians: the analysis ("pardiso":
-PARDISO's METIS on the DOF graph, with ``beamfem.linsolve._node_order`` switched off here;
+PARDISO's METIS on the DOF graph, with ``beamfem.linsolve.pardiso._node_order`` switched off here;
 "nodes": ``beamfem._ordering`` + PARDISO's symbolic phase with that order, the library's), the numeric factorization and one forward/backward solve; and the ordering's parts
 (supervariables, compressed graph, METIS), and the relative residual of one unrefined float32
 solve with each factor (the assembly refines it in double against the tangent).
@@ -37,7 +37,8 @@ def main(argv=None):
     net, bp = load_problem(args.checkpoint)
     from beamfem import _ordering as od
     from beamfem import linsolve as L
-    node_order = L._node_order
+    from beamfem.linsolve import pardiso
+    node_order = pardiso._node_order
     _, K = bp._evaluate(bp.model.state(), 0.01, True)
     S = L.make_solver("auto", symmetric="refine", single=True)._sym_fast(K)
     b = np.random.default_rng(0).standard_normal(S.shape[0])
@@ -46,8 +47,8 @@ def main(argv=None):
     res = {}
     for rep in range(args.repeats + 1):  # the first round warms up (compilation), not counted
         for ordering in ("pardiso", "nodes"):
-            L._node_order = node_order if ordering == "nodes" else (lambda A: None)
-            L._ORDER_CACHE[0] = None
+            pardiso._node_order = node_order if ordering == "nodes" else (lambda A: None)
+            pardiso._ORDER_CACHE[0] = None
             p = L.PardisoSolver(mtype=2, single=True)
             ta = _t(lambda: p.analyze(S))
             tf = _t(lambda: p.factorize(S))
