@@ -7,6 +7,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
 from beamfem import linsolve as L
+from beamfem import _sparse_kernels as _sk
 from beamfem.linsolve import checked
 
 N = 240
@@ -347,7 +348,7 @@ def test_pardiso_factors_the_symmetric_part_gathered_from_A(kind):
     s.factorize(A)
     x = s.solve(b)
     assert s.name == "pardiso_chol32" and s._S is None
-    assert np.abs(A @ x - b).max() <= 1e-12 * (L._sk.max_abs_row_sum(A.indptr, A.data) * np.abs(x).max() + np.abs(b).max())
+    assert np.abs(A @ x - b).max() <= 1e-12 * (_sk.max_abs_row_sum(A.indptr, A.data) * np.abs(x).max() + np.abs(b).max())
 
 
 @pytest.mark.skipif("pardiso_chol32" not in L.available_backends(), reason="PARDISO not installed")
@@ -461,7 +462,7 @@ def test_gmres_completes_a_refinement_that_a_few_asymmetric_directions_stall(mon
             x = s.solve(b)
         r = np.abs(A @ x - b).max()
         assert r <= L.REFINE_RTOL * np.abs(b).max()
-        assert r <= 1e-8 * (L._sk.max_abs_row_sum(A.indptr, A.data) * np.abs(x).max() + np.abs(b).max())
+        assert r <= 1e-8 * (_sk.max_abs_row_sum(A.indptr, A.data) * np.abs(x).max() + np.abs(b).max())
         if rescue:
             assert s.name == "pardiso_chol32" and s.rescues == 1 and s.fallbacks == 0
         else:
