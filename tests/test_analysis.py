@@ -172,6 +172,47 @@ def test_chain_fractions(camp, summary):
     assert cf["0.01"]["100"] > 0
 
 
+def test_chain_power_laws_per_pull_above_one_element(camp, summary):
+    """Every pull's own fraction-against-force exponent, and the pooled one, recomputed from the raw
+    files on assembly elements: least squares in log-log over 20-100 pN, points whose fraction is
+    at least one element's (median assembly-element length over the total)."""
+    laws = summary["chain_power_laws"]
+    assert laws["element_measure"] == "assembly"
+    curves, floors = [], []
+    for p in pull_files(camp):
+        r = raw(p)
+        ident = assembly_elements(r)
+        l = np.bincount(ident, weights=r["filaments/element_length"])
+        E = np.stack([np.bincount(ident, weights=e.sum(axis=1)) for e in r["levels/element_energy"]])
+        F = r["levels/force_pN"]
+        f = (l[None, :] * (E > 0.01)).sum(axis=1) / l.sum()
+        floor = np.median(l) / l.sum()
+        curves.append((F, f))
+        floors.append(floor)
+        fit = laws["per_pull"][f"{p.parent.name} {r['attrs']['direction']}"]["vs_force"]["0.01"]
+        ok = (F >= 20) & (F <= 100) & (f > 0) & (f >= floor)
+        if ok.sum() < 2:
+            assert fit is None
+            continue
+        assert fit["floor_fraction"] == pytest.approx(floor, rel=1e-12)
+        assert fit["exponent"] == pytest.approx(np.polyfit(np.log(F[ok]), np.log(f[ok]), 1)[0], rel=1e-9)
+    assert len(laws["per_pull"]) == len(curves)
+    floor = np.median(floors)
+    F = curves[0][0]
+    mean = np.mean([c[1] for c in curves], axis=0)
+    ok = (F >= 20) & (F <= 100) & (mean > 0) & (mean >= floor)
+    pooled = laws["vs_force"]["0.01"]
+    assert pooled["floor_fraction"] == pytest.approx(floor, rel=1e-12)
+    assert pooled["exponent"] == pytest.approx(np.polyfit(np.log(F[ok]), np.log(mean[ok]), 1)[0], rel=1e-9)
+
+
+def test_a_fit_keeps_to_the_fraction_floor():
+    x = np.logspace(-2, 1, 31)
+    fit = chains.power_law_fit(x, x ** -2.0, floor=0.1)  # y >= 0.1 only up to x = sqrt(10)
+    assert fit["exponent"] == pytest.approx(-2.0) and fit["range"][1] <= np.sqrt(10) + 1e-12
+    assert chains.tail_range(x, x ** -2.0, floor=0.1)[1] <= np.sqrt(10) + 1e-12
+
+
 def test_decay_lengths(elong):
     d, s = elong
     files = pull_files(d)
