@@ -52,7 +52,9 @@ def _set(cfg, key, value):
     d = cfg
     *path, last = key.split(".")
     for k in path:
-        d = d.setdefault(k, {}) or {}
+        if d.get(k) is None:
+            d[k] = {}
+        d = d[k]
     d[last] = value
     return cfg
 

@@ -22,7 +22,7 @@ from beamfem.brownian import DragCoefficients, ThermalNoise, ViscousDrag
 from beamfem.dynamics import BrownianProblem, StepSettings
 from beamfem.linsolve import make_solver
 from beamfem.newton import REUSE_BELOW, NewtonSettings, observe
-from pipelines import checkpoint
+from pipelines import checkpoint, finish_checks
 from pipelines.config import ConfigError
 from pipelines.network import linkers as kin
 from pipelines.network.state import Network
@@ -181,6 +181,7 @@ def assemble(config, run_dir, realization=0, progress=True, solver=None):
                    newton=info["iterations"], substeps=info["substeps"])
         if net.step % a["checkpoint_every"] == 0 and net.step < n_steps:
             net.save(partial, "assemble-partial", {"realization": realization, **_run_stats(stats, t0)})
+    finish_checks.finite_state(net.model, f"{run_dir.name}/{OUTPUT}: ")
     net.save(out, "assemble", {"realization": realization, "min_dt_s": stats["min_dt"], **_run_stats(stats, t0)})
     partial.unlink(missing_ok=True)
     return out

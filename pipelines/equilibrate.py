@@ -66,7 +66,7 @@ import numpy as np
 
 from beamfem.newton import NewtonFailure
 from beamfem.static import ConvergenceError  # the CLI maps it to exit code 1
-from pipelines import checkpoint
+from pipelines import checkpoint, finish_checks
 from pipelines.assemble import OUTPUT as ASSEMBLED, Progress
 from pipelines.config import ConfigError, loads_yaml
 from pipelines.mechanics import Mechanics
@@ -145,6 +145,7 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
                  "elastic_energy_aJ": mech.elastic_energy(), "assembled_elastic_energy_aJ": e0,
                  "refine": e["refine"], "refine_at": e["refine_at"],
                  "iterations_attempted": int(attempted + mech.counters.get("iterations", 0))}
+    finish_checks.equilibrated(net.model, out_attrs, f"{run_dir.name}/{OUTPUT}: ")
     net.save(out, "equilibrate", out_attrs)
     (run_dir / PARTIAL).unlink(missing_ok=True)
     return out

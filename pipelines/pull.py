@@ -88,7 +88,7 @@ from beamfem.loads import PointLoad, external_forces
 from beamfem.model import triad_from_tangent
 from beamfem.newton import NewtonFailure
 from beamfem.static import ConvergenceError  # the CLI maps it to exit code 1
-from pipelines import checkpoint, pull_record
+from pipelines import checkpoint, finish_checks, pull_record
 from pipelines.assemble import Progress
 from pipelines.config import ConfigError
 from pipelines.equilibrate import OUTPUT as EQUILIBRATED, load_network, nearest_equilibrium, refined_equilibrium
@@ -331,6 +331,7 @@ class Recorder:
         self.states = []  # model state at every recorded level (warm starts after a refinement)
         self.attempted = mech.counters.get("iterations", 0)
         self.checkpoint = None  # called with the recorder after every level (pull_record.LevelCheckpoint)
+        self.check = None  # finish_checks.PullChecks: a level that fails them is not checkpointed
 
     def _link_forces(self):
         links = self.mech.links
@@ -359,6 +360,8 @@ class Recorder:
         row["crosslink_force"].append(lf)
         row["wall_time_s"].append(_time.perf_counter() - self.t0)
         self.states.append(m.state())
+        if self.check is not None:
+            self.check(self.rows)
         if self.checkpoint is not None:
             self.checkpoint(self)
 
@@ -538,11 +541,12 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
     mech = setup.mechanics()
     v, f_unit = setup.unit_force_vector(direction)
     rec = Recorder(setup, mech)
+    label = f"{Path(out_path).parent.name}/{Path(out_path).name}: "
+    rec.check = finish_checks.PullChecks(setup, mech, v, label, None if checkpoint is None else checkpoint.path.name)
     start = pull_record.restore(rec, resume) if resume is not None else 0
     rec.checkpoint = checkpoint
     bar = Progress(len(p["levels"]), f"pull {token}", progress)
     t0, c0 = _time.perf_counter(), _time.process_time()
-    label = f"{Path(out_path).parent.name}/{Path(out_path).name}: "
     bar.step = start
     try:
         with bar.watching_newton():
@@ -572,6 +576,8 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
     if p["mode"] == "dynamic":
         attrs["ramp_time_s"] = p["ramp_time"]
         net.time += p["ramp_time"]
+    rec.check(rec.rows)
+    finish_checks.finite_state(m, label)
     path = net.save(out_path, "pull", attrs, rec.groups())
     if p["mode"] == "dynamic":
         net.time -= p["ramp_time"]
