@@ -6,10 +6,14 @@
 From the base scene ``benchmarks/scenes/envelope_base.yaml`` (configs/tiny.yaml pulled along +n1
 through 1..100 pN) one parameter is varied at a time:
 
-* ``force``: the last pull level 100, 300, 1000 pN (the base network's equilibrium, pulled again);
-* ``linker``: the linker beams' Young's modulus ``linkers.material.E`` x0.01, x0.1, x1, x10, x100;
-* ``filament``: the filaments' bending stiffness EI (``section.I``) x0.1, x1, x10;
-* ``dt``: the assembly time step ``assemble.dt`` x0.1, x1, x10 (the assembly time kept);
+* ``force``: the last pull level 100, 300, 1000 pN (the base network's equilibrium, pulled again),
+  and beyond: 3000 pN;
+* ``linker``: the linker beams' Young's modulus ``linkers.material.E`` x0.01, x0.1, x1, x10, x100,
+  and beyond: x1000;
+* ``filament``: the filaments' bending stiffness EI (``section.I``) x0.1, x1, x10, and beyond: x0.01,
+  x100;
+* ``dt``: the assembly time step ``assemble.dt`` x0.1, x1, x10 (the assembly time kept), and
+  beyond: x40 (0.4 s, two steps);
 * ``box``: the periodic box edge 3 (base), 4, 8 um at the base's filament and linker densities, and
   12, 20 um at the 4 um box's counts (dilute).  A 12 um box at the base density holds 1470
   filaments, 1.8x the paper scene, a 20 um box 8.2x: those are not run (paper-scale jobs).
@@ -76,14 +80,14 @@ def _scaled_box(cfg, edge, density_of=None):
 def variants(base):
     """(parameter, value label, scene config, pull levels or None, stages run)."""
     out = [("base", "x1", base, None, STAGES)]
-    for top in (300.0, 1000.0):
-        levels = LEVELS + [x for x in (200.0, 300.0, 500.0, 700.0, 1000.0) if x <= top]
+    for top in (300.0, 1000.0, 3000.0):
+        levels = LEVELS + [x for x in (200.0, 300.0, 500.0, 700.0, 1000.0, 2000.0, 3000.0) if x <= top]
         out.append(("force", f"{top:g} pN", base, levels, ("pull",)))
-    for f in (0.01, 0.1, 10.0, 100.0):
+    for f in (0.01, 0.1, 10.0, 100.0, 1000.0):
         out.append(("linker", f"E x{f:g}", _set(base, "linkers.material.E", 1.3e9 * f), None, STAGES))
-    for f in (0.1, 10.0):
+    for f in (0.01, 0.1, 10.0, 100.0):
         out.append(("filament", f"EI x{f:g}", _set(base, "section.I", 2.85e-11 * f), None, STAGES))
-    for f in (0.1, 10.0):
+    for f in (0.1, 10.0, 40.0):
         out.append(("dt", f"dt x{f:g}", _set(base, "assemble.dt", 0.01 * f), None, STAGES))
     four = _scaled_box(base, 4.0)
     out.append(("box", "4 um", four, None, STAGES))
@@ -162,6 +166,16 @@ def pull_record(run):
     return (f"newton {it}, rounds {rounds}, balance {bal:.1e}, E-W {gap:+.2e} W (bound {bound:.2e} W)")
 
 
+def _capped(run, stage, cap):
+    """The message of a run killed at the cap: a pull's levels kept in its partial checkpoint."""
+    import h5py
+    msg = f"killed at the {cap:g} s cap"
+    for p in run.glob("pull_*.partial.h5") if stage == "pull" else ():
+        with h5py.File(p, "r") as f:
+            msg += f"; {p.name} holds {int(f.attrs['levels_done'])} level(s) up to {f['levels/force_pN'][-1]:g} pN"
+    return msg
+
+
 RECORDS = {"assemble": assemble_record, "equilibrate": equilibrate_record, "pull": pull_record}
 
 
@@ -225,7 +239,7 @@ def main(argv=None):
                 spent += cpu
                 status = "cap" if code is None else ("ok" if code == 0 else "FAIL")
                 rec = RECORDS[stage](run) if code == 0 else ""
-                msg = "" if code == 0 else (f"killed at the {a.cap:g} s cap" if code is None else _first_error(err))
+                msg = "" if code == 0 else (_capped(run, stage, a.cap) if code is None else _first_error(err))
                 failed = code != 0
                 wall, cpu = f"{wall:.1f}", f"{cpu:.1f}"
             print(f"| {param} | {label} | {stage} | {status} | {'' if code is None else code} | {wall} | {cpu} | "

@@ -6,8 +6,11 @@ pull's ``pull_<experiment>.partial.h5`` keeps the levels that passed).
 
 * **Finite state** (every stage): the node positions and tangents of the boundary nodes and every
   node quaternion are finite (the middle nodes' positions are NaN by design).
-* **Equilibrium** (``equilibrate``, static method): the static residual's 2-norm is below
-  ``numerics.equilibrate.tol``.  The damped method is the paper's fixed-time protocol: its end
+* **Equilibrium** (``equilibrate``, static method): the static residual's 2-norm is at most s tol,
+  ``tol = numerics.equilibrate.tol``, s = ``NewtonSettings.stall_factor``: the widest the solver
+  accepts (``tol``, or within s of it once the Newton increments are at round-off: stiff sections,
+  e.g. linkers 100x stiffer, put the round-off floor of the residual above ``tol``; the file's
+  ``converged`` attribute says whether ``tol`` itself was met).  The damped method is the paper's fixed-time protocol: its end
   state is generally not an equilibrium, and its file says so (``converged: false``).
 * **Pull levels** (static pull; a dynamic pull's levels carry drag forces and are checked for
   finiteness only), at every recorded level k with force F_k along the unit vector v:
@@ -64,13 +67,13 @@ def finite_state(model, label="", kept=""):
 
 
 def equilibrated(model, attrs, label=""):
-    """The finite state, and ``residual_norm <= tolerance`` for the static method (``attrs``: the
-    ``equilibrated.h5`` attributes)."""
+    """The finite state, and ``residual_norm <= STALL_FACTOR tolerance`` for the static method
+    (``attrs``: the ``equilibrated.h5`` attributes)."""
     finite_state(model, label)
     rn, tol = float(attrs["residual_norm"]), float(attrs["tolerance"])
-    if attrs["method"] == "static" and not rn <= tol:
-        _fail(label, "equilibrium", f"static residual {rn:.3e} > tolerance {tol:.3e} "
-                                    "(numerics.equilibrate.tol)", "")
+    if attrs["method"] == "static" and not rn <= STALL_FACTOR * tol:
+        _fail(label, "equilibrium", f"static residual {rn:.3e} > {STALL_FACTOR:g} tol = {STALL_FACTOR * tol:.3e} "
+                                    f"(numerics.equilibrate.tol = {tol:g}; the solver's widest acceptance)", "")
 
 
 class PullChecks:

@@ -137,9 +137,10 @@ def _levels_yaml(d):
 
 def test_equilibrium_residual_violation(fresh, monkeypatch):
     (fresh / "equilibrated.h5").unlink()
-    monkeypatch.setattr(Mechanics, "residual_norms", lambda self: (3.0e-7, 1.0e-7))
+    monkeypatch.setattr(Mechanics, "residual_norms", lambda self: (3.0e-4, 1.0e-4))
     with pytest.raises(finish_checks.FinishCheckError,
-                       match=r"finish check 'equilibrium' failed: static residual 3.000e-07 > tolerance 1.000e-08"):
+                       match=r"finish check 'equilibrium' failed: static residual 3.000e-04 > 10000 tol = 1.000e-04 "
+                             r"\(numerics.equilibrate.tol = 1e-08"):
         equilibrate(fresh, progress=False)
     assert not (fresh / "equilibrated.h5").exists()
 
