@@ -16,17 +16,9 @@ from pipelines import checkpoint, finish_checks, pull_record
 from pipelines.equilibrate import equilibrate, load_network
 from pipelines.mechanics import Mechanics
 from pipelines.pull import PullSetup, output_name, pull
-from tests.test_pull import build_network
+from tests.test_pull import run  # noqa: F401  (the fixture: the small equilibrated network)
 
 LEVELS = [0.5, 5.0, 50.0]
-
-
-@pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    d = tmp_path_factory.mktemp("net")
-    build_network(d / "assembled.h5")
-    equilibrate(d, progress=False)
-    return d
 
 
 @pytest.fixture
