@@ -573,11 +573,11 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
              "refined_filaments": np.array((refinement or {}).get("filaments", []), np.int64),
              "attribute_units": "load_s: um; force_direction, tangent, normal1, normal2: 1; shell_um: um; "
                                 "wall_time_s, wall_time_total_s, cpu_time_total_s: s; refine_near_um: um; tol_res: relative to the force"}
+    rec.check(rec.rows)
+    finish_checks.finite_state(m, label)
     if p["mode"] == "dynamic":
         attrs["ramp_time_s"] = p["ramp_time"]
         net.time += p["ramp_time"]
-    rec.check(rec.rows)
-    finish_checks.finite_state(m, label)
     path = net.save(out_path, "pull", attrs, rec.groups())
     if p["mode"] == "dynamic":
         net.time -= p["ramp_time"]
@@ -589,7 +589,8 @@ def pull(run_dir, directions="all", config=None, progress=True, solver=None, for
 
     Completed outputs are skipped unless ``force``; each file is written atomically at the end, and
     every finished level to ``pull_<experiment>.partial.h5`` (``pipelines/pull_record.py``), from
-    which a killed pull resumes (``force``: from zero force).
+    which a killed pull resumes (``force``: from zero force).  A level that fails a finish check
+    (``pipelines/finish_checks.py``) stops the pull before it is added to the partial.
     """
     run_dir = Path(run_dir)
     src = run_dir / EQUILIBRATED
