@@ -10,8 +10,9 @@ pull's ``pull_<experiment>.partial.h5`` keeps the levels that passed).
   ``tol = numerics.equilibrate.tol``, s = ``NewtonSettings.stall_factor``: the widest the solver
   accepts (``tol``, or within s of it once the Newton increments are at round-off: stiff sections,
   e.g. linkers 100x stiffer, put the round-off floor of the residual above ``tol``; the file's
-  ``converged`` attribute says whether ``tol`` itself was met).  The damped method is the paper's fixed-time protocol: its end
-  state is generally not an equilibrium, and its file says so (``converged: false``).
+  ``converged`` attribute says whether ``tol`` itself was met).  The damped method is the paper's
+  fixed-time protocol: its end state is generally not an equilibrium, and its file says so
+  (``converged: false``).
 * **Pull levels** (static pull; a dynamic pull's levels carry drag forces and are checked for
   finiteness only), at every recorded level k with force F_k along the unit vector v:
 
@@ -55,7 +56,7 @@ def _fail(label, check, detail, kept):
     raise FinishCheckError(f"{label}finish check '{check}' failed: {detail}; not written as finished{kept}")
 
 
-def finite_state(model, label="", kept=""):
+def finite_state(model, label=""):
     """FinishCheckError if a boundary node's position or tangent or any quaternion is not finite."""
     b = model.node_boundary
     for name, a in (("node_position", model.node_r[b]), ("node_tangent", model.node_t[b]),
@@ -63,7 +64,7 @@ def finite_state(model, label="", kept=""):
         bad = ~np.isfinite(a).all(axis=-1)
         if bad.any():
             _fail(label, "finite state", f"{int(bad.sum())} {name} value(s) not finite (first at row "
-                                         f"{int(np.argmax(bad))})", kept)
+                                         f"{int(np.argmax(bad))})", "")
 
 
 def equilibrated(model, attrs, label=""):
