@@ -88,7 +88,7 @@ from beamfem.loads import PointLoad, external_forces
 from beamfem.model import triad_from_tangent
 from beamfem.newton import NewtonFailure
 from beamfem.static import ConvergenceError  # the CLI maps it to exit code 1
-from pipelines import checkpoint, pull_record
+from pipelines import checkpoint, finish_checks, pull_record
 from pipelines.assemble import Progress
 from pipelines.config import ConfigError
 from pipelines.equilibrate import OUTPUT as EQUILIBRATED, load_network, nearest_equilibrium, refined_equilibrium
@@ -318,6 +318,7 @@ class Recorder:
         self.states = []  # model state at every recorded level (warm starts after a refinement)
         self.attempted = mech.counters.get("iterations", 0)
         self.checkpoint = None  # called with the recorder after every level (pull_record.LevelCheckpoint)
+        self.check = None  # finish_checks.PullChecks: a level that fails them is not checkpointed
 
     def _link_forces(self):
         links = self.mech.links
@@ -346,6 +347,8 @@ class Recorder:
         row["crosslink_force"].append(lf)
         row["wall_time_s"].append(_time.perf_counter() - self.t0)
         self.states.append(m.state())
+        if self.check is not None:
+            self.check(self.rows)
         if self.checkpoint is not None:
             self.checkpoint(self)
 
@@ -525,11 +528,12 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
     mech = setup.mechanics()
     v, f_unit = setup.unit_force_vector(direction)
     rec = Recorder(setup, mech)
+    label = f"{Path(out_path).parent.name}/{Path(out_path).name}: "
+    rec.check = finish_checks.PullChecks(setup, mech, v, label, None if checkpoint is None else checkpoint.path.name)
     start = pull_record.restore(rec, resume) if resume is not None else 0
     rec.checkpoint = checkpoint
     bar = Progress(len(p["levels"]), f"pull {token}", progress)
     t0, c0 = _time.perf_counter(), _time.process_time()
-    label = f"{Path(out_path).parent.name}/{Path(out_path).name}: "
     bar.step = start
     try:
         with bar.watching_newton():
@@ -556,6 +560,8 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
              "refined_filaments": np.array((refinement or {}).get("filaments", []), np.int64),
              "attribute_units": "load_s: um; force_direction, tangent, normal1, normal2: 1; shell_um: um; "
                                 "wall_time_s, wall_time_total_s, cpu_time_total_s: s; refine_near_um: um; tol_res: relative to the force"}
+    rec.check(rec.rows)
+    finish_checks.finite_state(m, label)
     if p["mode"] == "dynamic":
         attrs["ramp_time_s"] = p["ramp_time"]
         net.time += p["ramp_time"]
@@ -570,7 +576,8 @@ def pull(run_dir, directions="all", config=None, progress=True, solver=None, for
 
     Completed outputs are skipped unless ``force``; each file is written atomically at the end, and
     every finished level to ``pull_<experiment>.partial.h5`` (``pipelines/pull_record.py``), from
-    which a killed pull resumes (``force``: from zero force).
+    which a killed pull resumes (``force``: from zero force).  A level that fails a finish check
+    (``pipelines/finish_checks.py``) stops the pull before it is added to the partial.
     """
     run_dir = Path(run_dir)
     src = run_dir / EQUILIBRATED
