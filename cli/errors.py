@@ -31,9 +31,13 @@ def _interrupt_of(err):
 def _interrupted_line(err):
     from pipelines import checkpoint
     name = "SIGTERM" if isinstance(err, Terminated) else "SIGINT"
-    kept = checkpoint.last_written
-    what = (f"last checkpoint written: {kept[0]} ({kept[1]})" if kept else
-            "no checkpoint written by this run")
+    kept, resumed = checkpoint.last_written, checkpoint.resumed_from
+    if kept:
+        what = f"last checkpoint written: {kept[0]} ({kept[1]})"
+    elif resumed:
+        what = f"no checkpoint written by this run; the partial it resumed from is kept: {resumed[0]} ({resumed[1]})"
+    else:
+        what = "no checkpoint written by this run"
     return name, f"interrupted ({name}): {what}; finished files are kept; run the same command again to resume"
 
 
@@ -43,7 +47,7 @@ def user_errors():
     from beamfem.static import ConvergenceError
     from pipelines import checkpoint
     from pipelines.config import ConfigError
-    checkpoint.last_written = None
+    checkpoint.last_written = checkpoint.resumed_from = None
     previous = signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         yield

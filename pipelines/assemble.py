@@ -153,6 +153,7 @@ def assemble(config, run_dir, realization=0, progress=True, solver=None):
     stats = {"iterations": 0, "substeps": 0, "wall": 0.0}
     if checkpoint.is_complete(partial, "assemble-partial"):
         net, pattrs, _ = Network.load(partial, scene, "assemble-partial")
+        checkpoint.note_resumed(partial, "assemble-partial")
         stats = {"iterations": int(pattrs.get("newton_iterations", 0)), "substeps": int(pattrs.get("substeps", 0)),
                  "wall": float(pattrs.get("wall_time_s", 0.0))}
     else:

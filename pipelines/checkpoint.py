@@ -54,8 +54,16 @@ def interval_s():
     return float(os.environ.get(INTERVAL_ENV, INTERVAL_S))
 
 
-# (path, stage) of the last checkpoint this process renamed into place (the interrupt message)
+# (path, stage) of the last checkpoint this process renamed into place, and of the partial it
+# resumed from (the interrupt message)
 last_written = None
+resumed_from = None
+
+
+def note_resumed(path, stage):
+    """Record that this run continues from the partial ``path`` (kept until it is replaced)."""
+    global resumed_from
+    resumed_from = (Path(path), stage)
 
 
 def write(path, stage, groups, attrs=None, config=None):

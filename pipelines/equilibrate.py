@@ -253,6 +253,7 @@ class PartialCheckpoint:
                 print(f"note: not resuming from {self.path.name}: {err}", file=sys.stderr)
             return None
         self.mech.counters["iterations"] = int(attrs["iterations_attempted"])  # failed solves included
+        checkpoint.note_resumed(self.path, PARTIAL_STAGE)
         if self.progress:
             print(f"resuming {self.path.name}: {attrs['steps']} step(s) done", file=sys.stderr)
         return {k: v.item() if isinstance(v, np.generic) else v for k, v in attrs.items()}

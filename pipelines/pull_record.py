@@ -112,6 +112,7 @@ def load(path, source_digest, progress=True):
         if progress:
             print(f"note: not resuming from {path.name}: {err}", file=sys.stderr)
         return None
+    checkpoint.note_resumed(path, STAGE)
     if progress:
         print(f"resuming {path.name}: {point.levels_done} level(s) done, "
               f"{len(rounds)} refinement round(s)", file=sys.stderr)

@@ -97,7 +97,9 @@ def test_equilibrate_stopped_after_a_partial_write_resumes_to_the_same_file(tmp_
     attrs, _ = checkpoint.read(d / eq.PARTIAL, eq.PARTIAL_STAGE)
     assert attrs["steps"] == done[-1] and attrs["relax_hold"] > 0
     monkeypatch.setattr(eq.PartialCheckpoint, "save", save)
+    monkeypatch.setattr(checkpoint, "resumed_from", None)
     equilibrate(d, SECTION, progress=False)
+    assert checkpoint.resumed_from == (d / eq.PARTIAL, eq.PARTIAL_STAGE)  # for the interrupt message
     assert sorted(p.name for p in d.iterdir()) == ["assembled.h5", "equilibrated.h5"]
     assert_same_content(ref / eq.OUTPUT, d / eq.OUTPUT)
 

@@ -65,3 +65,16 @@ def test_sigterm_stops_a_campaign_and_its_workers(tmp_path):
     time.sleep(1.0)
     alive = [c for c in children if Path(f"/proc/{c}").exists() and "Z" not in Path(f"/proc/{c}/stat").read_text().split()[2]]
     assert not alive, f"worker processes {alive} still run after the campaign stopped"
+
+
+def test_a_resumed_run_interrupted_before_its_first_write_names_the_partial(monkeypatch, tmp_path):
+    from cli.errors import _interrupted_line
+    from pipelines import checkpoint
+    monkeypatch.setattr(checkpoint, "last_written", None)
+    monkeypatch.setattr(checkpoint, "resumed_from", None)
+    assert "no checkpoint written by this run;" in _interrupted_line(KeyboardInterrupt())[1] + ";"
+    checkpoint.note_resumed(tmp_path / "equilibrating.h5", "equilibrate-partial")
+    line = _interrupted_line(KeyboardInterrupt())[1]
+    assert f"the partial it resumed from is kept: {tmp_path / 'equilibrating.h5'} (equilibrate-partial)" in line
+    monkeypatch.setattr(checkpoint, "last_written", (tmp_path / "equilibrating.h5", "equilibrate-partial"))
+    assert "last checkpoint written" in _interrupted_line(KeyboardInterrupt())[1]
