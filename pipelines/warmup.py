@@ -71,11 +71,15 @@ def announce(progress=True):
     return cold
 
 
-def warm(progress=True, report=0, threads=1):
+def warm(progress=True, report=0, threads=1, jobs=None):
     """Compile every kernel a run on ``threads`` numba threads uses (cached for later processes):
     with one thread, the default of a campaign's workers, only the serial twins of the threaded
     loops (``beamfem.elements._hsr_kernels.threaded``).  Returns (seconds, top) where ``top``
-    lists the ``report`` slowest compilations as (seconds, kernel name)."""
+    lists the ``report`` slowest compilations in this process as (seconds, kernel name).
+
+    ``jobs`` (default: 2 if the machine has two cores or more): with 2, a child process compiles
+    the entry points of ``pipelines.kernel_manifest`` from the end of the list while this one
+    runs the scene from its start, each kernel compiled once under its file lock."""
     import numba
     from numba.core import event
 
@@ -93,6 +97,7 @@ def warm(progress=True, report=0, threads=1):
             t[-1] = time.perf_counter() - t[-1]
 
     t0 = time.perf_counter()
+    helper = _start_helper(jobs)
     listener = Timer()
     event.register("numba:compile", listener)
     threads_before = numba.get_num_threads()
@@ -110,10 +115,40 @@ def warm(progress=True, report=0, threads=1):
                 if progress:
                     print(f"\rwarmup: {k + 1}/2 runs, {time.perf_counter() - t0:.0f} s", end="", file=sys.stderr,
                           flush=True)
+    except BaseException:
+        if helper is not None:  # interrupted: the child must not outlive this process
+            helper.kill()
+        raise
     finally:
         numba.set_num_threads(threads_before)
         event.unregister("numba:compile", listener)
+        _join_helper(helper, progress)
         if progress:
             print(file=sys.stderr)
     top = sorted(((sum(v), k) for k, v in timings.items()), reverse=True)[:report]
     return time.perf_counter() - t0, top
+
+
+def _start_helper(jobs):
+    """The child compiling the manifest backwards (``None`` if one process is asked or there is no
+    manifest): it and this process compile each kernel once, under ``beamfem._compile_lock``."""
+    import os
+    import subprocess
+    from beamfem import _compile_lock
+    from pipelines import kernel_manifest
+    jobs = min(2, os.cpu_count() or 1) if jobs is None else jobs
+    if jobs < 2 or not kernel_manifest.MANIFEST.exists() or not _compile_lock.install():
+        return None
+    return subprocess.Popen([sys.executable, "-m", "pipelines.kernel_manifest", "--reverse"],
+                            cwd=Path(kernel_manifest.__file__).resolve().parents[1],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def _join_helper(helper, progress):
+    if helper is None:
+        return
+    _, err = helper.communicate()
+    if helper.returncode != 0 and progress:  # not fatal: this process compiled what the child did not
+        last = (err or "").strip().splitlines()[-1:] or ["no message"]
+        print(f"warmup: the compiling child process failed ({last[0]}); compiled in one process instead",
+              file=sys.stderr, flush=True)
