@@ -6,7 +6,7 @@ from cli.errors import user_errors
 
 def warmup(report: int = typer.Option(0, "--report", help="list the N kernels that took longest to compile"),
            jobs: int = typer.Option(None, "--jobs", "-j", min=1,
-                                    help="compiling processes (default: 2 on a machine with two cores or more)"),
+                                    help="compiling processes (default: 2 if a second core is idle)"),
            quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress line")):
     """Compile the numba kernels of every stage into the cache (minutes once; later runs load them)."""
     from pipelines.warmup import uncached_kernels, warm

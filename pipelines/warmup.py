@@ -8,6 +8,7 @@ damped equilibration, a static and a dynamic pull) in a temporary directory, so 
 started afterwards (a campaign's) load instead of each compiling the same kernels.
 """
 import importlib
+import os
 import pkgutil
 import sys
 import tempfile
@@ -77,7 +78,7 @@ def warm(progress=True, report=0, threads=1, jobs=None):
     loops (``beamfem.elements._hsr_kernels.threaded``).  Returns (seconds, top) where ``top``
     lists the ``report`` slowest compilations in this process as (seconds, kernel name).
 
-    ``jobs`` (default: 2 if the machine has two cores or more): with 2, a child process compiles
+    ``jobs`` (default ``default_jobs()``: 2 on a machine with an idle core): with 2, a child process compiles
     the entry points of ``pipelines.kernel_manifest`` from the end of the list while this one
     runs the scene from its start, each kernel compiled once under its file lock."""
     import numba
@@ -129,14 +130,25 @@ def warm(progress=True, report=0, threads=1, jobs=None):
     return time.perf_counter() - t0, top
 
 
+def default_jobs():
+    """2 if the machine has two cores and one of them is idle (1-minute load average at most the
+    cores less one), else 1: two compiling processes on one free core are slower than one
+    (docs/benchmarks.md, section 12)."""
+    cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # no load average (Windows): take the machine as idle
+        load = 0.0
+    return 2 if cores >= 2 and load <= cores - 1 else 1
+
+
 def _start_helper(jobs):
     """The child compiling the manifest backwards (``None`` if one process is asked or there is no
     manifest): it and this process compile each kernel once, under ``beamfem._compile_lock``."""
-    import os
     import subprocess
     from beamfem import _compile_lock
     from pipelines import kernel_manifest
-    jobs = min(2, os.cpu_count() or 1) if jobs is None else jobs
+    jobs = default_jobs() if jobs is None else jobs
     if jobs < 2 or not kernel_manifest.MANIFEST.exists() or not _compile_lock.install():
         return None
     return subprocess.Popen([sys.executable, "-m", "pipelines.kernel_manifest", "--reverse"],

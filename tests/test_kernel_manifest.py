@@ -38,3 +38,10 @@ def test_a_failed_compiling_child_is_reported_and_not_fatal(capsys):
                              text=True)
     W._join_helper(child, progress=True)
     assert "compiling child process failed (boom)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("cores, load, jobs", [(2, 0.3, 2), (2, 1.0, 2), (2, 1.6, 1), (1, 0.0, 1), (8, 5.0, 2)])
+def test_a_second_compiling_process_only_on_an_idle_core(monkeypatch, cores, load, jobs):
+    monkeypatch.setattr(W.os, "cpu_count", lambda: cores)
+    monkeypatch.setattr(W.os, "getloadavg", lambda: (load, load, load))
+    assert W.default_jobs() == jobs
