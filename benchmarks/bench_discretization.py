@@ -94,12 +94,13 @@ def network_times(point_dir, pulls):
 def setup_time(point_dir, run, radii):
     """CPU seconds of one pull setup with its local refinement (``radii``, um), one thread."""
     from beamfem import runtime
-    from pipelines import pull as P
+    from pipelines import pull_refine as PR
+    from pipelines import pull_setup as PS
     from pipelines.equilibrate import load_network
     runtime.configure()
     net, _, _ = load_network(Path(point_dir) / run / "equilibrated.h5", "equilibrate")
     c0 = time.process_time()
-    P.locally_refined_setup(P.PullSetup(net), list(radii))
+    PR.locally_refined_setup(PS.PullSetup(net), list(radii))
     return time.process_time() - c0
 
 

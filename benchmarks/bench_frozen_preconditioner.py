@@ -5,7 +5,7 @@ the factors of the equilibrated network's tangent K0, against a fresh factorizat
            [--rtol 1e-4] [--max-solves 200]
 
 Pulls ``RUN_DIR/equilibrated.h5`` along the direction with the pull stage's own continuation
-(``pipelines.pull._reach_level``) and, at the equilibrated state and at every listed level, takes
+(``pipelines.pull_continuation._reach_level``) and, at the equilibrated state and at every listed level, takes
 the iteration matrix of the next Newton step (``K + C/h`` with the Dirichlet rows, exactly what the
 pull factors).  K0's factors (the pull's solver: float32 Cholesky of the symmetric part) are kept;
 at each level the system ``K x = b`` (b = the residual at a slightly higher force, the next
@@ -52,13 +52,14 @@ def main(argv=None):
     a = ap.parse_args(argv)
 
     from beamfem import _krylov, runtime
-    from pipelines import pull as P
+    from pipelines import pull_continuation as PC
+    from pipelines import pull_setup as PS
     from pipelines.equilibrate import load_network
     from pipelines.mechanics import static_solver
     runtime.configure()
 
     net, _, _ = load_network(a.run_dir / "equilibrated.h5", "equilibrate")
-    setup = P.PullSetup(net)
+    setup = PS.PullSetup(net)
     p = setup.p
     mech = setup.mechanics()
     _, f_unit = setup.unit_force_vector(a.direction)
@@ -77,7 +78,7 @@ def main(argv=None):
           flush=True)
     for F in [0.0] + [f for f in p["levels"] if f <= max(wanted)]:
         if F > 0:
-            P._reach_level(setup, mech, f_unit, F_prev, F, "")
+            PC._reach_level(setup, mech, f_unit, F_prev, F, "")
             F_prev = F
         if F not in wanted and F != 0.0:
             continue

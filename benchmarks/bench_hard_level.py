@@ -5,7 +5,7 @@
 
 The network of ``EQUILIBRATED_H5`` (with the ``pull`` keys of ``--set``; ``refine_near`` refines
 it near the load point first, as the pull stage does) is pulled along ``--direction`` with the
-pull's own continuation (``pipelines.pull._reach_level``) up to ``--before`` pN; from that state
+pull's own continuation (``pipelines.pull_continuation._reach_level``) up to ``--before`` pN; from that state
 each variant (``name={pull keys}``, YAML) reaches ``--at`` pN, one after the other in this process
 (one thread).  Printed per variant: Newton iterations and tangents of all attempts (failed ones
 too: ``Mechanics.counters``), CPU seconds, the final static residual, and the largest node distance
@@ -44,18 +44,20 @@ def main(argv=None):
 
     from beamfem import runtime
     runtime.configure()
-    from pipelines import pull as P
+    from pipelines import pull_continuation as PC
+    from pipelines import pull_refine as PR
+    from pipelines import pull_setup as PS
     from pipelines.equilibrate import load_network
     net, _, _ = load_network(a.equilibrated, "equilibrate", {"pull": a.set})
-    setup = P.PullSetup(net)
+    setup = PS.PullSetup(net)
     if setup.p["refine_near"]:
-        setup = P.locally_refined_setup(setup, setup.p["refine_near"])
+        setup = PR.locally_refined_setup(setup, setup.p["refine_near"])
     mech = setup.mechanics()
     mech.watch_rotations = True
     _, f = setup.unit_force_vector(a.direction)
     prev = 0.0
     for F in [F for F in setup.p["levels"] if F <= a.before]:
-        P._reach_level(setup, mech, f, prev, F, "")
+        PC._reach_level(setup, mech, f, prev, F, "")
         prev = F
     start = setup.model.state()
     base_p = dict(setup.p)
@@ -70,9 +72,9 @@ def main(argv=None):
         mech.watch_rotations = True
         c0 = time.process_time()
         try:
-            P._reach_level(setup, mech, f, prev, a.at, "")
+            PC._reach_level(setup, mech, f, prev, a.at, "")
             ok = True
-        except P.PullError as err:
+        except PC.PullError as err:
             ok = False
             print(f"{name:12s} failed: {err}")
         cpu = time.process_time() - c0

@@ -52,14 +52,15 @@ def _parts(name):
 def run_one(a, name, out):
     from beamfem import runtime
     runtime.configure()
-    from pipelines import pull as P
+    from pipelines import pull_continuation as PC
+    from pipelines import pull_setup as PS
     from pipelines.equilibrate import load_network
     from pipelines.mechanics import Mechanics
 
     parts = _parts(name)
     override = {"pull": {"levels": [float(x) for x in a.levels.split(",")]}} if a.levels else None
     net, _, _ = load_network(a.run_dir / "equilibrated.h5", "equilibrate", override)
-    setup = P.PullSetup(net)
+    setup = PS.PullSetup(net)
     opts = {k: v for p in parts if p in OPTIONS for k, v in OPTIONS[p].items()}
     if "legacy" in parts:
         opts = {**{k: False for o in OPTIONS.values() for k in o}, **opts}
@@ -80,7 +81,7 @@ def run_one(a, name, out):
     setup.mechanics = mechanics
     w0, c0 = time.perf_counter(), time.process_time()
     path = out.with_suffix(".h5")
-    P.run_pull(setup, a.direction, path, progress=False)
+    PC.run_pull(setup, a.direction, path, progress=False)
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     from pipelines import checkpoint
     attrs, g = checkpoint.read(path, "pull")

@@ -7,7 +7,7 @@
 
 A level that Newton cannot reach from the previous equilibrium is usually past a limit point
 (snap-through): smaller load steps do not help there, the relaxation does (``_reach_level`` in
-``pipelines/pull.py``).  ``pull.relax_after_cuts`` sets how many halvings are tried first; every
+``pipelines/pull_continuation.py``).  ``pull.relax_after_cuts`` sets how many halvings are tried first; every
 failed attempt costs a mixed solve until it stalls plus an ordinary redo up to ``max_iter``.
 
 For each RUN_DIR (with ``equilibrated.h5``) and each value, every direction is pulled to 100 pN in

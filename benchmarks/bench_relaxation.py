@@ -72,15 +72,16 @@ def run_one(a, name, out):
         step_iter = e["step_max_iter"]
         model = net.model
     else:
-        from pipelines import pull as P
+        from pipelines import pull_continuation as PC
+        from pipelines import pull_setup as PS
         net, _, _ = load_network(a.run_dir / "equilibrated.h5", "equilibrate")
-        setup = P.PullSetup(net)
+        setup = PS.PullSetup(net)
         p = setup.p
         mech = setup.mechanics()
         _, f_unit = setup.unit_force_vector(a.direction)
         F_prev = 0.0
         for F in [f for f in p["levels"] if f <= a.before] + ([a.before] if a.before not in p["levels"] else []):
-            P._reach_level(setup, mech, f_unit, F_prev, F, "")
+            PC._reach_level(setup, mech, f_unit, F_prev, F, "")
             F_prev = F
         mech.external = a.at * f_unit
         scale, tol = a.at, p["tol_res"]

@@ -91,7 +91,7 @@ class Mechanics:
         self.element_kept = None if element_kept is None else np.asarray(element_kept, float)
         self.link_kept = None if link_kept is None else np.asarray(link_kept, float)
         # element rotations |Psi| of the worst Newton iterate (ne,), rad, when watched (pulls: an
-        # iterate near pi means the elements cannot represent the fold; pipelines/pull.py)
+        # iterate near pi means the elements cannot represent the fold; pipelines/pull_continuation.py)
         self.watch_rotations = False
         self.worst_rotation = np.zeros(0)
         self.counters = {}  # Newton iterations and tangents of every solve, failed ones included

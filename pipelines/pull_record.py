@@ -1,4 +1,5 @@
-"""Per-level checkpoints of a pull, ``pull_<experiment>.partial.h5``, and the resume from them.
+"""The recorded levels of a pull (``Recorder``: the rows of the output's group ``levels``), their
+per-level checkpoints ``pull_<experiment>.partial.h5``, and the resume from them.
 
 After every recorded level the pull writes (atomically, ``pipelines/checkpoint.py``, root
 ``stage = pull-partial``): the recorded rows so far (group ``levels``, the final file's layout),
@@ -25,8 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
+from beamfem import post
 from pipelines import checkpoint
 from pipelines.config import ConfigError
+from pipelines.pull_setup import centre_positions
 
 STAGE = "pull-partial"
 
@@ -129,3 +132,112 @@ def restore(rec, point):
         rec.setup.model.set_state(tuple(a.copy() for a in point.states[-1]))
         rec.t0 = _time.perf_counter() - float(point.rows["wall_time_s"][-1])
     return point.levels_done
+
+
+# --- the recorder -------------------------------------------------------------------------------
+
+def _rotmats(q):
+    """Rotation matrices (n, 3, 3) of unit quaternions (n, 4) = (w, x, y, z)."""
+    w, x, y, z = q.T
+    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
+
+
+def element_axial_forces(model):
+    """Axial force N = EA (Gamma_1 - Gamma_0,1) at every element centre (xi = 0), pN, vectorized.
+
+    At xi = 0 the Hermite derivative is dr/dxi = 3/4 (r2 - r1) - l/8 (t1 + t2), the interpolated
+    triad is the middle node's (Psi(0) = 0) and Gamma_0 is the reference strain stored at the middle
+    force (Lobatto) point; equals ``beamfem.post.element_centre_axial_force`` (tested).
+    """
+    el = model.elements
+    n, l = el.nodes, el.l[:, None]
+    r, t = model.node_r, model.node_t
+    drdxi = 0.75 * (r[n[:, 1]] - r[n[:, 0]]) - l / 8.0 * (t[n[:, 0]] + t[n[:, 1]])
+    rp = drdxi / el.jf[:, 1:2]
+    g1 = _rotmats(model.node_q[n[:, 2]])[:, :, 0]
+    return el.cf[:, 0] * (np.einsum("ij,ij->i", g1, rp) - el.g0[:, 1, 0])
+
+
+class Recorder:
+    def __init__(self, setup, mech):
+        self.setup, self.mech = setup, mech
+        m = setup.model
+        self.r0 = m.node_r.copy()
+        self.E0 = mech.elastic_energy()
+        self.rows = {k: [] for k in ("force_pN", "load_point_displacement", "iterations", "iterations_attempted",
+                                     "reaction_sum",
+                                     "elastic_energy", "residual_norm", "node_displacement",
+                                     "element_axial_force", "element_energy", "crosslink_force", "wall_time_s")}
+        self.reference = {
+            "element_axial_force": (element_axial_forces(m), "pN", "axial force N at element centres"),
+            "element_energy": (m.element_energies(), "aJ", "axial, shear, torsion, bending"),
+            "element_centre": (centre_positions(m), "um", "unwrapped"),
+            "node_position": (self.r0.copy(), "um", "unwrapped; NaN on middle nodes"),
+            "load_point": (setup.load_point0, "um", "unwrapped"),
+            "crosslink_force": (self._link_forces(), "pN", "material N, Q2, Q3"),
+            "elastic_energy": (self.E0, "aJ", "filaments + crosslinks, equilibrated state"),
+        }
+        self.t0 = _time.perf_counter()
+        self.states = []  # model state at every recorded level (warm starts after a refinement)
+        self.attempted = mech.counters.get("iterations", 0)
+        self.checkpoint = None  # called with the recorder after every level (pull_record.LevelCheckpoint)
+        self.check = None  # finish_checks.PullChecks: a level that fails them is not checkpointed
+
+    def _link_forces(self):
+        links = self.mech.links
+        return links.forces()[1] if links.n else np.zeros((0, 3))
+
+    def record(self, F, iterations):
+        s, m, mech = self.setup, self.setup.model, self.mech
+        s.carry()
+        R = mech.static_residual()
+        pos = post.point_values(m, s.element, s.xi)["position"]
+        row = self.rows
+        row["force_pN"].append(F)
+        row["load_point_displacement"].append(pos - s.load_point0)
+        row["iterations"].append(iterations)
+        done = mech.counters.get("iterations", 0)
+        row["iterations_attempted"].append(done - self.attempted)
+        self.attempted = done
+        row["reaction_sum"].append(R[s.pinned_r].reshape(-1, 3).sum(axis=0))
+        ee = m.element_energies()  # once per level: the energy sum and the per-element record
+        le, lf = mech.links.forces() if mech.links.n else (np.zeros(0), np.zeros((0, 3)))
+        row["elastic_energy"].append(float(ee.sum() + (le.sum() if mech.links.n else 0.0)) - self.E0)
+        row["residual_norm"].append(float(np.linalg.norm(R[mech.free])))
+        row["node_displacement"].append(m.node_r - self.r0)
+        row["element_axial_force"].append(element_axial_forces(m))
+        row["element_energy"].append(ee)
+        row["crosslink_force"].append(lf)
+        row["wall_time_s"].append(_time.perf_counter() - self.t0)
+        self.states.append(m.state())
+        if self.check is not None:
+            self.check(self.rows)
+        if self.checkpoint is not None:
+            self.checkpoint(self)
+
+    def groups(self):
+        r = {k: np.array(v) for k, v in self.rows.items()}
+        ncl = self.mech.links.n
+        if ncl == 0:
+            r["crosslink_force"] = np.zeros((len(r["force_pN"]), 0, 3))
+        levels = {
+            "force_pN": (r["force_pN"], "pN", "force magnitude at the recorded levels"),
+            "load_point_displacement": (r["load_point_displacement"], "um", "from the equilibrated state"),
+            "iterations": (r["iterations"], "1", "Newton iterations since the previous level"),
+            "iterations_attempted": (r["iterations_attempted"], "1",
+                                     "Newton iterations since the previous level, failed solves included"),
+            "reaction_sum": (r["reaction_sum"], "pN", "sum of the reaction forces on the pinned shell"),
+            "elastic_energy": (r["elastic_energy"], "aJ", "total elastic energy minus the equilibrated one"),
+            "residual_norm": (r["residual_norm"], "pN", "2-norm of the static residual at the free DOFs"),
+            "node_displacement": (r["node_displacement"], "um", "from the equilibrated state; NaN on middle nodes"),
+            "element_axial_force": (r["element_axial_force"], "pN", "axial force N at element centres"),
+            "element_energy": (r["element_energy"], "aJ", "axial, shear, torsion, bending per element"),
+            "crosslink_force": (r["crosslink_force"], "pN", "material N, Q2, Q3 of every crosslink"),
+            "wall_time_s": (r["wall_time_s"], "s", "wall time when the level was reached"),
+        }
+        s = self.setup
+        pull = {"pinned_nodes": (s.pinned, "1", "node ids in the pinned shell (of the loaded cluster)"),
+                "cluster_filaments": (np.nonzero(s.in_cluster)[0], "1", "filaments solved (connected to the loaded one)")}
+        return {"levels": levels, "reference": self.reference, "pull": pull}

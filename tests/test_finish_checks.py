@@ -15,7 +15,8 @@ from pipelines import assemble as assemble_stage
 from pipelines import checkpoint, finish_checks, pull_record
 from pipelines.equilibrate import equilibrate, load_network
 from pipelines.mechanics import Mechanics
-from pipelines.pull import PullSetup, output_name, pull
+from pipelines.pull import output_name, pull
+from pipelines.pull_setup import PullSetup
 from tests.test_pull import run  # noqa: F401  (the fixture: the small equilibrated network)
 
 LEVELS = [0.5, 5.0, 50.0]

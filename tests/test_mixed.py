@@ -132,7 +132,7 @@ def test_mixed_newton_takes_the_bd_steps_to_the_same_state_in_fewer_iterations(c
 @pytest.fixture(scope="module")
 def loaded(crosslinked):
     """(setup, equilibrium state, unit force vector) of a +t pull on the crosslinked network."""
-    from pipelines.pull import PullSetup
+    from pipelines.pull_setup import PullSetup
     setup = PullSetup(crosslinked)
     mech = setup.mechanics()
     mech.mixed = False

@@ -21,7 +21,9 @@ from pipelines.equilibrate import equilibrate, load_network
 from pipelines.inspect import summarize
 from pipelines.mechanics import Mechanics
 from pipelines.network.state import Network
-from pipelines.pull import PullSetup, pull, run_pull
+from pipelines.pull import pull
+from pipelines.pull_continuation import run_pull
+from pipelines.pull_setup import PullSetup
 from pipelines.scene import parse_scene
 
 DIRS = ("+t", "-t", "+n1", "-n1", "+n2", "-n2")
@@ -314,7 +316,7 @@ def test_failed_pull_does_not_corrupt_an_existing_checkpoint(run, pulls, tmp_pat
 
 def test_vectorized_axial_force_matches_beamfem_post(pulls):
     from beamfem import post
-    from pipelines.pull import element_axial_forces
+    from pipelines.pull_record import element_axial_forces
     attrs, _ = checkpoint.read(pulls["+n2"], "pull")
     net, _, _ = Network.load(pulls["+n2"], parse_scene(__import__("yaml").safe_load(attrs["config_yaml"])), "pull")
     ref = post.element_centre_axial_force(net.model)
@@ -335,7 +337,7 @@ def test_failed_newton_solves_are_counted_as_attempted(run, tmp_path):
 def test_a_load_point_on_a_pinned_node_is_refused(run):
     """A load point on a pinned node cannot move: refused, even if the element's other node is free."""
     from pipelines.config import ConfigError
-    from pipelines.pull import shell_nodes
+    from pipelines.pull_setup import shell_nodes
     net, _, _ = load_network(run / "equilibrated.h5", "equilibrate")
     shell = set(shell_nodes(net, net.scene.pull).tolist())
     m = net.model

@@ -1,4 +1,4 @@
-"""h-refinement of filaments (pipelines/network/refine.py) and the adaptive pull (pipelines/pull.py)."""
+"""h-refinement of filaments (pipelines/network/refine.py) and the adaptive pull (pipelines/pull_refine.py)."""
 import numpy as np
 import pytest
 
@@ -7,6 +7,10 @@ from pipelines.equilibrate import equilibrate, load_network
 from pipelines.mechanics import Mechanics
 from pipelines.network.refine import element_rotation_angles, map_point, refined
 from pipelines import pull as P
+from pipelines import pull_continuation as PC
+from pipelines import pull_refine as PR
+from pipelines import pull_record as PRec
+from pipelines import pull_setup as PS
 from tests.h5_compare import assert_same_content
 from tests.test_pull import build_network
 
@@ -67,17 +71,17 @@ def test_adaptive_pull_refines_and_restarts(run, monkeypatch, tmp_path):
     import shutil
     shutil.copy(run / "equilibrated.h5", tmp_path / "equilibrated.h5")
     calls = []
-    real = P.run_pull
+    real = PC.run_pull
 
     def flaky(setup, direction, out_path, realization=0, progress=True, refinement=None, warm=(), **resume):
         calls.append(setup.model.elements.n)
         if len(calls) == 1:
             setup.model.set_state(setup.reference_state)
-            raise P.PullError("synthetic failure")
+            raise PC.PullError("synthetic failure")
         return real(setup, direction, out_path, realization, progress, refinement, warm, **resume)
 
-    monkeypatch.setattr(P, "run_pull", flaky)
-    monkeypatch.setattr(P, "element_rotation_angles", lambda m: np.where(np.arange(m.elements.n) == 4, 2.0, 0.1))
+    monkeypatch.setattr(PR, "run_pull", flaky)
+    monkeypatch.setattr(PR, "element_rotation_angles", lambda m: np.where(np.arange(m.elements.n) == 4, 2.0, 0.1))
     (path,) = P.pull(tmp_path, ["+n1"], {"pull": {"levels": [0.5, 2.0]}}, progress=False)
     attrs, g = checkpoint.read(path, "pull")
     assert calls == [48, 51]  # filament of element 4 (3 elements) halved
@@ -93,10 +97,10 @@ def test_adaptive_pull_gives_up_after_the_last_round(run, monkeypatch, tmp_path)
     shutil.copy(run / "equilibrated.h5", tmp_path / "equilibrated.h5")
 
     def failing(setup, *a, **k):
-        raise P.PullError("synthetic failure")
+        raise PC.PullError("synthetic failure")
 
-    monkeypatch.setattr(P, "run_pull", failing)
-    with pytest.raises(P.PullError, match="after 0 refinement"):
+    monkeypatch.setattr(PR, "run_pull", failing)
+    with pytest.raises(PC.PullError, match="after 0 refinement"):
         P.pull(tmp_path, ["+t"], {"pull": {"levels": [0.5], "refine_rounds": 0}}, progress=False)
 
 
@@ -109,24 +113,24 @@ def test_refinement_rerun_gives_the_refined_networks_equilibria(run, monkeypatch
     shutil.copy(run / "equilibrated.h5", tmp_path / "equilibrated.h5")
     levels = [0.5, 2.0, 5.0, 10.0]
     net, _, _ = load_network(tmp_path / "equilibrated.h5", "equilibrate", {"pull": {"levels": levels}})
-    setup = P.PullSetup(net)
-    real_record, calls = P.Recorder.record, []
+    setup = PS.PullSetup(net)
+    real_record, calls = PRec.Recorder.record, []
 
     def failing_third(self, F, iterations):  # the first attempt fails at the third level
         calls.append(F)
         if len(calls) == 3:
-            raise P.PullError("synthetic failure at the third level")
+            raise PC.PullError("synthetic failure at the third level")
         return real_record(self, F, iterations)
 
-    monkeypatch.setattr(P.Recorder, "record", failing_third)
-    monkeypatch.setattr(P, "element_rotation_angles", lambda m: np.where(np.arange(m.elements.n) == 4, 2.0, 0.1))
-    warm_path = P.run_adaptive(setup, "+n1", tmp_path / "warm.h5", progress=False)
-    monkeypatch.setattr(P.Recorder, "record", real_record)
+    monkeypatch.setattr(PRec.Recorder, "record", failing_third)
+    monkeypatch.setattr(PR, "element_rotation_angles", lambda m: np.where(np.arange(m.elements.n) == 4, 2.0, 0.1))
+    warm_path = PR.run_adaptive(setup, "+n1", tmp_path / "warm.h5", progress=False)
+    monkeypatch.setattr(PRec.Recorder, "record", real_record)
     attrs, g = checkpoint.read(warm_path, "pull")
     refined_filaments = list(attrs["refined_filaments"])
     assert attrs["refinement_rounds"] == 1 and 1 in refined_filaments
-    cold_setup = P.refined_setup(P.PullSetup(net), refined_filaments)
-    cold_path = P.run_pull(cold_setup, "+n1", tmp_path / "cold.h5", progress=False)
+    cold_setup = PR.refined_setup(PS.PullSetup(net), refined_filaments)
+    cold_path = PC.run_pull(cold_setup, "+n1", tmp_path / "cold.h5", progress=False)
     _, gc = checkpoint.read(cold_path, "pull")
     W, C = g["levels"], gc["levels"]
     np.testing.assert_array_equal(W["force_pN"], levels)
@@ -144,16 +148,16 @@ def test_mapped_coarse_solution_is_tried_when_the_direct_step_fails(run, monkeyp
     one, the discretization error that refinement removes; the guess pays where it carries the
     pull past a limit point the coarse pull had to relax through.)"""
     net, _, _ = load_network(run / "equilibrated.h5", "equilibrate")
-    coarse = P.PullSetup(net)
+    coarse = PS.PullSetup(net)
     mech = coarse.mechanics()
     _, f = coarse.unit_force_vector("+n1")
-    P._reach_level(coarse, mech, f, 0.0, 5.0, "")
+    PC._reach_level(coarse, mech, f, 0.0, 5.0, "")
     states = [coarse.model.state()]
-    fine = P.refined_setup(coarse, [1, 2])
-    (guess,) = P.mapped_states(coarse, fine, [1, 2], states)
+    fine = PR.refined_setup(coarse, [1, 2])
+    (guess,) = PR.mapped_states(coarse, fine, [1, 2], states)
     mf = fine.mechanics()
     _, ff = fine.unit_force_vector("+n1")
-    its_cold = P._reach_level(fine, mf, ff, 0.0, 5.0, "")
+    its_cold = PC._reach_level(fine, mf, ff, 0.0, 5.0, "")
     r_cold = fine.model.node_r.copy()
     fine.model.set_state(fine.reference_state)
     real, calls = mf.newton_static, []
@@ -161,11 +165,11 @@ def test_mapped_coarse_solution_is_tried_when_the_direct_step_fails(run, monkeyp
     def direct_step_fails(*a, **k):
         calls.append(1)
         if len(calls) == 1:
-            raise P.NewtonFailure("synthetic failure of the direct step")
+            raise PC.NewtonFailure("synthetic failure of the direct step")
         return real(*a, **k)
 
     monkeypatch.setattr(mf, "newton_static", direct_step_fails)
-    its_warm = P._reach_level(fine, mf, ff, 0.0, 5.0, "", guess)
+    its_warm = PC._reach_level(fine, mf, ff, 0.0, 5.0, "", guess)
     assert len(calls) == 2  # the failed direct step, then the guess (no cuts)
     assert 0 < its_warm <= fine.p["max_iter"] and its_cold > 0
     np.testing.assert_allclose(fine.model.node_r, r_cold, atol=1e-7)
@@ -245,7 +249,7 @@ def test_refine_near_halves_only_the_filaments_near_the_load(run, tmp_path):
     (path,) = P.pull(tmp_path, ["+t"], {"pull": {"levels": [0.5, 2.0], "refine_near": radii}}, progress=False)
     attrs, g = checkpoint.read(path, "pull")
     net, _, _ = load_network(run / "equilibrated.h5", "equilibrate")
-    expected = levels_near(net, P.PullSetup(net).load_point0, radii)
+    expected = levels_near(net, PS.PullSetup(net).load_point0, radii)
     n0 = np.asarray(net.n_elements)
     np.testing.assert_array_equal(g["filaments"]["elements_per_filament"], n0 * 2 ** expected)
     assert 0 < (expected > 0).sum() < len(expected)
@@ -254,8 +258,8 @@ def test_refine_near_halves_only_the_filaments_near_the_load(run, tmp_path):
     F = np.asarray(attrs["force_direction"])[None] * L["force_pN"][:, None]
     assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= 1e-8 * L["force_pN"])
     # the refined network is kept for the network's later pulls; loaded, it gives the same pull
-    cache = P.local_setup_path(tmp_path)
-    assert checkpoint.is_complete(cache, P.LOCAL_STAGE)
+    cache = PR.local_setup_path(tmp_path)
+    assert checkpoint.is_complete(cache, PR.LOCAL_STAGE)
     other = tmp_path / "again"
     other.mkdir()
     for f in ("equilibrated.h5", cache.name):
@@ -266,4 +270,4 @@ def test_refine_near_halves_only_the_filaments_near_the_load(run, tmp_path):
     assert_same_content(path, again)
     # other radii: another key, recomputed
     P.pull(other, ["+t"], {"pull": {"levels": [0.5], "refine_near": [1.0]}}, progress=False, force=True)
-    assert checkpoint.read(other / cache.name, P.LOCAL_STAGE)[0]["key"] != checkpoint.read(cache, P.LOCAL_STAGE)[0]["key"]
+    assert checkpoint.read(other / cache.name, PR.LOCAL_STAGE)[0]["key"] != checkpoint.read(cache, PR.LOCAL_STAGE)[0]["key"]

@@ -1,7 +1,7 @@
 """configs/tiny.yaml is a small real network: one connected component, tens of crosslinks.
 
 The smoke runs that use the tiny scene pull a network, not a loose set of filaments: every filament
-is joined to every other through crosslinks (``pipelines.pull.filament_components``), the scene
+is joined to every other through crosslinks (``pipelines.pull_setup.filament_components``), the scene
 binds by the paper scene's rule (``free_binding: sphere``, as ``configs/paper.yaml``).
 """
 from pathlib import Path
@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from cli.main import app
 from pipelines.config import load_yaml
 from pipelines.network.state import Network
-from pipelines.pull import filament_components
+from pipelines.pull_setup import filament_components
 from pipelines.scene import parse_scene
 
 ROOT = Path(__file__).resolve().parents[1]
