@@ -20,32 +20,19 @@ import numpy as np
 from numba import njit, prange
 
 from beamfem import _rotations as V
-from beamfem.elements._hsr_kernels import threaded
+from beamfem import quadrature
+from beamfem.elements._hsr_kernels import hermite_into, threaded
 
-XD, WD = np.polynomial.legendre.leggauss(4)
-
-
-@njit(cache=True)
-def _hermite_into(n, d, xi, l, J):
-    """Shape values n (4,) and arc-length derivatives d (4,), tangent ones scaled by l/2 (written
-    into the given arrays: the kernels below run allocation-free)."""
-    h = 0.5 * l
-    n[0] = (2.0 - 3.0 * xi + xi ** 3) / 4.0
-    n[1] = h * (1.0 - xi - xi ** 2 + xi ** 3) / 4.0
-    n[2] = (2.0 + 3.0 * xi - xi ** 3) / 4.0
-    n[3] = h * (-1.0 - xi + xi ** 2 + xi ** 3) / 4.0
-    d[0] = (-3.0 + 3.0 * xi ** 2) / (4.0 * J)
-    d[1] = h * (-1.0 - 2.0 * xi + 3.0 * xi ** 2) / (4.0 * J)
-    d[2] = -d[0]
-    d[3] = h * (-1.0 + 2.0 * xi + 3.0 * xi ** 2) / (4.0 * J)
+XD, WD = quadrature.rule("damping")  # the thermal forces' rule too: the discrete FDT needs one
 
 
 @njit(cache=True)
 def _hermite_rows(xi, l, J):
-    """``_hermite_into`` into new arrays (n, d)."""
+    """Shape values n (4,) and arc-length derivatives d (4,), tangent ones scaled by l/2
+    (``hermite_into``), in new arrays."""
     n = np.empty(4)
     d = np.empty(4)
-    _hermite_into(n, d, xi, l, J)
+    hermite_into(n, d, xi, 0.5 * l, J)
     return n, d
 
 
@@ -72,7 +59,7 @@ def _drag_into(f, K, x, xn, l, jd, gpar, gperp, dt, want_tangent, n, d, Zm, Dm, 
         K[:, :] = 0.0
     dg = gpar - gperp
     for g in range(4):
-        _hermite_into(n, d, XD[g], l, jd[g])
+        hermite_into(n, d, XD[g], 0.5 * l, jd[g])
         W = WD[g] * jd[g]
         r = _comb(x, n)
         rn = _comb(xn, n)

@@ -15,6 +15,7 @@ from scipy.optimize import brentq
 
 from beamfem import _rotations as rot
 from beamfem import _rotations as V
+from beamfem import quadrature
 from beamfem.elements import _hsr_kernels as kern
 from beamfem.elements import hsr
 
@@ -219,7 +220,7 @@ class BeamModel:
         x, *_ = _gather_ref(self, e)
         if np.allclose(el.jf[e], 0.5 * l, rtol=1e-12):
             return xi
-        xg, wg = np.polynomial.legendre.leggauss(10)
+        xg, wg = quadrature.rule("exact")
 
         def arclen(xe):
             xs = -1 + (xe + 1) * (xg + 1) / 2

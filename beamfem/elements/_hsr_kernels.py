@@ -50,25 +50,35 @@ CS_STEP = 1e-30  # complex step: no subtraction, so any tiny step is exact to ro
 
 
 @njit(cache=True)
+def hermite_into(n, d, xi, h, J):
+    """The Hermite shape functions on [-1, 1] into n (4,) and their derivatives dN/dxi / J into d
+    (4,), the tangent ones (N2, N4) times h: h = l/2 and J = ds/dxi for the physical tangent DOFs
+    and arc-length derivatives, h = J = 1 for the bare functions (written into the given arrays:
+    callers in loops run allocation-free)."""
+    n[0] = (2.0 - 3.0 * xi + xi ** 3) / 4.0
+    n[1] = h * (1.0 - xi - xi ** 2 + xi ** 3) / 4.0
+    n[2] = (2.0 + 3.0 * xi - xi ** 3) / 4.0
+    n[3] = h * (-1.0 - xi + xi ** 2 + xi ** 3) / 4.0
+    d[0] = (-3.0 + 3.0 * xi ** 2) / (4.0 * J)
+    d[1] = h * (-1.0 - 2.0 * xi + 3.0 * xi ** 2) / (4.0 * J)
+    d[2] = -d[0]
+    d[3] = h * (-1.0 + 2.0 * xi + 3.0 * xi ** 2) / (4.0 * J)
+
+
+@njit(cache=True)
 def hermite(xi):
     """Hermite shape functions N1..N4 on [-1, 1] (tangent ones without the l/2 factor)."""
-    n = np.empty(4)
-    n[0] = (2.0 - 3.0 * xi + xi ** 3) / 4.0
-    n[1] = (1.0 - xi - xi ** 2 + xi ** 3) / 4.0
-    n[2] = (2.0 + 3.0 * xi - xi ** 3) / 4.0
-    n[3] = (-1.0 - xi + xi ** 2 + xi ** 3) / 4.0
+    n, d = np.empty(4), np.empty(4)
+    hermite_into(n, d, xi, 1.0, 1.0)
     return n
 
 
 @njit(cache=True)
 def hermite_d(xi):
     """dN/dxi of the Hermite shape functions."""
-    n = np.empty(4)
-    n[0] = (-3.0 + 3.0 * xi ** 2) / 4.0
-    n[1] = (-1.0 - 2.0 * xi + 3.0 * xi ** 2) / 4.0
-    n[2] = (3.0 - 3.0 * xi ** 2) / 4.0
-    n[3] = (-1.0 + 2.0 * xi + 3.0 * xi ** 2) / 4.0
-    return n
+    n, d = np.empty(4), np.empty(4)
+    hermite_into(n, d, xi, 1.0, 1.0)
+    return d
 
 
 @njit(cache=True)

@@ -29,11 +29,8 @@ def _pv():
 
 def hermite_points(r1, t1, r2, t2, l, xi):
     """Centreline points (n_el, n_xi, 3) of Hermite elements at parameters ``xi``."""
-    xi = np.asarray(xi, float)
-    N1 = (2 - 3 * xi + xi ** 3) / 4
-    N2 = (1 - xi - xi ** 2 + xi ** 3) / 4
-    N3 = (2 + 3 * xi - xi ** 3) / 4
-    N4 = (-1 - xi + xi ** 2 + xi ** 3) / 4
+    from beamfem.elements._hsr_kernels import hermite
+    N1, N2, N3, N4 = np.array([hermite(float(x)) for x in np.atleast_1d(xi)]).T
     h = (np.asarray(l, float) / 2)[:, None, None]
     return (N1[None, :, None] * r1[:, None] + h * N2[None, :, None] * t1[:, None]
             + N3[None, :, None] * r2[:, None] + h * N4[None, :, None] * t2[:, None])
