@@ -258,8 +258,7 @@ def _use_band(n, w):
     for w <= 24 (one HSR filament's DOFs span w = 20) or 5 w <= n.  Measured (CPU us per solve,
     cantilever tangents, w = 20, n = 33 ... 477): band 4.3 / 7.2 / 16.4 / 29.5 / 94 / 261 vs gesv
     7.8 / 12.6 / 33.6 / 79 / 559 / 2953 at n = 33 / 45 / 69 / 105 / 249 / 477; on dense random
-    bands gesv's blocked kernels win from w ~ n / 5 (n = 150, w = 40: 214 vs 166 us).  (Until
-    2026-12 the rule was n <= 64 or 4 w < n, which sent the 5-element cantilever, n = 69, to gesv.)"""
+    bands gesv's blocked kernels win from w ~ n / 5 (n = 150, w = 40: 214 vs 166 us)."""
     return 0 <= w and (w <= 24 or 5 * w <= n)
 
 

@@ -35,9 +35,9 @@ class StepSettings:
     # position/tangent sweeps (``BrownianProblem.sweep``) only after an update that turned some
     # triad by more than this (rad): the stretch they remove is ~EA dtheta^2 / 2
     sweep_min_rotation: float = 0.01
-    # tol_inc 1e-6 um/rad (was 1e-9): near convergence the Newton increment of these stiff
-    # tangents is set by round-off in R (increments of ~1e-7 um measured at ||R|| below the target),
-    # so 1e-9 cost 1-2 extra iterations per step; the residual test (tol_res) is unchanged and, with
+    # tol_inc 1e-6 um/rad: near convergence the Newton increment of these stiff tangents is set
+    # by round-off in R (increments of ~1e-7 um measured at ||R|| below the target), so a
+    # tighter 1e-9 costs 1-2 extra iterations per step; the residual test (tol_res) is unchanged and, with
     # Newton's quadratic convergence, the state changed by <= 1.7e-12 um after 30 steps of a
     # paper-density sub-box (thermal displacement per step ~0.1 um), same crosslinks over 1.5 s
     # (docs/benchmarks.md, issue-3 section)
