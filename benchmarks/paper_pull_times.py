@@ -35,7 +35,7 @@ def main(argv=None):
         k = int(np.argmax(dw))
         F = np.asarray(lv["force_pN"], float)
         print(f"| {attrs['experiment']} | {attrs.get('cpu_time_total_s', np.nan):.0f} | {attrs['wall_time_s']:.0f} / "
-              f"{attrs['wall_time_total_s']:.0f} | {int(attrs['refinement_rounds'])} ({[int(x) for x in attrs["refined_filaments"]]}) | "
+              f"{attrs['wall_time_total_s']:.0f} | {int(attrs['refinement_rounds'])} ({[int(x) for x in attrs['refined_filaments']]}) | "
               f"{its} | {attrs['wall_time_s'] / max(its, 1):.2f} | {F[k]:g} pN, {dw[k]:.0f} s | "
               f"{len(g['filaments']['element_length'])} |")
 
