@@ -24,10 +24,15 @@ _held = set()  # lock files this process holds (one thread at a time: the compil
 _installed = None
 
 
+def index_path(dispatcher):
+    """The path of the kernel's numba cache index, or None for a kernel without a disk cache."""
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    return getattr(cache_file, "_index_path", None)
+
+
 def _lock_path(dispatcher):
     """The lock file beside the kernel's cache index, or None for a kernel without a disk cache."""
-    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
-    index = getattr(cache_file, "_index_path", None)
+    index = index_path(dispatcher)
     return None if index is None else index + ".lock"
 
 

@@ -49,7 +49,8 @@ EXPECTED_COMPILE_S = 90.0
 
 
 def _index_exists(d):
-    index = getattr(getattr(getattr(d, "_cache", None), "_cache_file", None), "_index_path", None)
+    from beamfem._compile_lock import index_path
+    index = index_path(d)
     return index is None or Path(index).exists()
 
 
