@@ -20,7 +20,9 @@ factorization only to confirm it.  With this option an iterate whose residual pa
 increment does not is given one solve with the factors at hand, ``d = K_last^-1 (-R)`` (the
 quasi-Newton estimate of its remaining error, a solve costing ~1/10 of a factorization at paper
 scale, done only to a relative residual of ``ESTIMATE_RTOL``); it is accepted if ``||d||_inf <= tol_inc``, and ``d`` is not applied.  Otherwise the
-iteration goes on as usual (the solve is lost).
+iteration goes on as usual (the solve is lost).  The estimate is also made for an iterate whose
+residual is above the target but within ``stall_factor`` of it: that band is the round-off floor
+of large stiff systems (below), where the residual test cannot pass and the increment decides.
 
 Round-off floor: the residual cannot drop below about ``eps * EA`` (the force terms cancel
 ``Lambda^T r' - Gamma_0``), which for stiff sections can exceed ``tol_res * scale``.  An iterate
@@ -130,7 +132,8 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
                 raise NewtonFailure(f"non-finite residual at iteration {it}")
             if rn <= target and (it == 0 or inc <= settings.tol_inc):
                 break
-            if rn <= target and settings.estimate_increment and tangents > 0 and _estimate_small(solver, R, settings.tol_inc):
+            if (rn <= settings.stall_factor * target and settings.estimate_increment and tangents > 0
+                    and _estimate_small(solver, R, settings.tol_inc)):
                 break
             if inc <= settings.tol_stall * length and rn <= settings.stall_factor * target:
                 break
