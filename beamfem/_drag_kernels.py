@@ -21,7 +21,8 @@ from numba import njit, prange
 
 from beamfem import _rotations as V
 from beamfem import quadrature
-from beamfem.elements._hsr_kernels import hermite_into, threaded
+from beamfem._parallel import twins
+from beamfem.elements._hsr_kernels import hermite_into
 
 XD, WD = quadrature.rule("damping")  # the thermal forces' rule too: the discrete FDT needs one
 
@@ -162,13 +163,12 @@ def rotational_drag_all(node_q, node_qn, coef, dt, want_tangent):
     nn = node_q.shape[0]
     m = np.empty((nn, 3))
     K = np.zeros((nn if want_tangent else 0, 3, 3))
-    kern = _rotational_parallel if threaded(nn, PARALLEL_MIN) else _rotational_serial
-    kern(node_q, node_qn, coef, dt, want_tangent, m, K)
+    _rotational_loop.pick(nn)(node_q, node_qn, coef, dt, want_tangent, m, K)
     return m, K
 
 
-# the threaded loops run over this many contiguous ranges (each with its own work arrays,
-# allocated once per range instead of once per element or node)
+# the drag loops run over this many contiguous ranges (each with its own work arrays, allocated
+# once per range instead of once per element or node); the serial form walks them in turn
 N_RANGES = 16
 
 
@@ -205,13 +205,8 @@ def _rotational_range(lo, hi, node_q, node_qn, coef, dt, want_tangent, m, K):
             _spin_tangent_into(K[i], node_q[i], node_qn[i], coef[i], dt)
 
 
-@njit(cache=True)
-def _rotational_serial(node_q, node_qn, coef, dt, want_tangent, m, K):
-    _rotational_range(0, node_q.shape[0], node_q, node_qn, coef, dt, want_tangent, m, K)
-
-
-@njit(cache=True, parallel=True)
-def _rotational_parallel(node_q, node_qn, coef, dt, want_tangent, m, K):
+@twins(PARALLEL_MIN)
+def _rotational_loop(node_q, node_qn, coef, dt, want_tangent, m, K):
     nn = node_q.shape[0]
     for c in prange(N_RANGES):
         _rotational_range((c * nn) // N_RANGES, ((c + 1) * nn) // N_RANGES, node_q, node_qn, coef, dt,
@@ -225,8 +220,7 @@ def translational_drag_all(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, 
     ne = elem_nodes.shape[0]
     f = np.empty((ne, 12))
     K = np.empty((ne if want_tangent else 0, 12, 12))
-    kern = _translational_parallel if threaded(ne, PARALLEL_MIN) else _translational_serial
-    kern(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent, f, K)
+    _translational_loop.pick(ne)(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent, f, K)
     return f, K
 
 
@@ -262,15 +256,8 @@ def _translational_range(lo, hi, node_r, node_t, node_rn, node_tn, elem_nodes, l
         _drag_into(f[e], Ke, x, xn, l[e], jd[e], gpar, gperp, dt, want_tangent, n, d, Zm, Dm, P)
 
 
-@njit(cache=True)
-def _translational_serial(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent, f, K):
-    _translational_range(0, elem_nodes.shape[0], node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp,
-                         dt, want_tangent, f, K)
-
-
-@njit(cache=True, parallel=True)
-def _translational_parallel(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent,
-                            f, K):
+@twins(PARALLEL_MIN)
+def _translational_loop(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent, f, K):
     ne = elem_nodes.shape[0]
     for c in prange(N_RANGES):
         _translational_range((c * ne) // N_RANGES, ((c + 1) * ne) // N_RANGES, node_r, node_t, node_rn, node_tn,

@@ -199,9 +199,9 @@ def kernel_tables(m, cl, eargs, largs, R, seed):
 
     # --- per linker, 1 thread -----------------------------------------------------------------
     tl_res_old = median_time(lambda: oracles.evaluate_links_reference(*largs, False), R) / nl
-    tl_res = median_time(lambda: lk._evaluate_links_serial(*largs, False), R) / nl
+    tl_res = median_time(lambda: lk._evaluate_links_loop.serial(*largs, False), R) / nl
     tl_old = median_time(lambda: oracles.evaluate_links_reference(*largs, True), max(3, R // 2)) / nl
-    tl_new = median_time(lambda: lk._evaluate_links_serial(*largs, True), R) / nl
+    tl_new = median_time(lambda: lk._evaluate_links_loop.serial(*largs, True), R) / nl
     r_new, k_new = lk.evaluate_links(*largs, True)
     r_old, k_old = oracles.evaluate_links_reference(*largs, True)
     errl = max(col_rel(k_new[k], k_old[k]) for k in range(0, nl, 5))

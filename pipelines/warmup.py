@@ -27,14 +27,19 @@ PACKAGES = ("beamfem", "pipelines")
 
 
 def kernels():
-    """Every numba dispatcher defined in the project's packages (imports them all)."""
+    """Every numba dispatcher defined in the project's packages (imports them all), both forms of
+    each ``beamfem._parallel.Twins`` included."""
     from numba.core.dispatcher import Dispatcher
+
+    from beamfem._parallel import Twins
     out = []
     for pkg in PACKAGES:
         root = importlib.import_module(pkg)
         for info in pkgutil.walk_packages(root.__path__, pkg + "."):
             mod = importlib.import_module(info.name)
-            out += [v for v in vars(mod).values() if isinstance(v, Dispatcher) and v.__module__ == info.name]
+            for v in vars(mod).values():
+                if isinstance(v, (Dispatcher, Twins)) and v.__module__ == info.name:
+                    out += v.dispatchers if isinstance(v, Twins) else [v]
     return out
 
 
@@ -75,8 +80,8 @@ def announce(progress=True):
 
 def warm(progress=True, report=0, threads=1, jobs=None):
     """Compile every kernel a run on ``threads`` numba threads uses (cached for later processes):
-    with one thread, the default of a campaign's workers, only the serial twins of the threaded
-    loops (``beamfem.elements._hsr_kernels.threaded``).  Returns (seconds, top) where ``top``
+    with one thread, the default of a campaign's workers, only the serial forms of the threaded
+    loops (``beamfem._parallel.threaded``).  Returns (seconds, top) where ``top``
     lists the ``report`` slowest compilations in this process as (seconds, kernel name).
 
     ``jobs`` (default ``default_jobs()``: 2 on a machine with an idle core): with 2, a child process compiles

@@ -27,8 +27,8 @@ def test_translational_drag_parallel_equals_serial():
     jd = rng.uniform(0.4, 0.6, (NE, 4))
     args = (r, t, rn, tn, nodes, l, jd, 1.3e-3, 2.6e-3, 0.01, True)
     out = [(np.empty((NE, 12)), np.empty((NE, 12, 12))) for _ in range(2)]
-    dk._translational_serial(*args, *out[0])
-    dk._translational_parallel(*args, *out[1])
+    dk._translational_loop.serial(*args, *out[0])
+    dk._translational_loop.parallel(*args, *out[1])
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
     f, K = dk.translational_drag_all(*args)
@@ -44,8 +44,8 @@ def test_rotational_drag_parallel_equals_serial():
     coef[::7] = 0.0  # nodes without spin drag: no tangent block
     nn = q.shape[0]
     out = [(np.empty((nn, 3)), np.zeros((nn, 3, 3))) for _ in range(2)]
-    dk._rotational_serial(q, qn, coef, 0.01, True, *out[0])
-    dk._rotational_parallel(q, qn, coef, 0.01, True, *out[1])
+    dk._rotational_loop.serial(q, qn, coef, 0.01, True, *out[0])
+    dk._rotational_loop.parallel(q, qn, coef, 0.01, True, *out[1])
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
     m, K = dk.rotational_drag_all(q, qn, coef, 0.01, True)
@@ -58,8 +58,8 @@ def test_strains_parallel_equals_serial():
     jf = rng.uniform(0.4, 0.6, (NE, 3))
     jm = rng.uniform(0.4, 0.6, (NE, 3))
     out = [(np.empty((NE, 3, 3)), np.empty((NE, 3, 3))) for _ in range(2)]
-    hk._strains_serial(r, t, q, nodes, l, jf, jm, *out[0])
-    hk._strains_parallel(r, t, q, nodes, l, jf, jm, *out[1])
+    hk._strains_loop.serial(r, t, q, nodes, l, jf, jm, *out[0])
+    hk._strains_loop.parallel(r, t, q, nodes, l, jf, jm, *out[1])
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
         assert np.all(np.isfinite(a))
@@ -96,8 +96,8 @@ def test_link_strains_parallel_equals_serial():
     L0 = rng.uniform(0.08, 0.12, nl)
     args = (r, t, q, nodes, l, elem, xi, Q, shift, L0)
     out = [(np.empty((nl, 3)), np.empty((nl, 3))) for _ in range(2)]
-    lk._link_strains_serial(*args, *out[0])
-    lk._link_strains_parallel(*args, *out[1])
+    lk._link_strains_loop.serial(*args, *out[0])
+    lk._link_strains_loop.parallel(*args, *out[1])
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
         assert np.all(np.isfinite(a))
@@ -113,8 +113,8 @@ def test_spot_states_parallel_equals_serial():
     elem = rng.integers(0, NE, n).astype(np.int64)
     xi = rng.uniform(-1, 1, n)
     out = [(np.empty((n, 3)), np.empty((n, 3))) for _ in range(2)]
-    lk._spot_states_serial(r, t, q, nodes, l, elem, xi, *out[0])
-    lk._spot_states_parallel(r, t, q, nodes, l, elem, xi, *out[1])
+    lk._spot_states_loop.serial(r, t, q, nodes, l, elem, xi, *out[0])
+    lk._spot_states_loop.parallel(r, t, q, nodes, l, elem, xi, *out[1])
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
     pos, g1 = lk.spot_states_all(r, t, q, nodes, l, elem, xi)
@@ -130,8 +130,8 @@ def test_one_numba_thread_takes_the_serial_loops(monkeypatch):
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs two numba threads")
     calls = []
-    monkeypatch.setattr(dk, "_rotational_parallel", lambda *a: calls.append("parallel"))
-    monkeypatch.setattr(dk, "_rotational_serial", lambda *a: calls.append("serial"))
+    monkeypatch.setattr(dk._rotational_loop, "parallel", lambda *a: calls.append("parallel"))
+    monkeypatch.setattr(dk._rotational_loop, "serial", lambda *a: calls.append("serial"))
     _, _, _, q, _, _ = _state(5)
     before = numba.get_num_threads()
     try:

@@ -28,11 +28,11 @@ It is tested against the complex-step derivative of the residual (``tests/oracle
 ``tangent_complex_step``, exact to round-off).  Both are exactly the derivative a Newton step with
 multiplicative rotation updates needs (not symmetric away from equilibrium).
 """
-import numba
 import numpy as np
 from numba import njit, prange
 
 from beamfem import _rotations as V
+from beamfem._parallel import twins
 from beamfem._rotations import axpy, scale
 from beamfem._rotations import (_c3, coef_bundle, mm3, mtv3, quat_from_rotvec, quat_mul, relative_rotvec,
                                 rotmat_from_quat, rotmat_from_rotvec, tmat, tmat_inv)
@@ -484,13 +484,6 @@ def gather(node_r, node_t, node_q, nodes):
 PARALLEL_MIN_ELEMENTS = 256  # below this, thread start-up costs more than the work (measured)
 
 
-def threaded(n, n_min):
-    """True if a loop over n items takes its parallel kernel: n >= n_min and more than one numba
-    thread (on one thread the serial twin gives the same numbers, and a process that never runs
-    threaded, like a campaign worker, never compiles the parallel twin)."""
-    return n >= n_min and numba.get_num_threads() > 1
-
-
 def _no_stresses():
     """Typed stand-ins for the stresses of the ordinary tangent (never read): the ordinary and the
     mixed path then share one compiled kernel (each extra signature of ``_tangent_core`` costs
@@ -515,7 +508,7 @@ def evaluate_mixed_all(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf
 
 
 def _evaluate(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent, sF, sM, given):
-    kern = _evaluate_parallel if threaded(elem_nodes.shape[0], PARALLEL_MIN_ELEMENTS) else _evaluate_serial
+    kern = _evaluate_loop.pick(elem_nodes.shape[0])
     return kern(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent, sF, sM, given)
 
 
@@ -531,24 +524,13 @@ def _evaluate_one(e, res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0,
         _tangent_core(kt[e], x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e], sF[i], sM[i], given)
 
 
-@njit(cache=True)
-def _evaluate_serial(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent, sF, sM, given):
-    ne = elem_nodes.shape[0]
-    res = np.empty((ne, NDOF))
-    kt = np.empty((ne if want_tangent else 0, NDOF, NDOF))
-    for e in range(ne):
-        _evaluate_one(e, res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent,
-                      sF, sM, given)
-    return res, kt
-
-
-@njit(cache=True, parallel=True)
-def _evaluate_parallel(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent, sF, sM, given):
+@twins(PARALLEL_MIN_ELEMENTS)
+def _evaluate_loop(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm, want_tangent, sF, sM, given):
     ne = elem_nodes.shape[0]
     res = np.empty((ne, NDOF))
     kt = np.empty((ne if want_tangent else 0, NDOF, NDOF))
     for e in prange(ne):
-        # int64 index: the same signature of _evaluate_one as the serial loop's (prange gives uint64)
+        # int64 index: one signature of _evaluate_one for both forms (a parallel prange gives uint64)
         _evaluate_one(np.int64(e), res, kt, node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm,
                       want_tangent, sF, sM, given)
     return res, kt
@@ -561,8 +543,7 @@ def strains_all(node_r, node_t, node_q, elem_nodes, l, jf, jm):
     ne = elem_nodes.shape[0]
     G = np.empty((ne, 3, 3))
     Kp = np.empty((ne, 3, 3))
-    kern = _strains_parallel if threaded(ne, PARALLEL_MIN_ELEMENTS) else _strains_serial
-    kern(node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp)
+    _strains_loop.pick(ne)(node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp)
     return G, Kp
 
 
@@ -596,16 +577,10 @@ def _strains_one(e, node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp):
             Kp[e, g, i] = kap[i]
 
 
-@njit(cache=True)
-def _strains_serial(node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp):
-    for e in range(elem_nodes.shape[0]):
-        _strains_one(e, node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp)
-
-
-@njit(cache=True, parallel=True)
-def _strains_parallel(node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp):
+@twins(PARALLEL_MIN_ELEMENTS)
+def _strains_loop(node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp):
     for e in prange(elem_nodes.shape[0]):
-        # int64 index: the serial loop's signature of _strains_one (prange gives uint64)
+        # int64 index: one signature of _strains_one for both forms (a parallel prange gives uint64)
         _strains_one(np.int64(e), node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp)
 
 

@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit, prange
 
 from beamfem import _rotations as V
+from beamfem._parallel import twins
 from beamfem._rotations import _c3, coef_bundle, quat_conj, quat_from_rotvec, quat_mul
 from beamfem.elements import _hsr_kernels as hk
 
@@ -418,7 +419,7 @@ def link_strains_all(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link
     nl = link_elem.shape[0]
     G = np.empty((nl, 3))
     Kp = np.empty((nl, 3))
-    kern = _link_strains_parallel if hk.threaded(nl, PARALLEL_MIN_LINKS) else _link_strains_serial
+    kern = _link_strains_loop.pick(nl)
     kern(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift, link_L0, G, Kp)
     return G, Kp
 
@@ -444,19 +445,11 @@ def _link_strain_one(k, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, l
         Kp[k, i] = psi[i] / link_L0[k]
 
 
-@njit(cache=True)
-def _link_strains_serial(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
-                         link_L0, G, Kp):
-    for k in range(link_elem.shape[0]):
-        _link_strain_one(k, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
-                         link_L0, G, Kp)
-
-
-@njit(cache=True, parallel=True)
-def _link_strains_parallel(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
-                           link_L0, G, Kp):
+@twins(PARALLEL_MIN_LINKS)
+def _link_strains_loop(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                       link_L0, G, Kp):
     for k in prange(link_elem.shape[0]):
-        # int64 index: the serial loop's signature of _link_strain_one (prange gives uint64)
+        # int64 index: one signature of _link_strain_one for both forms (a parallel prange gives uint64)
         _link_strain_one(np.int64(k), node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
                          link_shift, link_L0, G, Kp)
 
@@ -476,31 +469,19 @@ def evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_x
 
 def _evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
                     link_L0, cf, cm, want_tangent, sF, sM, given):
-    kern = _evaluate_links_parallel if hk.threaded(link_elem.shape[0], PARALLEL_MIN_LINKS) else _evaluate_links_serial
+    kern = _evaluate_links_loop.pick(link_elem.shape[0])
     return kern(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
                 link_L0, cf, cm, want_tangent, sF, sM, given)
 
 
-@njit(cache=True)
-def _evaluate_links_serial(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
-                           link_L0, cf, cm, want_tangent, sF, sM, given):
+@twins(PARALLEL_MIN_LINKS)
+def _evaluate_links_loop(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
+                         link_L0, cf, cm, want_tangent, sF, sM, given):
     nl = link_elem.shape[0]
     res = np.empty((nl, 42))
     kt = np.empty((nl if want_tangent else 0, 42, 42))  # every entry is set by _evaluate_link
-    for k in range(nl):
-        _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
-                       link_shift, link_L0, cf, cm, want_tangent, sF, sM, given)
-    return res, kt
-
-
-@njit(cache=True, parallel=True)
-def _evaluate_links_parallel(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q,
-                             link_shift, link_L0, cf, cm, want_tangent, sF, sM, given):
-    nl = link_elem.shape[0]
-    res = np.empty((nl, 42))
-    kt = np.empty((nl if want_tangent else 0, 42, 42))
     for k in prange(nl):
-        # int64 index: the serial loop's signature of _evaluate_link (prange gives uint64)
+        # int64 index: one signature of _evaluate_link for both forms (a parallel prange gives uint64)
         _evaluate_link(np.int64(k), res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi,
                        link_Q, link_shift, link_L0, cf, cm, want_tangent, sF, sM, given)
     return res, kt
@@ -534,19 +515,14 @@ def _spot_state_into(k, pos, g1, node_r, node_t, node_q, elem_nodes, elem_l, ele
     g1[k, 2] = 2.0 * (q[1] * q[3] - q[0] * q[2])
 
 
-@njit(cache=True)
-def _spot_states_serial(node_r, node_t, node_q, elem_nodes, elem_l, elem, xi, pos, g1):
-    for k in range(elem.shape[0]):
-        _spot_state_into(k, pos, g1, node_r, node_t, node_q, elem_nodes, elem_l, elem, xi)
-
-
-@njit(cache=True, parallel=True)
-def _spot_states_parallel(node_r, node_t, node_q, elem_nodes, elem_l, elem, xi, pos, g1):
-    for k in prange(elem.shape[0]):
-        _spot_state_into(np.int64(k), pos, g1, node_r, node_t, node_q, elem_nodes, elem_l, elem, xi)
-
-
 PARALLEL_MIN_SPOTS = 4096  # the binding pass evaluates all 34 194 spots of the paper scene each step
+
+
+@twins(PARALLEL_MIN_SPOTS)
+def _spot_states_loop(node_r, node_t, node_q, elem_nodes, elem_l, elem, xi, pos, g1):
+    for k in prange(elem.shape[0]):
+        # int64 index: one signature of _spot_state_into for both forms (a parallel prange gives uint64)
+        _spot_state_into(np.int64(k), pos, g1, node_r, node_t, node_q, elem_nodes, elem_l, elem, xi)
 
 
 def spot_states_all(node_r, node_t, node_q, elem_nodes, elem_l, elem, xi):
@@ -555,6 +531,5 @@ def spot_states_all(node_r, node_t, node_q, elem_nodes, elem_l, elem, xi):
     n = elem.shape[0]
     pos = np.empty((n, 3))
     g1 = np.empty((n, 3))
-    kern = _spot_states_parallel if hk.threaded(n, PARALLEL_MIN_SPOTS) else _spot_states_serial
-    kern(node_r, node_t, node_q, elem_nodes, elem_l, elem, xi, pos, g1)
+    _spot_states_loop.pick(n)(node_r, node_t, node_q, elem_nodes, elem_l, elem, xi, pos, g1)
     return pos, g1
