@@ -10,8 +10,11 @@ and the gathers compute what numpy does, so they are equal bit for bit
 ``max_abs_row_sum``, the scale of the solvers' backward-error test, sums each row in order where
 scipy sums pairwise: equal to round-off.
 """
+import numba
 import numpy as np
 from numba import njit, prange
+
+from beamfem._parallel import threaded
 
 
 @njit(cache=True)
@@ -80,10 +83,9 @@ def transposition(indptr, indices):
     """``transpose_positions``, on the threads for large patterns (rows split into ranges of
     about equal entries; the same map: each position is the transposed entry's, found by one
     chunk)."""
-    import numba
-    t = numba.get_num_threads()
-    if t < 2 or indices.size < PARALLEL_MIN_NNZ:
+    if not threaded(indices.size, PARALLEL_MIN_NNZ):
         return transpose_positions(indptr, indices)
+    t = numba.get_num_threads()
     cuts = np.searchsorted(indptr, indices.size * np.arange(1, t) / t)
     bounds = np.concatenate([[0], np.minimum(cuts, indptr.size - 1), [indptr.size - 1]]).astype(np.int64)
     return transpose_positions_threaded(indptr, indices, bounds)

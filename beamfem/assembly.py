@@ -20,6 +20,8 @@ import numpy as np
 import scipy.sparse as sp
 from numba import njit, prange
 
+from beamfem._parallel import threaded
+
 # block entries of a group from which ``matrix`` scatters it on all threads (row-partitioned,
 # ``_scatter_rows``); below, the thread start-up costs more than the work
 PARALLEL_MIN_ENTRIES = 200_000
@@ -238,8 +240,7 @@ class Assembler:
         fill = start[:-1].copy()
         # the raw entries and their compaction on the threads, by row ranges of equal raw entries
         # (the same arrays as the serial loops: 19.5 + 10 ms per pattern at paper scale, serial)
-        threads = numba.get_num_threads()
-        bounds = _row_chunks(counts, threads) if threads > 1 and cols.size >= PARALLEL_MIN_ENTRIES else None
+        bounds = _row_chunks(counts, numba.get_num_threads()) if threaded(cols.size, PARALLEL_MIN_ENTRIES) else None
         for d in maps:
             if bounds is not None:
                 _fill_row_entries_threaded(cols, fill, d, bounds)
@@ -257,7 +258,7 @@ class Assembler:
         self.positions = []
         for d in self.dofmaps:
             p = np.empty(d.shape[0] * d.shape[1] ** 2, ptype)
-            if p.size >= PARALLEL_MIN_ENTRIES and numba.get_num_threads() > 1:
+            if threaded(p.size, PARALLEL_MIN_ENTRIES):
                 _block_positions_chunked(p, d, indptr, self.indices, numba.get_num_threads())
             elif p.size:
                 _block_positions(p, d, indptr, self.indices)
@@ -271,12 +272,11 @@ class Assembler:
 
     def matrix(self, blocks):
         """CSR matrix from element blocks, one (ne, nd, nd) array per DOF map."""
-        threaded = numba.get_num_threads() > 1
         first = next((p.size for p in self.positions if p.size), 0)
-        zero = threaded and first >= PARALLEL_MIN_ENTRIES  # the first group zeroes on the threads
+        zero = threaded(first, PARALLEL_MIN_ENTRIES)  # the first group zeroes on the threads
         data = np.empty(self.nnz) if zero else np.zeros(self.nnz)
         for d, p, b in zip(self.dofmaps, self.positions, blocks):
-            if threaded and p.size >= PARALLEL_MIN_ENTRIES:
+            if threaded(p.size, PARALLEL_MIN_ENTRIES):
                 _scatter_rows(data, p, _flat(b), d, self._row_bounds(), self.indptr, zero)
                 zero = False
             elif p.size:
