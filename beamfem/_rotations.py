@@ -199,6 +199,15 @@ def quat_mul(p, q):
 
 
 @njit(cache=True)
+def quat_mul_rows(p, q):
+    """Hamilton products p[i] q[i] of two (n, 4) arrays of quaternions, row by row (``quat_mul``)."""
+    out = np.empty((p.shape[0], 4))
+    for i in range(p.shape[0]):
+        out[i] = quat_mul(p[i], q[i])
+    return out
+
+
+@njit(cache=True)
 def quat_conj(q):
     out = q.copy()
     out[1] = -q[1]

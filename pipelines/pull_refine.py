@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from beamfem._rotations import quat_mul_rows
 from beamfem.newton import NewtonFailure
 from pipelines import pull_record
 from pipelines.config import ConfigError
@@ -90,19 +91,11 @@ def mapped_states(old_setup, new_setup, filaments, states):
     out = []
     for st in states:
         r, t, q = mapped(st)
-        q_new = _quat_mul(_quat_mul(q, q_eq * np.array([1.0, -1.0, -1.0, -1.0])), q_ref)
+        q_new = quat_mul_rows(quat_mul_rows(q, q_eq * np.array([1.0, -1.0, -1.0, -1.0])), q_ref)
         out.append((r_ref + (r - r_eq), t_ref + (t - t_eq), q_new / np.linalg.norm(q_new, axis=1)[:, None]))
     old.set_state(saved)
     new.set_state(new_setup.reference_state)
     return out
-
-
-def _quat_mul(p, q):
-    """Hamilton products of unit quaternions (n, 4) = (w, x, y, z), row by row."""
-    pw, px, py, pz = p.T
-    qw, qx, qy, qz = q.T
-    return np.stack([pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
-                     pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw], axis=1)
 
 
 LOCAL_STAGE = "refine_near"  # checkpoint stage of the network refined near a load point

@@ -271,3 +271,18 @@ def test_refine_near_halves_only_the_filaments_near_the_load(run, tmp_path):
     # other radii: another key, recomputed
     P.pull(other, ["+t"], {"pull": {"levels": [0.5], "refine_near": [1.0]}}, progress=False, force=True)
     assert checkpoint.read(other / cache.name, PR.LOCAL_STAGE)[0]["key"] != checkpoint.read(cache, PR.LOCAL_STAGE)[0]["key"]
+
+
+def test_row_quaternion_products_compose_rotations():
+    """``quat_mul_rows`` (``mapped_states``' rotation composition): row i is ``quat_mul(p[i], q[i])``
+    bit for bit, and R(p q) = R(p) R(q)."""
+    from beamfem import _rotations as rot
+    rng = np.random.default_rng(4)
+    p, q = rng.normal(size=(2, 50, 4))
+    p /= np.linalg.norm(p, axis=1)[:, None]
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    pq = rot.quat_mul_rows(p, q)
+    for i in range(50):
+        np.testing.assert_array_equal(pq[i], rot.quat_mul(p[i], q[i]))
+        np.testing.assert_allclose(rot.rotmat_from_quat(pq[i]),
+                                   rot.rotmat_from_quat(p[i]) @ rot.rotmat_from_quat(q[i]), rtol=0, atol=1e-14)
