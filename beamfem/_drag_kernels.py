@@ -154,7 +154,8 @@ def _spin_moment(q, qn, c, dt):
     return V.scale(c * V.dot(g1, w) / dt, g1)
 
 
-# below this many nodes or elements the serial loops run (thread start-up costs more than the work)
+# the drag loops' size (nodes or elements) from which they run on the threads
+# (docs/benchmarks.md, section 22)
 PARALLEL_MIN = 256
 
 
@@ -220,7 +221,8 @@ def translational_drag_all(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, 
     ne = elem_nodes.shape[0]
     f = np.empty((ne, 12))
     K = np.empty((ne if want_tangent else 0, 12, 12))
-    _translational_loop.pick(ne)(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent, f, K)
+    kern = _translational_loop.pick(ne)
+    kern(node_r, node_t, node_rn, node_tn, elem_nodes, l, jd, gpar, gperp, dt, want_tangent, f, K)
     return f, K
 
 

@@ -239,7 +239,7 @@ class Assembler:
         cols = np.empty(int(start[-1]), np.int32)
         fill = start[:-1].copy()
         # the raw entries and their compaction on the threads, by row ranges of equal raw entries
-        # (the same arrays as the serial loops: 19.5 + 10 ms per pattern at paper scale, serial)
+        # (the same arrays as the serial loops; their cost: docs/benchmarks.md, section 6)
         bounds = _row_chunks(counts, numba.get_num_threads()) if threaded(cols.size, PARALLEL_MIN_ENTRIES) else None
         for d in maps:
             if bounds is not None:
@@ -268,7 +268,7 @@ class Assembler:
         self._bounds = None
         self.diag_pos = np.empty(n, ptype)
         _block_positions(self.diag_pos, eye, indptr, self.indices)
-        self._row_of_entry = None  # built on first use (35 ms at paper scale, once per pattern)
+        self._row_of_entry = None  # built on first use, once per pattern (docs/benchmarks.md, section 6)
 
     def matrix(self, blocks):
         """CSR matrix from element blocks, one (ne, nd, nd) array per DOF map."""

@@ -32,11 +32,10 @@ class DragCoefficients:
 
 # The spin about the filament axis is an exact zero-energy mode of an isotropic section (also of
 # the discrete HSR element), resisted only by gamma_rot = 7.6e-8 pN s; away from equilibrium the
-# Newton iterates then spin by radians and fail.  Raising gamma_rot 1e4-fold (spin relaxation
-# still < 0.04 s, no effect on statics, spot positions or g1) cut Newton iterations on a free
-# 4 um filament at dt = 0.01 s from 31 to 7.3 per base step (every step halved -> none) and CPU
-# time 6-fold (benchmarks/bench_brownian.py, docs/benchmarks.md section 5).  A deviation from 4C,
-# configurable ("fluid.spin_drag_factor").
+# Newton iterates then spin by radians and fail.  gamma_rot is raised 1e4-fold (spin relaxation
+# still < 0.04 s, no effect on statics, spot positions or g1): Brownian steps then converge
+# without halvings (Newton iterations and CPU time by spin factor: benchmarks/bench_brownian.py,
+# docs/benchmarks.md section 5).  A deviation from 4C, configurable ("fluid.spin_drag_factor").
 SPIN_FACTOR_DEFAULT = 1e4
 
 

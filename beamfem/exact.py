@@ -139,7 +139,7 @@ def cantilever_tip_load(P, L, EI, EA=np.inf, GA=np.inf, n_out=101,
     :math:`\theta, \theta', x, y`), starting from the elastica shape, with
     collocation tolerance ``tol`` (default 1e-10) and ``bc_tol = 1e-12``.
     With these settings the tip agrees with the elliptic solution to
-    ~1e-14 for :math:`PL^2/EI \le 10` (a few thousand mesh nodes, < 0.1 s);
+    ~1e-14 for :math:`PL^2/EI \le 10` (a few thousand mesh nodes);
     ``tol`` much below 1e-11 runs into round-off and the mesh limit.
 
     Parameters

@@ -15,7 +15,8 @@ at paper scale, the trees' calls interleaved (median and minimum):
 * ``hsr``/``links`` mixed: tangents at given stresses (``evaluate(tangent=True, stresses=...)``);
 * ``links residual``: residuals only (``evaluate(tangent=False)``);
 * each once on the small network (serial kernels) and once on the paper-scale one (the parallel
-  kernels if the tree takes them on one thread; with ``_hsr_kernels.threaded``, the serial ones).
+  kernels if the tree takes them on one thread; with ``threaded`` (``_hsr_kernels`` or ``beamfem._parallel``),
+  the serial ones).
 
 The cold column is what a clean clone (the CI) pays once per kernel signature; the warm column
 is what every Newton iteration pays.  The cold runs of the trees alternate, ``--rounds`` times

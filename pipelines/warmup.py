@@ -47,9 +47,8 @@ def kernels():
 # (kernels of other commands, threaded variants and inner kernels may be missing from a warm one)
 SENTINELS = (("beamfem.elements._hsr_kernels", "residual"), ("beamfem.model", "_increment_kernel"),
              ("beamfem.elements._link_kernels", "link_forces"), ("beamfem._sparse_kernels", "residual"))
-# the compile time of a first run on this machine, for the announcement: the compilation is one
-# thread; `netforce assemble configs/tiny.yaml` cold took 76 CPU-s more than warm, the warm-up
-# 85 (docs/robustness.md)
+# the CPU time a first run spends compiling (one thread), for the announcement: cold against warm
+# runs of the warm-up and of `netforce assemble configs/tiny.yaml` in docs/benchmarks.md, section 12
 EXPECTED_COMPILE_S = 90.0
 
 

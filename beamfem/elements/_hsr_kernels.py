@@ -267,8 +267,9 @@ def _skew_mul(v, A):
 
 @njit(cache=True)
 def tangent(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
-    """Consistent element tangent (21, 21), analytic (same result as the complex-step oracle ``tests/oracles.py: tangent_complex_step`` to
-    round-off, ~19x cheaper).  Column k = dR/dq_k, rotation DOFs as spatial increments
+    """Consistent element tangent (21, 21), analytic (same result as the complex-step oracle
+    ``tests/oracles.py: tangent_complex_step`` to round-off; the costs of both: docs/benchmarks.md,
+    section 4).  Column k = dR/dq_k, rotation DOFs as spatial increments
     ``Lambda_i <- exp(dtheta_i) Lambda_i``.
 
     With the flat variables z = (y_a = Lambda_3^T x_a, Psi_1, Psi_2) the energy is a function
@@ -481,13 +482,14 @@ def gather(node_r, node_t, node_q, nodes):
     return x, node_q[nodes[0]], node_q[nodes[1]], node_q[nodes[2]]
 
 
-PARALLEL_MIN_ELEMENTS = 256  # below this, thread start-up costs more than the work (measured)
+# the element loops' size from which they run on the threads (docs/benchmarks.md, section 22)
+PARALLEL_MIN_ELEMENTS = 256
 
 
 def _no_stresses():
     """Typed stand-ins for the stresses of the ordinary tangent (never read): the ordinary and the
-    mixed path then share one compiled kernel (each extra signature of ``_tangent_core`` costs
-    ~10 s of cold compile, benchmarks/bench_compile.py)."""
+    mixed path then share one compiled kernel (each signature of ``_tangent_core`` is a cold
+    compilation of its own: docs/benchmarks.md, section 12)."""
     return np.zeros((1, 3, 3)), np.zeros((1, 3, 3))
 
 
@@ -538,8 +540,9 @@ def _evaluate_loop(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm
 
 def strains_all(node_r, node_t, node_q, elem_nodes, l, jf, jm):
     """Gamma (ne, 3, 3) at the force points and K (ne, 3, 3) at the moment points, called twice per
-    mixed Newton update: parallel from PARALLEL_MIN_ELEMENTS on (paper scale, 3336 elements, two
-    threads: 0.60 ms; 4.5 ms with the array-based ``reference_strains`` per element)."""
+    mixed Newton update: in the residual's tuple arithmetic, no small arrays per element (its
+    cost against ``reference_strains`` per element: docs/benchmarks.md, section 4); on the
+    threads from PARALLEL_MIN_ELEMENTS on."""
     ne = elem_nodes.shape[0]
     G = np.empty((ne, 3, 3))
     Kp = np.empty((ne, 3, 3))

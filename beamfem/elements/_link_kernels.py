@@ -306,7 +306,8 @@ def _evaluate_link(k, res, kt, node_r, node_t, node_q, elem_nodes, elem_l, link_
     ea = link_elem[k, 0]
     eb = link_elem[k, 1]
     z3 = (0.0, 0.0, 0.0)
-    # want_kg as run-time bools, not literals: one compiled signature of the long _spot_full (~9 s)
+    # want_kg as run-time bools, not literals: one compiled signature of the long _spot_full
+    # (docs/benchmarks.md, section 12)
     no_kg = link_L0[k] < 0.0
     pa, qa, na, Ia, _ = _spot_full(node_r, node_t, node_q, elem_nodes[ea], elem_l[ea], link_xi[k, 0], z3, no_kg)
     pb, qb, nb, Ib, _ = _spot_full(node_r, node_t, node_q, elem_nodes[eb], elem_l[eb], link_xi[k, 1], z3, no_kg)
@@ -328,10 +329,10 @@ def _link_tangent(K, B, grad, na, nb, Ia, Ib, node_r, node_t, node_q, elem_nodes
     """K (42, 42) = B^T K_l B + d(Itilde^T m)/dtheta of one linker from its 9 blocks B and spot
     moments grad[1], grad[3] (kg_on: True, passed as a run-time bool; see ``_evaluate_link``)."""
     # B^T K_l B pair by pair of spots; the blocks are passed one by one (literal tuple indices:
-    # runtime indexing into tuples of 3x3 tuples made numba copy them and cost 10 us per linker)
+    # numba copies a tuple of 3x3 tuples that is indexed at run time: docs/benchmarks.md, section 4)
     Kuu, Kua, Kub, Kau, Kaa, Kab, Kbu, Kba, Kbb = B
     # block offsets of spots a and b as run-time int64: literal ints would give each call a
-    # compiled signature of its own (four of _pair, ~1.5 s each)
+    # compiled signature of its own (docs/benchmarks.md, section 12)
     a0, b0 = np.int64(0), np.int64(7)
     _pair(K, a0, a0, na, na, Ia, Ia, 1.0, Kuu, -1.0, Kua, -1.0, Kau, Kaa)  # d = p_b - p_a
     _pair(K, a0, b0, na, nb, Ia, Ib, -1.0, Kuu, -1.0, Kub, 1.0, Kau, Kab)
@@ -399,7 +400,8 @@ def _add_kg(K, b0, kg):
     hk._blk_add(K, b0 + 6, b0 + 6, 1.0, kg[8])
 
 
-PARALLEL_MIN_LINKS = 256  # as for elements: below this, thread start-up costs more than the work
+# the linker loops' size from which they run on the threads (docs/benchmarks.md, section 22)
+PARALLEL_MIN_LINKS = 256
 
 
 def evaluate_links_mixed(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
@@ -461,7 +463,7 @@ def evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_x
     d(Itilde^T m)/dtheta, everything analytic (``_link_blocks``, ``_spot_full``); equals
     ``tests/oracles.py: evaluate_links_reference`` (complex step) to round-off."""
     # typed stand-ins for the stresses (never read): the ordinary and the mixed path share one
-    # compiled _evaluate_link (~70 s of cold compile per signature before it was split up)
+    # compiled _evaluate_link (one cold compilation per signature: docs/benchmarks.md, section 12)
     none = np.zeros((1, 3))
     return _evaluate_links(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift,
                            link_L0, cf, cm, bool(want_tangent), none, none, False)
@@ -515,7 +517,9 @@ def _spot_state_into(k, pos, g1, node_r, node_t, node_q, elem_nodes, elem_l, ele
     g1[k, 2] = 2.0 * (q[1] * q[3] - q[0] * q[2])
 
 
-PARALLEL_MIN_SPOTS = 4096  # the binding pass evaluates all 34 194 spots of the paper scene each step
+# the binding pass evaluates all 34 194 spots of the paper scene each step; the size from which
+# the spot loop runs on the threads: docs/benchmarks.md, section 22
+PARALLEL_MIN_SPOTS = 4096
 
 
 @twins(PARALLEL_MIN_SPOTS)
