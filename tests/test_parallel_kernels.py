@@ -122,6 +122,46 @@ def test_spot_states_parallel_equals_serial():
     np.testing.assert_array_equal(g1, out[0][1])
 
 
+def test_element_evaluation_parallel_equals_serial():
+    rng, r, t, q, nodes, l = _state(7)
+    jf = rng.uniform(0.4, 0.6, (NE, 3))
+    jm = rng.uniform(0.4, 0.6, (NE, 3))
+    g0 = np.tile([1.0, 0.0, 0.0], (NE, 3, 1)) + 0.01 * rng.normal(size=(NE, 3, 3))
+    k0 = 0.01 * rng.normal(size=(NE, 3, 3))
+    cf = np.tile([1.9e2, 7.3e1, 7.3e1], (NE, 1))
+    cm = np.tile([2.2e-2, 2.85e-2, 2.85e-2], (NE, 1))
+    sF, sM = hk._no_stresses()
+    args = (r, t, q, nodes, l, jf, jm, g0, k0, cf, cm, True, sF, sM, False)
+    serial, parallel = hk._evaluate_loop.serial(*args), hk._evaluate_loop.parallel(*args)
+    for a, b in zip(serial, parallel):
+        np.testing.assert_array_equal(a, b)
+        assert np.all(np.isfinite(a))
+    for a, b in zip(hk.evaluate_all(*args[:11], True), serial):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_linker_evaluation_parallel_equals_serial():
+    from beamfem.elements import _link_kernels as lk
+    from beamfem.elements.linker import default_stiffness
+    rng, r, t, q, nodes, l = _state(8)
+    nl = lk.PARALLEL_MIN_LINKS + 10
+    elem = rng.integers(0, NE, (nl, 2)).astype(np.int64)
+    xi = rng.uniform(-1, 1, (nl, 2))
+    Q = rng.normal(size=(nl, 2, 4))
+    Q /= np.linalg.norm(Q, axis=2)[:, :, None]
+    stiff = default_stiffness()
+    args = (r, t, q, nodes, l, elem, xi, Q, rng.normal(size=(nl, 3)), rng.uniform(0.08, 0.12, nl), stiff.cf,
+            stiff.cm)
+    none = np.zeros((1, 3))
+    loop = lk._evaluate_links_loop
+    serial, parallel = loop.serial(*args, True, none, none, False), loop.parallel(*args, True, none, none, False)
+    for a, b in zip(serial, parallel):
+        np.testing.assert_array_equal(a, b)
+        assert np.all(np.isfinite(a))
+    for a, b in zip(lk.evaluate_links(*args, True), serial):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_one_numba_thread_takes_the_serial_loops(monkeypatch):
     """On one numba thread the wrappers take the serial loop whatever the size (a campaign worker
     then never compiles a parallel twin); on two, the parallel one from the threshold on."""
