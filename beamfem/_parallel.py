@@ -43,7 +43,6 @@ class Twins:
     """The serial and the parallel compiled forms of one ``prange`` loop, and the choice."""
 
     def __init__(self, f, n_min):
-        self.py_func = f
         self.n_min = n_min
         self.serial = njit(cache=True)(_copy(f, "serial"))
         self.parallel = njit(cache=True, parallel=True)(_copy(f, "parallel"))
