@@ -84,17 +84,21 @@ def test_strains_kernel_equals_the_array_implementation():
         np.testing.assert_allclose(Kp[e], k0, rtol=0, atol=1e-13 * max(1.0, np.abs(k0).max()))
 
 
-def test_link_strains_parallel_equals_serial():
+def _links(seed):
+    """Random linkers above PARALLEL_MIN_LINKS: their number and the kernels' arguments up to L0."""
     from beamfem.elements import _link_kernels as lk
-    rng, r, t, q, nodes, l = _state(6)
+    rng, r, t, q, nodes, l = _state(seed)
     nl = lk.PARALLEL_MIN_LINKS + 10
     elem = rng.integers(0, NE, (nl, 2)).astype(np.int64)
     xi = rng.uniform(-1, 1, (nl, 2))
     Q = rng.normal(size=(nl, 2, 4))
     Q /= np.linalg.norm(Q, axis=2)[:, :, None]
-    shift = rng.normal(size=(nl, 3))
-    L0 = rng.uniform(0.08, 0.12, nl)
-    args = (r, t, q, nodes, l, elem, xi, Q, shift, L0)
+    return nl, (r, t, q, nodes, l, elem, xi, Q, rng.normal(size=(nl, 3)), rng.uniform(0.08, 0.12, nl))
+
+
+def test_link_strains_parallel_equals_serial():
+    from beamfem.elements import _link_kernels as lk
+    nl, args = _links(6)
     out = [(np.empty((nl, 3)), np.empty((nl, 3))) for _ in range(2)]
     lk._link_strains_loop.serial(*args, *out[0])
     lk._link_strains_loop.parallel(*args, *out[1])
@@ -143,15 +147,9 @@ def test_element_evaluation_parallel_equals_serial():
 def test_linker_evaluation_parallel_equals_serial():
     from beamfem.elements import _link_kernels as lk
     from beamfem.elements.linker import default_stiffness
-    rng, r, t, q, nodes, l = _state(8)
-    nl = lk.PARALLEL_MIN_LINKS + 10
-    elem = rng.integers(0, NE, (nl, 2)).astype(np.int64)
-    xi = rng.uniform(-1, 1, (nl, 2))
-    Q = rng.normal(size=(nl, 2, 4))
-    Q /= np.linalg.norm(Q, axis=2)[:, :, None]
     stiff = default_stiffness()
-    args = (r, t, q, nodes, l, elem, xi, Q, rng.normal(size=(nl, 3)), rng.uniform(0.08, 0.12, nl), stiff.cf,
-            stiff.cm)
+    _, args = _links(8)
+    args = (*args, stiff.cf, stiff.cm)
     none = np.zeros((1, 3))
     loop = lk._evaluate_links_loop
     serial, parallel = loop.serial(*args, True, none, none, False), loop.parallel(*args, True, none, none, False)
