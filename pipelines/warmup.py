@@ -27,14 +27,19 @@ PACKAGES = ("beamfem", "pipelines")
 
 
 def kernels():
-    """Every numba dispatcher defined in the project's packages (imports them all)."""
+    """Every numba dispatcher defined in the project's packages (imports them all), both forms of
+    each ``beamfem._parallel.Twins`` included."""
     from numba.core.dispatcher import Dispatcher
+
+    from beamfem._parallel import Twins
     out = []
     for pkg in PACKAGES:
         root = importlib.import_module(pkg)
         for info in pkgutil.walk_packages(root.__path__, pkg + "."):
             mod = importlib.import_module(info.name)
-            out += [v for v in vars(mod).values() if isinstance(v, Dispatcher) and v.__module__ == info.name]
+            for v in vars(mod).values():
+                if isinstance(v, (Dispatcher, Twins)) and v.__module__ == info.name:
+                    out += v.dispatchers if isinstance(v, Twins) else [v]
     return out
 
 
@@ -42,9 +47,8 @@ def kernels():
 # (kernels of other commands, threaded variants and inner kernels may be missing from a warm one)
 SENTINELS = (("beamfem.elements._hsr_kernels", "residual"), ("beamfem.model", "_increment_kernel"),
              ("beamfem.elements._link_kernels", "link_forces"), ("beamfem._sparse_kernels", "residual"))
-# the compile time of a first run on this machine, for the announcement: the compilation is one
-# thread; `netforce assemble configs/tiny.yaml` cold took 76 CPU-s more than warm, the warm-up
-# 85 (docs/robustness.md)
+# the CPU time a first run spends compiling (one thread), for the announcement: cold against warm
+# runs of the warm-up and of `netforce assemble configs/tiny.yaml` in docs/benchmarks.md, section 12
 EXPECTED_COMPILE_S = 90.0
 
 
@@ -75,8 +79,8 @@ def announce(progress=True):
 
 def warm(progress=True, report=0, threads=1, jobs=None):
     """Compile every kernel a run on ``threads`` numba threads uses (cached for later processes):
-    with one thread, the default of a campaign's workers, only the serial twins of the threaded
-    loops (``beamfem.elements._hsr_kernels.threaded``).  Returns (seconds, top) where ``top``
+    with one thread, the default of a campaign's workers, only the serial forms of the threaded
+    loops (``beamfem._parallel.threaded``).  Returns (seconds, top) where ``top``
     lists the ``report`` slowest compilations in this process as (seconds, kernel name).
 
     ``jobs`` (default ``default_jobs()``: 2 on a machine with an idle core): with 2, a child process compiles

@@ -27,8 +27,8 @@ def test_translational_drag_parallel_equals_serial():
     jd = rng.uniform(0.4, 0.6, (NE, 4))
     args = (r, t, rn, tn, nodes, l, jd, 1.3e-3, 2.6e-3, 0.01, True)
     out = [(np.empty((NE, 12)), np.empty((NE, 12, 12))) for _ in range(2)]
-    dk._translational_serial(*args, *out[0])
-    dk._translational_parallel(*args, *out[1])
+    dk._translational_loop.serial(*args, *out[0])
+    dk._translational_loop.parallel(*args, *out[1])
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
     f, K = dk.translational_drag_all(*args)
@@ -44,8 +44,8 @@ def test_rotational_drag_parallel_equals_serial():
     coef[::7] = 0.0  # nodes without spin drag: no tangent block
     nn = q.shape[0]
     out = [(np.empty((nn, 3)), np.zeros((nn, 3, 3))) for _ in range(2)]
-    dk._rotational_serial(q, qn, coef, 0.01, True, *out[0])
-    dk._rotational_parallel(q, qn, coef, 0.01, True, *out[1])
+    dk._rotational_loop.serial(q, qn, coef, 0.01, True, *out[0])
+    dk._rotational_loop.parallel(q, qn, coef, 0.01, True, *out[1])
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
     m, K = dk.rotational_drag_all(q, qn, coef, 0.01, True)
@@ -58,8 +58,8 @@ def test_strains_parallel_equals_serial():
     jf = rng.uniform(0.4, 0.6, (NE, 3))
     jm = rng.uniform(0.4, 0.6, (NE, 3))
     out = [(np.empty((NE, 3, 3)), np.empty((NE, 3, 3))) for _ in range(2)]
-    hk._strains_serial(r, t, q, nodes, l, jf, jm, *out[0])
-    hk._strains_parallel(r, t, q, nodes, l, jf, jm, *out[1])
+    hk._strains_loop.serial(r, t, q, nodes, l, jf, jm, *out[0])
+    hk._strains_loop.parallel(r, t, q, nodes, l, jf, jm, *out[1])
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
         assert np.all(np.isfinite(a))
@@ -84,20 +84,24 @@ def test_strains_kernel_equals_the_array_implementation():
         np.testing.assert_allclose(Kp[e], k0, rtol=0, atol=1e-13 * max(1.0, np.abs(k0).max()))
 
 
-def test_link_strains_parallel_equals_serial():
+def _links(seed):
+    """Random linkers above PARALLEL_MIN_LINKS: their number and the kernels' arguments up to L0."""
     from beamfem.elements import _link_kernels as lk
-    rng, r, t, q, nodes, l = _state(6)
+    rng, r, t, q, nodes, l = _state(seed)
     nl = lk.PARALLEL_MIN_LINKS + 10
     elem = rng.integers(0, NE, (nl, 2)).astype(np.int64)
     xi = rng.uniform(-1, 1, (nl, 2))
     Q = rng.normal(size=(nl, 2, 4))
     Q /= np.linalg.norm(Q, axis=2)[:, :, None]
-    shift = rng.normal(size=(nl, 3))
-    L0 = rng.uniform(0.08, 0.12, nl)
-    args = (r, t, q, nodes, l, elem, xi, Q, shift, L0)
+    return nl, (r, t, q, nodes, l, elem, xi, Q, rng.normal(size=(nl, 3)), rng.uniform(0.08, 0.12, nl))
+
+
+def test_link_strains_parallel_equals_serial():
+    from beamfem.elements import _link_kernels as lk
+    nl, args = _links(6)
     out = [(np.empty((nl, 3)), np.empty((nl, 3))) for _ in range(2)]
-    lk._link_strains_serial(*args, *out[0])
-    lk._link_strains_parallel(*args, *out[1])
+    lk._link_strains_loop.serial(*args, *out[0])
+    lk._link_strains_loop.parallel(*args, *out[1])
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
         assert np.all(np.isfinite(a))
@@ -113,13 +117,47 @@ def test_spot_states_parallel_equals_serial():
     elem = rng.integers(0, NE, n).astype(np.int64)
     xi = rng.uniform(-1, 1, n)
     out = [(np.empty((n, 3)), np.empty((n, 3))) for _ in range(2)]
-    lk._spot_states_serial(r, t, q, nodes, l, elem, xi, *out[0])
-    lk._spot_states_parallel(r, t, q, nodes, l, elem, xi, *out[1])
+    lk._spot_states_loop.serial(r, t, q, nodes, l, elem, xi, *out[0])
+    lk._spot_states_loop.parallel(r, t, q, nodes, l, elem, xi, *out[1])
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
     pos, g1 = lk.spot_states_all(r, t, q, nodes, l, elem, xi)
     np.testing.assert_array_equal(pos, out[0][0])
     np.testing.assert_array_equal(g1, out[0][1])
+
+
+def test_element_evaluation_parallel_equals_serial():
+    rng, r, t, q, nodes, l = _state(7)
+    jf = rng.uniform(0.4, 0.6, (NE, 3))
+    jm = rng.uniform(0.4, 0.6, (NE, 3))
+    g0 = np.tile([1.0, 0.0, 0.0], (NE, 3, 1)) + 0.01 * rng.normal(size=(NE, 3, 3))
+    k0 = 0.01 * rng.normal(size=(NE, 3, 3))
+    cf = np.tile([1.9e2, 7.3e1, 7.3e1], (NE, 1))
+    cm = np.tile([2.2e-2, 2.85e-2, 2.85e-2], (NE, 1))
+    sF, sM = hk._no_stresses()
+    args = (r, t, q, nodes, l, jf, jm, g0, k0, cf, cm, True, sF, sM, False)
+    serial, parallel = hk._evaluate_loop.serial(*args), hk._evaluate_loop.parallel(*args)
+    for a, b in zip(serial, parallel):
+        np.testing.assert_array_equal(a, b)
+        assert np.all(np.isfinite(a))
+    for a, b in zip(hk.evaluate_all(*args[:11], True), serial):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_linker_evaluation_parallel_equals_serial():
+    from beamfem.elements import _link_kernels as lk
+    from beamfem.elements.linker import default_stiffness
+    stiff = default_stiffness()
+    _, args = _links(8)
+    args = (*args, stiff.cf, stiff.cm)
+    none = np.zeros((1, 3))
+    loop = lk._evaluate_links_loop
+    serial, parallel = loop.serial(*args, True, none, none, False), loop.parallel(*args, True, none, none, False)
+    for a, b in zip(serial, parallel):
+        np.testing.assert_array_equal(a, b)
+        assert np.all(np.isfinite(a))
+    for a, b in zip(lk.evaluate_links(*args, True), serial):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_one_numba_thread_takes_the_serial_loops(monkeypatch):
@@ -130,8 +168,8 @@ def test_one_numba_thread_takes_the_serial_loops(monkeypatch):
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs two numba threads")
     calls = []
-    monkeypatch.setattr(dk, "_rotational_parallel", lambda *a: calls.append("parallel"))
-    monkeypatch.setattr(dk, "_rotational_serial", lambda *a: calls.append("serial"))
+    monkeypatch.setattr(dk._rotational_loop, "parallel", lambda *a: calls.append("parallel"))
+    monkeypatch.setattr(dk._rotational_loop, "serial", lambda *a: calls.append("serial"))
     _, _, _, q, _, _ = _state(5)
     before = numba.get_num_threads()
     try:
