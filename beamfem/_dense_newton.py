@@ -60,16 +60,15 @@ LINEAR_FAILED = 5  # backward-error check failed: the caller falls back to the P
 STEP_FAILED = 6  # step_dense: more than max_cuts cuts
 
 # layout of the float settings vector (``settings_vector``)
-S_TOL_RES, S_TOL_INC, S_MAX_ITER, S_DIVERGE, S_TOL_STALL, S_STALL, S_REUSE, S_REFRESH, \
-    S_SCALE, S_LENGTH, S_CHECK, S_SWEEPS, S_FRESH, S_BAND = range(14)
+S_TOL_RES, S_TOL_INC, S_MAX_ITER, S_DIVERGE, S_TOL_STALL, S_STALL, S_SCALE, S_LENGTH, S_CHECK, \
+    S_SWEEPS, S_FRESH, S_BAND = range(12)
 
 
 def settings_vector(settings, scale, length, check_tol, band=-1):
     """Newton settings (``newton.NewtonSettings``), force scale (pN), length (um), check_tol and
     the half-bandwidth of K (-1: not banded) as floats."""
     return np.array([settings.tol_res, settings.tol_inc, settings.max_iter, settings.diverge_factor,
-                     settings.tol_stall, settings.stall_factor, float(settings.reuse_tangent),
-                     settings.refresh_ratio, max(float(scale), 1e-300), length, check_tol,
+                     settings.tol_stall, settings.stall_factor, max(float(scale), 1e-300), length, check_tol,
                      settings.rt_sweeps, float(settings.rt_fresh_first), band])
 
 
@@ -385,7 +384,6 @@ def newton_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
     tol_res, tol_inc, max_iter = sv[S_TOL_RES], sv[S_TOL_INC], int(sv[S_MAX_ITER])
     scale, length = sv[S_SCALE], sv[S_LENGTH]
     target = tol_res * scale
-    reuse = sv[S_REUSE] != 0.0
     sweeps = int(sv[S_SWEEPS])
     band = int(sv[S_BAND])
     fresh = sv[S_FRESH] != 0.0
@@ -393,8 +391,6 @@ def newton_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
                        f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
     inc = np.inf
     r0 = -1.0  # unset
-    refresh = True
-    K = np.zeros((0, 0))
     it = 0
     rn = 0.0
     for it in range(max_iter + 1):
@@ -411,9 +407,8 @@ def newton_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
             return DIVERGED, it, rn, target, inc
         if it == max_iter:
             return MAX_ITER, it, rn, target, inc
-        if refresh:
-            K = tangent_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
-                              m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
+        K = tangent_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
+                          m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
         du, ok = _checked_solve(K, R, sv[S_CHECK], band)
         if not ok:  # includes a non-finite du (the Python path's solver would fall back)
             return LINEAR_FAILED, it, rn, target, inc
@@ -429,7 +424,6 @@ def newton_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
                                  l, jf, jm, g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi,
                                  m_mom, fixed, factor, Ks, R, du, sel, sweeps, band)
         inc = np.abs(du).max()
-        refresh = (not reuse) or _norm2(R) > sv[S_REFRESH] * rn
     return CONVERGED, it, rn, target, inc
 
 
@@ -515,9 +509,8 @@ def sweep_dofs(node_dof, node_boundary, fixed):
 class DenseArrays:
     """The arrays ``step_dense`` needs, built once per problem (views of the model's state)."""
 
-    def __init__(self, problem):
+    def __init__(self, problem, check_tol):
         from beamfem.loads import _position_dofs, _rotation_dofs, shape_matrix
-        from beamfem.static import _default_check_tol
         m = problem.model
         el = m.elements
         f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom = [], [], [], [], [], []
@@ -541,8 +534,6 @@ class DenseArrays:
         self.sel = sweep_dofs(m.node_dof, m.node_boundary, self.fixed)
         # half-bandwidth: an element (and a moment load inside it) couples its own DOFs only
         band = int((el.dofs.max(axis=1) - el.dofs.min(axis=1)).max()) if len(el.dofs) else 0
-        solver = problem._solver
-        check_tol = _default_check_tol() if solver is None else solver.check_tol
         self.sv = settings_vector(problem.settings, problem.scale, problem.length, check_tol, band)
 
     def steps(self, model, steps, max_cuts):

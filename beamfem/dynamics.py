@@ -15,12 +15,11 @@ that stays aligned with the base step); below ``dt_min`` a ``StepError`` names t
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 
 from beamfem.assembly import Assembler
 from beamfem.linsolve import make_solver
-from beamfem.mixed import MixedStall, MixedStresses
-from beamfem.newton import NewtonFailure, NewtonSettings, newton, sweep_increments
+from beamfem.mixed import MixedStresses
+from beamfem.newton import NewtonFailure, NewtonSettings, System, newton
 
 
 class StepError(RuntimeError):
@@ -32,9 +31,6 @@ class StepSettings:
     max_halvings: int = 10
     restore_after: int = 4
     max_rotation: float = 0.3  # rad per Newton iteration; longer increments are scaled down
-    # position/tangent sweeps (``BrownianProblem.sweep``) only after an update that turned some
-    # triad by more than this (rad): the stretch they remove is ~EA dtheta^2 / 2
-    sweep_min_rotation: float = 0.01
     # tol_inc 1e-6 um/rad: near convergence the Newton increment of these stiff tangents is set
     # by round-off in R (increments of ~1e-7 um measured at ||R|| below the target), so a
     # tighter 1e-9 costs 1-2 extra iterations per step; the residual test (tol_res) is unchanged and, with
@@ -63,12 +59,6 @@ class BrownianProblem:
         self.fixed = np.zeros(model.ndof, bool) if fixed is None else fixed
         self.solver = solver or make_solver("auto")
         self.settings = settings or StepSettings()
-        self.sweep_solver = None  # created on the first sweep
-        rt = np.zeros(model.ndof, bool)
-        for i in np.nonzero(model.node_boundary)[0]:
-            rt[model.node_field_dofs(i, "r")] = True
-            rt[model.node_field_dofs(i, "t")] = True
-        self.sweep_dofs = np.nonzero(rt & ~np.asarray(self.fixed, bool))[0]  # free (r, t), sorted
         self.noise_force = np.zeros(model.ndof)
         self.external = np.zeros(model.ndof)
         stressed = [x for x in self.extra if hasattr(x, "strains")]
@@ -85,7 +75,6 @@ class BrownianProblem:
         self.assembler = Assembler(self.model.ndof, maps)
         self.rotation_dofs = self.drag.dofmaps[1].ravel()
         self.masks = self.assembler.dirichlet_masks(self.fixed)
-        self._ss = None  # the K_ss gather index of this pattern, built on the first sweep
 
     def _evaluate(self, previous, dt, tangent):
         mix = self.mixed
@@ -115,93 +104,21 @@ class BrownianProblem:
         self.noise_force[self.fixed] = 0.0
 
     def step(self, dt):
-        """One implicit Euler step of size dt from the current state (NewtonFailure on failure)."""
-        previous = self.model.state()
+        """One implicit Euler step of size dt from the current state (NewtonFailure on failure);
+        returns the Newton iterations, those of a mixed attempt redone ordinary included."""
+        m = self.model
+        previous = m.state()
         scale = max(float(np.linalg.norm(self.noise_force)), float(np.linalg.norm(self.external)),
-                    _force_scale(self.model))
-        length = 1.0 + float(np.abs(self.model.node_r[self.model.node_boundary]).max())
-        evaluate = lambda tangent=True: self._evaluate(previous, dt, tangent)  # noqa: E731
-        sweep = None
-        if self.settings.newton.rt_sweeps > 0:
-            sweep = lambda K, R, du, n, fresh: self.sweep(evaluate, K, R, du, n)  # noqa: E731
-        args = (self.masks, self.solver, scale, self.settings.newton, length, self._limit)
-        if self.settings.mixed and sweep is None:  # (sweeps move the state past the extrapolation)
-            return self._mixed_newton(evaluate, args, previous)
-        return newton(evaluate, self.model.apply_increment, *args, sweep=sweep)
-
-    def _mixed_newton(self, evaluate, args, previous):
-        """Newton with the mixed-integration-point tangents (``beamfem.mixed``); a stalled or
-        failed attempt is redone ordinary from ``previous``, its iterations counted."""
-        mix = self.mixed
-        free = ~np.asarray(self.fixed, bool)
-
-        def apply(du):
-            mix.update(du)
-            self.model.apply_increment(du)
-
-        def watched(tangent=True):
-            R, K = evaluate(tangent)
-            if not tangent:
-                mix.watch(float(np.linalg.norm(R[free])))
-            return R, K
-        mix.reset()
+                    _force_scale(m))
+        length = 1.0 + float(np.abs(m.node_r[m.node_boundary]).max())
+        system = System(lambda tangent=True: self._evaluate(previous, dt, tangent), m.apply_increment,
+                        m.state, m.set_state, self.masks, self.solver, scale, length, self._limit, self.mixed)
         spent = {}
         try:
-            return newton(watched, apply, *args, counters=spent)
-        except (MixedStall, NewtonFailure):
-            self.model.set_state(previous)
-            self.mixed_restarts += 1
+            newton(system, self.settings.newton, spent, mixed=self.settings.mixed)
         finally:
-            mix.reset()
-        return spent.get("iterations", 0) + newton(evaluate, self.model.apply_increment, *args)
-
-    def sweep(self, evaluate, K, R, du, n):
-        """Position/tangent sweeps after a Newton update (``beamfem.newton`` docstring); optional.
-
-        Off by default (``NewtonSettings.rt_sweeps`` = 0): on a paper-density sub-box two sweeps per
-        iteration cut the factorizations of K by 20-30 % but cost more CPU in total (K_ss
-        factorization + one residual per sweep), and one or three sweeps made Newton cycle and
-        halve steps (docs/benchmarks.md, issue-3 section).
-
-        A Newton update rotates the triads by finite angles but moves positions and tangents
-        linearly, so an element turned by ``dtheta`` is stretched by ``~dtheta^2 / 2`` and the
-        residual jumps by ``~EA dtheta^2 / 2``; in a Brownian step at dt = 0.01 s the first update
-        turns element ends by 0.3-0.8 rad (the fast bending modes re-equilibrate within a step),
-        and full Newton zigzags (the residual grows 5-15x on every other iteration).  At fixed
-        triads the strain ``Lambda^T r' - Gamma_0`` is linear in (r, t), so solving
-        ``K_ss d = -R_s`` on the free (r, t) DOFs removes the stretch.  ``K_ss`` is the (r, t)
-        block of the iteration's tangent K, crosslinks included, gathered from ``K.data`` through
-        an index built with the pattern, and factorized by its own solver (its analysis is reused
-        while the pattern stands).  At paper scale K_ss has 25 020 unknowns and 0.78 M entries
-        (K: 47 538, 2.47 M) and its PARDISO factorization costs ~0.3x that of K.  (Dropping the
-        crosslinks from K_ss -- one dense block per filament, a few ms -- was measured to lose
-        the whole gain as soon as one crosslink exists: the sweep then stretches the linker, the
-        global residual grows, and the sweep is rejected.)  Each sweep is kept only if it
-        lowers ||R||; the sweeps stop when ||R|| falls by less than half.  Returns
-        (R, total increment du + sum d).
-        """
-        sel = self.sweep_dofs
-        if sel.size == 0 or float(np.abs(du[self.rotation_dofs]).max(initial=0.0)) <= self.settings.sweep_min_rotation:
-            return R, du
-        if self._ss is None:  # K_ss pattern and where its entries sit in K.data (once per pattern)
-            insel = np.zeros(self.model.ndof, bool)
-            insel[sel] = True
-            a = self.assembler
-            take = np.nonzero(insel[a.row_of_entry] & insel[a.indices])[0]
-            local = np.full(self.model.ndof, -1, np.int64)
-            local[sel] = np.arange(sel.size)
-            counts = np.bincount(local[a.row_of_entry[take]], minlength=sel.size)
-            self._ss = (take, local[a.indices[take]].astype(np.int32),
-                        np.concatenate([[0], np.cumsum(counts)]).astype(np.int32))
-        take, indices, indptr = self._ss
-        Kss = sp.csr_matrix((K.data[take], indices, indptr), shape=(sel.size, sel.size))
-        if self.sweep_solver is None:
-            self.sweep_solver = make_solver("auto")
-        try:
-            self.sweep_solver.factorize(Kss)
-        except np.linalg.LinAlgError:
-            return R, du
-        return sweep_increments(self.model, evaluate, self.sweep_solver.solve, R, du, sel, self.masks[2], n)
+            self.mixed_restarts += spent.get("mixed_restarts", 0)
+        return spent["iterations"]
 
     def _limit(self, du):
         """Scale an increment whose largest rotation exceeds ``max_rotation`` (free spin modes)."""

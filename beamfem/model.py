@@ -168,15 +168,6 @@ class BeamModel:
     def set_state(self, state):
         self.node_r[:], self.node_t[:], self.node_q[:] = state  # (copies into the model's arrays)
 
-    def extrapolate(self, older, newer, a):
-        """Set the state to ``newer + a (newer - older)`` (rotations: ``exp(a log(q_new q_old^-1)) q_new``)."""
-        r0, t0, q0 = older
-        r1, t1, q1 = newer
-        self.node_r[:] = r1 + a * (r1 - r0)
-        self.node_t[:] = t1 + a * (t1 - t0)
-        self.node_q[:] = q1
-        _extrapolate_rotations(self.node_q, q0, q1, a)
-
     def apply_increment(self, du):
         """r += du_r, t += du_t, q <- exp(du_theta) q (multiplicative, spatial)."""
         _apply_increment(self, du)
@@ -258,11 +249,3 @@ def _increment_kernel(node_r, node_t, node_q, boundary, node_dof, du):
         n = np.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
         for k in range(4):
             node_q[i, k] = q[k] / n
-
-
-@njit(cache=True)
-def _extrapolate_rotations(out, q0, q1, a):
-    for i in range(out.shape[0]):
-        w = rot.rotvec_from_quat(rot.quat_mul(q1[i], rot.quat_conj(q0[i])))
-        q = rot.quat_mul(rot.quat_from_rotvec(a * w), q1[i])
-        out[i] = q / np.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)

@@ -1,17 +1,35 @@
-"""Full Newton-Raphson on a nonlinear system given as residual and tangent callbacks.
+"""The nonlinear solve of every stage: full Newton-Raphson on a ``Problem``, optionally with the
+mixed-integration-point tangents first (``beamfem.mixed``), and load stepping with step cuts.
+
+A ``Problem`` is what ``newton`` needs of a nonlinear system (``StaticProblem`` is one; a solve
+whose residual depends on the step, such as an implicit Euler step, passes a ``System`` built from
+callables):
+
+* ``evaluate(tangent) -> (R (ndof,), K CSR or None)`` at the current state (pN, pN um; pN/um ...);
+* ``apply_increment(du)``: ``u <- u + du`` (triads rotated by the rotation-vector part);
+* ``state()`` / ``set_state(s)``: a copy of the state / restore it (the mixed attempt's restart);
+* ``masks``: Dirichlet masks of the fixed DOFs (``Assembler.dirichlet_masks``);
+* ``solver``: a linear solver (``factorize(K[, reuse])``, ``solve(b)``);
+* ``scale``: a force norm (pN) of the problem, the residual test's unit; ``length`` (um): a length
+  scale of the round-off test;
+* ``limit``: None or ``limit(du) -> du`` shortening an increment (a trust region on nearly free
+  spin modes);
+* ``stresses``: None or the problem's ``mixed.MixedStresses`` (its ``evaluate`` reads
+  ``stresses.of(i)`` for the tangent), used by ``newton(..., mixed=True)``;
+* ``sweep``: None or ``sweep(K, R, du, n, fresh) -> (R, du)``, the position/tangent sweeps below,
+  used when ``settings.rt_sweeps`` > 0.
 
 Convergence needs both ``||R_free||_2 <= tol_res * scale`` (``scale`` a force norm of the problem)
 and ``||du||_inf <= tol_inc`` (um / rad) of the last increment, as 4C's TOLRES / TOLDISP do; a state
 that already satisfies the residual test needs no iteration.  Divergence (non-finite numbers, or a
-residual growing by ``diverge_factor`` over the first one) and exhaustion of ``max_iter`` raise
-``NewtonFailure`` so that the caller can cut the step.
+residual growing by ``diverge_factor`` over the first one), a failed linear solve and exhaustion of
+``max_iter`` raise ``NewtonFailure`` so that the caller can cut the step.
 
-Tangent reuse (``reuse_tangent``): the tangent (element evaluation by complex step, then a sparse
-factorization) costs about 20 residual evaluations, so an iteration keeps the last factorization
-as long as the residual norm contracts by ``refresh_ratio`` per iteration, and refreshes the
-tangent at the current iterate otherwise (a modified Newton that falls back to full Newton).  It
-also avoids the zigzag of full Newton on slender beams, where a linear step's spurious stretch
-puts a large tension into the next tangent.
+Mixed then ordinary (``newton(..., mixed=True)``): the solve runs first with the tangents at the
+stresses that ``problem.stresses`` extrapolates from the last iterate, watching the residual
+(``MixedStresses.watch``); if that attempt stalls (``MixedStall``) or fails, the state is restored
+to the solve's start and the solve is redone with ordinary Newton (``counters["mixed_restarts"]``
+counts these), or, with ``redo_ordinary=False``, the failure is the solve's.
 
 Estimated increment (``estimate_increment``): the increment test looks at the *last* update, which
 measures the error of the iterate *before* it; once Newton converges quadratically the iterate after
@@ -50,6 +68,7 @@ import numpy as np
 
 from beamfem.assembly import apply_dirichlet
 from beamfem.linsolve import CheckedSolver
+from beamfem.mixed import MixedStall
 
 
 # the gate used by the pipelines' reuse of factors (``NewtonSettings.reuse_below``): on the
@@ -71,8 +90,6 @@ class NewtonSettings:
     diverge_factor: float = 1e8
     tol_stall: float = 1e-13
     stall_factor: float = 1e4
-    reuse_tangent: bool = False
-    refresh_ratio: float = 0.5
     rt_sweeps: int = 0
     rt_fresh_first: bool = False
     # after the first iteration, give the solver each new tangent with factorize(K, reuse=True):
@@ -85,6 +102,23 @@ class NewtonSettings:
     # accept an iterate whose residual passes when one solve with the last factors estimates its
     # remaining error below tol_inc (module docstring)
     estimate_increment: bool = False
+
+
+@dataclass
+class System:
+    """A ``Problem`` (module docstring) from callables: for solves whose residual depends on the
+    step (an implicit Euler step's previous state and dt), built per solve."""
+    evaluate: object
+    apply_increment: object
+    state: object
+    set_state: object
+    masks: tuple
+    solver: object
+    scale: float
+    length: float = 1.0
+    limit: object = None
+    stresses: object = None
+    sweep: object = None
 
 
 _observers = []  # callbacks of ``observe``
@@ -101,25 +135,76 @@ def observe(callback):
         _observers.remove(callback)
 
 
-def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSettings(), length=1.0,
-           limit=None, counters=None, sweep=None):
-    """Iterate ``u <- u + du`` with ``K du = -R`` until converged; return the iteration count.
+def newton(problem, settings=NewtonSettings(), counters=None, mixed=False, redo_ordinary=True):
+    """Solve ``R(u) = 0`` for a ``Problem`` from its current state; return the iteration count of
+    the attempt that converged.
 
-    evaluate(tangent) -> (R (ndof,), K CSR or None) at the current state; apply_increment(du)
-    updates the state; masks: Dirichlet masks of the fixed DOFs (``Assembler.dirichlet_masks``);
-    length: a length scale of the problem (um) for the round-off test; limit(du) -> du may shorten
-    an increment (a trust region on nearly free spin modes); counters: dict accumulating
-    ``iterations`` and ``tangents``, of failed solves too; sweep(K, R, du, n, fresh) -> (R, du): at most n position/tangent
-    sweeps after an update (see the module docstring), with a tangent re-evaluated at the updated
-    state if ``fresh``, returning the new residual (fixed DOFs zeroed) and the iteration's total
-    increment; used when ``settings.rt_sweeps`` > 0.
+    mixed: first an attempt with the mixed-integration-point tangents of ``problem.stresses``,
+    redone ordinary from the start state after a ``MixedStall`` or ``NewtonFailure`` (with
+    ``redo_ordinary`` False that failure is raised as a ``NewtonFailure``, the state restored).
+    counters: dict accumulating ``iterations`` (updates made) and ``tangents`` of every attempt,
+    failed ones included, and ``mixed_restarts``.
     """
+    counters = {} if counters is None else counters
+    if mixed:
+        saved = problem.state()
+        try:
+            return _attempt(problem, settings, counters, problem.stresses)
+        except (MixedStall, NewtonFailure) as err:
+            problem.set_state(saved)
+            if not redo_ordinary:
+                raise NewtonFailure(f"mixed Newton: {err}") from None
+            counters["mixed_restarts"] = counters.get("mixed_restarts", 0) + 1
+    return _attempt(problem, settings, counters, None)
+
+
+def _attempt(problem, settings, counters, stresses):
+    """One Newton solve, mixed if ``stresses`` (a ``MixedStresses``) is given, else ordinary."""
+    if stresses is None:
+        evaluate, apply_increment = problem.evaluate, problem.apply_increment
+    else:
+        evaluate, apply_increment = _mixed_callbacks(problem, stresses)
+    if problem.stresses is not None:
+        problem.stresses.reset()  # the first tangent of a solve is the ordinary one
+    try:
+        return _iterate(problem, evaluate, apply_increment, settings, counters)
+    except np.linalg.LinAlgError as err:  # LinearSolverError: an ill-conditioned iteration matrix
+        raise NewtonFailure(f"linear solve failed: {err}") from None
+    finally:
+        if problem.stresses is not None:
+            problem.stresses.reset()
+
+
+def _mixed_callbacks(problem, stresses):
+    """``problem``'s evaluate and apply_increment for a mixed attempt: each residual's norm at the
+    free DOFs goes to ``stresses.watch``, each increment to ``stresses.update`` before it is applied."""
+    free = []  # the free DOFs' mask, made at the first residual
+
+    def evaluate(tangent):
+        R, K = problem.evaluate(tangent)
+        if not tangent:
+            if not free:
+                free.append(np.ones(R.shape[0], bool))
+                free[0][problem.masks[2]] = False
+            stresses.watch(float(np.linalg.norm(R[free[0]])))
+        return R, K
+
+    def apply_increment(du):
+        stresses.update(du)
+        problem.apply_increment(du)
+    return evaluate, apply_increment
+
+
+def _iterate(problem, evaluate, apply_increment, settings, counters):
+    """Iterate ``u <- u + du`` with ``K du = -R`` until converged (module docstring)."""
+    masks, solver, limit = problem.masks, problem.solver, problem.limit
+    sweep = problem.sweep if settings.rt_sweeps > 0 else None
     fixed = masks[2]
-    scale = max(float(scale), 1e-300)
+    scale = max(float(problem.scale), 1e-300)
     target = settings.tol_res * scale
     R, _ = evaluate(False)
     R[fixed] = 0.0
-    tangents, inc, r0, refresh, r_last = 0, np.inf, None, True, np.inf
+    tangents, inc, r0, r_last = 0, np.inf, None, np.inf
     it = applied = 0  # applied: updates made (= it, unless a callback raised inside an iteration)
     try:
         for it in range(settings.max_iter + 1):
@@ -132,7 +217,7 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
                 break
             if rn <= target and settings.estimate_increment and tangents > 0 and _estimate_small(solver, R, settings.tol_inc):
                 break
-            if inc <= settings.tol_stall * length and rn <= settings.stall_factor * target:
+            if inc <= settings.tol_stall * problem.length and rn <= settings.stall_factor * target:
                 break
             r0 = rn if r0 is None else r0
             if rn > settings.diverge_factor * max(r0, target):
@@ -140,15 +225,14 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
             if it == settings.max_iter:
                 raise NewtonFailure(f"no convergence in {settings.max_iter} iterations (residual {rn:.3e}, "
                                     f"tolerance {target:.3e}, last increment {inc:.3e})")
-            if refresh:  # a tangent at the current iterate (its residual is the same R)
-                _, K = evaluate(True)
-                tangents += 1
-                if fixed.size:  # (the diagonal's scale costs a pass over K: only when needed)
-                    apply_dirichlet(K, R.copy(), masks, scale=float(np.abs(K.diagonal()).max() or 1.0))
-                if settings.reuse_factorization and tangents > 1 and rn <= settings.reuse_below * r_last:
-                    solver.factorize(K, reuse=True)
-                else:
-                    solver.factorize(K)
+            _, K = evaluate(True)  # a tangent at the current iterate (its residual is the same R)
+            tangents += 1
+            if fixed.size:  # (the diagonal's scale costs a pass over K: only when needed)
+                apply_dirichlet(K, R.copy(), masks, scale=float(np.abs(K.diagonal()).max() or 1.0))
+            if settings.reuse_factorization and tangents > 1 and rn <= settings.reuse_below * r_last:
+                solver.factorize(K, reuse=True)
+            else:
+                solver.factorize(K)
             du = solver.solve(-R)
             r_last = rn
             if not np.all(np.isfinite(du)):
@@ -159,14 +243,12 @@ def newton(evaluate, apply_increment, masks, solver, scale, settings=NewtonSetti
             applied += 1
             R, _ = evaluate(False)
             R[fixed] = 0.0
-            if sweep is not None and settings.rt_sweeps > 0:
+            if sweep is not None:
                 R, du = sweep(K, R, du, settings.rt_sweeps, settings.rt_fresh_first and it == 0)
             inc = float(np.abs(du).max())
-            refresh = not settings.reuse_tangent or np.linalg.norm(R) > settings.refresh_ratio * rn
     finally:  # failed attempts count too: they cost as much
-        if counters is not None:
-            counters["iterations"] = counters.get("iterations", 0) + applied
-            counters["tangents"] = counters.get("tangents", 0) + tangents
+        counters["iterations"] = counters.get("iterations", 0) + applied
+        counters["tangents"] = counters.get("tangents", 0) + tangents
     return it
 
 
@@ -184,34 +266,3 @@ def _estimate_small(solver, R, tol_inc):
     except np.linalg.LinAlgError:
         return False
     return bool(np.all(np.isfinite(d)) and np.abs(d).max(initial=0.0) <= tol_inc)
-
-
-def sweep_increments(model, evaluate, solve, R, du, sel, fixed, n):
-    """Up to ``n`` extra solves on the DOF subset ``sel`` after a Newton update (the position/tangent
-    sweeps of ``StaticProblem.sweep`` and ``BrownianProblem.sweep``): ``d = solve(-R[sel])``, kept
-    only while ||R|| drops, stopping when it drops by less than half.  ``solve`` may raise
-    ``LinAlgError`` (the sweep stops).  Returns (R, du + sum of the kept d)."""
-    rn = float(np.linalg.norm(R))
-    total = du.copy()
-    step = np.zeros(model.ndof)
-    for _ in range(n):
-        try:
-            d = solve(-R[sel])
-        except np.linalg.LinAlgError:
-            break
-        if not np.all(np.isfinite(d)):
-            break
-        saved = model.state()
-        step[sel] = d
-        model.apply_increment(step)
-        R2, _ = evaluate(False)
-        R2[fixed] = 0.0
-        n2 = float(np.linalg.norm(R2))
-        if not n2 < rn:  # no gain (or non-finite): keep the Newton iterate
-            model.set_state(saved)
-            break
-        total[sel] += d
-        R, stop, rn = R2, n2 > 0.5 * rn, n2
-        if stop:
-            break
-    return R, total

@@ -6,13 +6,12 @@ goes 0 -> 1 in ``steps`` equal increments; a failed increment is halved (state r
 ``max_cuts`` times and grows back after each success; results are reported at the nominal steps.
 """
 import functools
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from beamfem.assembly import Assembler, apply_dirichlet
 from beamfem.loads import external_forces
-from beamfem.newton import NewtonFailure, NewtonSettings, newton, sweep_increments
+from beamfem.newton import NewtonFailure, NewtonSettings, newton
 
 
 class ConvergenceError(RuntimeError):
@@ -33,24 +32,55 @@ def _default_check_tol():
     return inspect.signature(make_solver).parameters["check_tol"].default
 
 
-@dataclass
 class StaticProblem:
     """A model, its dead loads (``PointLoad`` list), fixed DOFs (bool mask) and extra force terms
-    (objects with ``dofmaps`` and ``evaluate(tangent)``, e.g. crosslink beams)."""
-    model: object
-    loads: list
-    fixed: np.ndarray
-    solver: object = None
-    settings: NewtonSettings = field(default_factory=NewtonSettings)
-    extra: list = field(default_factory=list)
+    (objects with ``dofmaps`` and ``evaluate(tangent)``, e.g. crosslink beams): a
+    ``newton.Problem`` at the load factor ``factor``.
 
-    def __post_init__(self):
+    solver: the linear solver, None for ``default_solver()`` built on first use (``solver``)."""
+    limit = None  # (newton.Problem: no increment limit, no mixed stresses)
+    stresses = None
+    # the residual and tangent of ``evaluate`` are those that the compiled dense path
+    # (``beamfem._dense_newton``) computes for the model, loads and supports (``solve_static``
+    # takes that path where ``compiled_path_reason`` allows): a subclass that changes them sets False
+    plain_beam = True
+
+    def __init__(self, model, loads, fixed, solver=None, settings=None, extra=None):
+        self.model, self.loads, self.fixed = model, loads, fixed
+        self._solver = solver
+        self.settings = NewtonSettings() if settings is None else settings
+        self.extra = [] if extra is None else extra
         self._assembler = self._masks = None  # built on first use: the compiled path needs neither
         f1, _ = external_forces(self.model, self.loads, 1.0, stiffness=False)
         f1[self.fixed] = 0.0
         self.scale = float(np.linalg.norm(f1)) or 1.0
         self.length = 1.0 + float(np.abs(self.model.node_r[self.model.node_boundary]).max())
         self.factor = 0.0
+
+    @property
+    def solver(self):
+        """The linear solver (``default_solver()`` unless one was given)."""
+        if self._solver is None:
+            self._solver = default_solver()
+        return self._solver
+
+    @solver.setter
+    def solver(self, solver):
+        self._solver = solver
+
+    @property
+    def given_solver(self):
+        """The linear solver if one was given or built, else None (``default_solver()`` to come)."""
+        return self._solver
+
+    def state(self):
+        return self.model.state()
+
+    def set_state(self, state):
+        self.model.set_state(state)
+
+    def apply_increment(self, du):
+        self.model.apply_increment(du)
 
     @property
     def assembler(self):
@@ -102,8 +132,7 @@ class StaticProblem:
     def solve_at(self, factor):
         """Newton at load factor ``factor`` from the current state; returns iterations."""
         self.factor = factor
-        return newton(self.evaluate, self.model.apply_increment, self.masks, self.solver,
-                      self.scale, self.settings, self.length, sweep=self.sweep)
+        return newton(self, self.settings)
 
     def sweep_dofs(self):
         """Free position and tangent DOFs (sorted), the unknowns of ``sweep``."""
@@ -141,52 +170,65 @@ class StaticProblem:
             solve = lambda b: lu_solve(lu, b, check_finite=False)  # noqa: E731
         else:
             solve = splu(Kss.tocsc()).solve
-        return sweep_increments(self.model, self.evaluate, solve, R, du, sel, self.masks[2], n)
+        return self._sweep_increments(solve, R, du, sel, n)
+
+    def _sweep_increments(self, solve, R, du, sel, n):
+        """Up to ``n`` solves ``d = solve(-R[sel])`` after a Newton update, each kept only while
+        ||R|| drops, stopping when it drops by less than half; ``solve`` may raise ``LinAlgError``
+        (the sweeps stop).  Returns (R, du + sum of the kept d)."""
+        model, fixed = self.model, self.masks[2]
+        rn = float(np.linalg.norm(R))
+        total = du.copy()
+        step = np.zeros(model.ndof)
+        for _ in range(n):
+            try:
+                d = solve(-R[sel])
+            except np.linalg.LinAlgError:
+                break
+            if not np.all(np.isfinite(d)):
+                break
+            saved = model.state()
+            step[sel] = d
+            model.apply_increment(step)
+            R2, _ = self.evaluate(False)
+            R2[fixed] = 0.0
+            n2 = float(np.linalg.norm(R2))
+            if not n2 < rn:  # no gain (or non-finite): keep the Newton iterate
+                model.set_state(saved)
+                break
+            total[sel] += d
+            R, stop, rn = R2, n2 > 0.5 * rn, n2
+            if stop:
+                break
+        return R, total
 
 
-
-def _get_solver(self):
-    """The linear solver; None at construction means ``default_solver()``, built on first use
-    (the compiled dense path never factorizes through it: 40 us of set-up saved per problem)."""
-    if self._solver is None:
-        self._solver = default_solver()
-    return self._solver
-
-
-def _set_solver(self, solver):
-    self._solver = solver
-
-
-StaticProblem.solver = property(_get_solver, _set_solver)  # the dataclass field, made lazy
-
-def compiled_path_reason(problem, predictor="none"):
+def compiled_path_reason(problem):
     """Why ``problem`` cannot take the compiled dense path (``beamfem._dense_newton``), or None.
 
-    The compiled path covers: a plain ``StaticProblem`` on a plain ``BeamModel`` (HSR elements
+    The compiled path covers: a problem that declares itself a plain beam problem
+    (``plain_beam``: ``StaticProblem``'s residual and tangent) on a ``BeamModel`` (HSR elements
     only), dead ``PointLoad`` forces/moments, Dirichlet supports, no ``extra`` force terms,
-    fewer than ``linsolve.SMALL_N`` DOFs (where the linear solver is a dense LU anyway), a
-    non-symmetric solver whose chain starts with the dense LU ("auto" or "dense"), no predictor.
+    fewer than ``linsolve.SMALL_N`` DOFs (where the linear solver is a dense LU anyway), Newton
+    without ``estimate_increment``, a non-symmetric solver whose chain starts with the dense LU
+    ("auto" or "dense").
     """
     from beamfem.linsolve import SMALL_N, CheckedSolver
     from beamfem.loads import PointLoad
     from beamfem.model import BeamModel
-    model, solver = problem.model, problem._solver
-    if predictor != "none":
-        return f"predictor {predictor!r}"
+    if not getattr(problem, "plain_beam", False):
+        return f"{type(problem).__name__} is not a plain beam problem"
+    model, solver = problem.model, problem.given_solver
+    if not isinstance(model, BeamModel):
+        return f"model {type(model).__name__} is not a BeamModel"
     if problem.extra:
         return "extra force terms (e.g. crosslinks)"
     if model.ndof >= SMALL_N:
         return f"{model.ndof} DOFs >= {SMALL_N}"
-    cls = type(problem)
-    if any(getattr(cls, f) is not getattr(StaticProblem, f) for f in ("evaluate", "internal", "solve_at")):
-        return f"{cls.__name__} overrides the residual/tangent"
-    mcls = type(model)
-    if any(getattr(mcls, f) is not getattr(BeamModel, f) for f in ("evaluate", "apply_increment")):
-        return f"{mcls.__name__} overrides evaluate/apply_increment"
     if not all(type(ld) is PointLoad for ld in problem.loads):
         return "loads other than PointLoad"
-    if type(problem.settings) is not NewtonSettings:
-        return "custom Newton settings class"
+    if problem.settings.estimate_increment:
+        return "Newton with estimate_increment"
     if solver is None:  # the default, not built yet: make_solver("auto"), a dense LU below SMALL_N
         return None
     if not isinstance(solver, CheckedSolver) or solver.symmetric:
@@ -197,43 +239,37 @@ def compiled_path_reason(problem, predictor="none"):
     return None
 
 
-def _compiled_arrays(problem, predictor, compiled):
+def _compiled_arrays(problem, compiled):
     if compiled is False or compiled == "never":
         return None
     if compiled not in (True, "auto"):
         raise ValueError(f"compiled must be 'auto', True or False, got {compiled!r}")
-    why = compiled_path_reason(problem, predictor)
+    why = compiled_path_reason(problem)
     if why is not None:
         if compiled is True:
             raise ValueError(f"compiled path requested but not applicable: {why}")
         return None
     from beamfem._dense_newton import DenseArrays
-    return DenseArrays(problem)
+    solver = problem.given_solver
+    return DenseArrays(problem, _default_check_tol() if solver is None else solver.check_tol)
 
 
-def solve_static(problem, steps=10, max_cuts=10, on_step=None, predictor="none", compiled="auto"):
+def solve_static(problem, steps=10, max_cuts=10, on_step=None, compiled="auto"):
     """Ramp the load factor to 1 in ``steps`` equal steps; ``on_step(k, factor, iterations)`` after each.
 
-    predictor: "secant" starts each Newton solve from the linear extrapolation of the last two
-    converged states in the load factor (rotations extrapolated on SO(3)); "none" from the last
-    converged state (the default: on the EA/EI = 1e8 elastica benchmark the secant predictor
-    saved no iterations, 109 vs 105).
+    Each Newton solve starts from the last converged state.
     compiled: "auto" runs each load step (Newton iterations and cuts) in one numba call
     (``beamfem._dense_newton``: same equations, same tests, dense storage) when
     ``compiled_path_reason`` finds nothing against it; True requires it; False never uses it.
     If its dense solve fails the backward-error check the step is redone here in Python.
     Returns a list of dicts ``{load_factor, iterations, substeps}``.
     """
-    if predictor not in ("secant", "none"):
-        raise ValueError(f"predictor must be 'secant' or 'none', got {predictor!r}")
     if steps < 1:
         raise ValueError(f"steps must be >= 1, got {steps}")
-    dense = _compiled_arrays(problem, predictor, compiled)
-    model = problem.model
+    dense = _compiled_arrays(problem, compiled)
     nominal = 1.0 / steps
     out = []
     lam = 0.0
-    history = []  # [(load factor, state)] of the last two converged solutions
     batch = _compiled_all_steps(problem, dense, steps, max_cuts) if dense is not None and on_step is None else None
     for k in range(1, steps + 1):
         target = k * nominal if k < steps else 1.0
@@ -247,8 +283,7 @@ def solve_static(problem, steps=10, max_cuts=10, on_step=None, predictor="none",
             if not ok:  # a dense solve failed its check: this and later steps in Python
                 dense = None
         if lam < target - 1e-14:
-            lam, it_py, sub_py, history = _python_step(problem, k, steps, lam, target, nominal,
-                                                       max_cuts, predictor, history)
+            lam, it_py, sub_py = _python_step(problem, k, steps, lam, target, nominal, max_cuts)
             iters, sub = iters + it_py, sub + sub_py
         out.append({"load_factor": target, "iterations": iters, "substeps": sub})
         if on_step is not None:
@@ -294,16 +329,13 @@ def _compiled_record(problem, info, k, steps, target, max_cuts):
     return lam_new, int(info[2]), int(info[3]), status == dn.CONVERGED
 
 
-def _python_step(problem, k, steps, lam, target, nominal, max_cuts, predictor, history):
-    """One nominal step with ``newton.newton``: (lambda, iterations, substeps, history)."""
+def _python_step(problem, k, steps, lam, target, nominal, max_cuts):
+    """One nominal step with ``newton.newton``: (lambda, iterations, substeps)."""
     model = problem.model
     dlam, iters, sub, cuts = nominal, 0, 0, 0
     while lam < target - 1e-14:
         trial = min(lam + dlam, target)
         saved = model.state()
-        if predictor == "secant" and len(history) == 2:
-            (l0, s0), (l1, s1) = history
-            model.extrapolate(s0, s1, (trial - l1) / (l1 - l0))
         try:
             iters += problem.solve_at(trial)
         except NewtonFailure as err:
@@ -316,7 +348,6 @@ def _python_step(problem, k, steps, lam, target, nominal, max_cuts, predictor, h
             dlam *= 0.5
             continue
         lam = trial
-        history = (history + [(lam, model.state())])[-2:]
         sub += 1
         dlam = min(2.0 * dlam, nominal)
-    return lam, iters, sub, history
+    return lam, iters, sub

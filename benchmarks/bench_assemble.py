@@ -3,14 +3,14 @@
     python benchmarks/bench_assemble.py [--box 5] [--time 1.5] [--variants base,dt005,sphere] [--jobs 2]
     python benchmarks/bench_assemble.py --paper runs/paper/r0 runs/paper/r1 ...   # summarize paper-scale runs
     python benchmarks/bench_assemble.py --profile [--repeats 9]   # paper-scale assembly/iteration costs
-    python benchmarks/bench_assemble.py --history --time 0.3 [--tol-inc 1e-9] [--rt-sweeps 2] [--reuse]
-           [--refresh-ratio 0.5] [--max-rotation 0.3] [--old-assembler] [--reuse-factors on|off] [--reuse-below 0.03]
+    python benchmarks/bench_assemble.py --history --time 0.3 [--tol-inc 1e-9]
+           [--max-rotation 0.3] [--old-assembler] [--reuse-factors on|off] [--reuse-below 0.03]
                                                                    # Newton history, one sub-box run
 
 ``--profile``: the paper-scale scene of ``bench_tangent.py`` (834 filaments x 4 HSR elements, 3000
 crosslinks, 47 538 DOFs), 1 numba thread: the CSR assembler (pattern build, ``matrix``,
 ``vector``) against the previous NumPy implementation (``tests/test_assembly.py``), interleaved,
-and the parts of one Newton iteration including the position/tangent sweep (``BrownianProblem.sweep``).
+and the parts of one Newton iteration.
 Medians of wall and CPU (process) time.
 
 A sub-box at the paper's density (filaments: 834 x 4 um per 1000 um^3; linkers 10 per um^3) is
@@ -104,7 +104,7 @@ def _end_state(path):
 
 def history(a):
     """One sub-box assembly (``--box``, ``--time``, variant sphere, seed 1) with modified Newton
-    settings; records ||R|| and ||du||_inf after every update of every step (sweeps included)."""
+    settings; records ||R|| and ||du||_inf after every update of every step."""
     import os
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
     import beamfem.dynamics as dyn
@@ -134,7 +134,6 @@ def history(a):
             ns.tol_res = a.tol_res
         if a.estimate_increment is not None:
             ns.estimate_increment = a.estimate_increment == "on"
-        ns.rt_sweeps, ns.reuse_tangent, ns.refresh_ratio = a.rt_sweeps, a.reuse, a.refresh_ratio
         if a.reuse_factors is not None:
             ns.reuse_factorization = a.reuse_factors == "on"
         if a.reuse_below is not None:
@@ -223,7 +222,7 @@ def _predicted_step(p, dt, n, rec):
     import scipy.sparse as sp
     import scipy.sparse.linalg as spla
     import beamfem.dynamics as dyn
-    from beamfem.newton import newton
+    from beamfem.newton import System, newton
     previous = p.model.state()
     scale = max(float(np.linalg.norm(p.noise_force)), float(np.linalg.norm(p.external)), dyn._force_scale(p.model))
     length = 1.0 + float(np.abs(p.model.node_r[p.model.node_boundary]).max())
@@ -239,7 +238,9 @@ def _predicted_step(p, dt, n, rec):
         p.model.apply_increment(du)
         rec["pred"].append(float(np.linalg.norm(p._evaluate(previous, dt, False)[0])))
     evaluate = lambda tangent=True: p._evaluate(previous, dt, tangent)  # noqa: E731
-    return newton(evaluate, p.model.apply_increment, p.masks, p.solver, scale, p.settings.newton, length, p._limit)
+    m = p.model
+    return newton(System(evaluate, m.apply_increment, m.state, m.set_state, p.masks, p.solver, scale, length,
+                         p._limit), p.settings.newton)
 
 
 KRYLOV = {"factorizations": 0, "gmres": 0, "solves": 0}
@@ -322,7 +323,6 @@ def profile(repeats):
     from beamfem.assembly import Assembler, apply_dirichlet
     from beamfem.brownian import DragCoefficients, ViscousDrag
     from beamfem.dynamics import BrownianProblem
-    import scipy.sparse as sp
     m, cl = paper_network(3000, 0)
     c = DragCoefficients.cylinder(1e-3, (4 * 2.85e-11 / np.pi) ** 0.25, 1e4)
     prob = BrownianProblem(m, ViscousDrag(m, c), None, extra=[cl])
@@ -350,7 +350,7 @@ def profile(repeats):
     for k, r in rows.items():
         print(f"| {k} | {r['old'][0]:.1f} | {r['old'][1]:.1f} | {r['new'][0]:.1f} | {r['new'][1]:.1f} | "
               f"{r['old'][1] / max(r['new'][1], 1e-3):.0f} |")
-    # one Newton iteration and one sweep
+    # one Newton iteration
     R0, K = prob._evaluate(prev, dt, True)
     parts = {}
     parts["tangent: elements, drag, linkers, vector, CSR matrix"] = _timed(lambda: prob._evaluate(prev, dt, True), repeats)
@@ -362,24 +362,9 @@ def profile(repeats):
     parts["Dirichlet + factorize K"] = _timed(fact, repeats)
     parts["solve K"] = _timed(lambda: prob.solver.solve(-R0), repeats)
     parts["residual (_evaluate(False))"] = _timed(lambda: prob._evaluate(prev, dt, False), repeats)
-    sel = prob.sweep_dofs
-    prob.sweep(lambda tangent=False: prob._evaluate(prev, dt, tangent), K.copy(), R0.copy(), np.ones(m.ndof), 0)
-    take, ind, ptr = prob._ss
-    from beamfem.linsolve import make_solver
-    ss = make_solver("auto")
-    gather = lambda: sp.csr_matrix((K.data[take], ind, ptr), shape=(sel.size, sel.size))  # noqa: E731
-    Kss = gather()
-    parts["sweep: gather K_ss"] = _timed(gather, repeats)
-    ss.factorize(Kss)
-    parts["sweep: factorize K_ss"] = _timed(lambda: ss.factorize(Kss), repeats)
-    parts["sweep: solve K_ss"] = _timed(lambda: ss.solve(-R0[sel]), repeats)
-    def rebuild_all():
-        prob.rebuild()
-        prob.sweep(lambda tangent=False: prob._evaluate(prev, dt, tangent), K.copy(), R0.copy(), np.ones(m.ndof), 0)
-    parts["rebuild (pattern, masks) + K_ss index + K_ss analysis"] = _timed(rebuild_all, max(3, repeats // 3))
-    parts["rebuild (pattern, masks) only"] = _timed(prob.rebuild, max(3, repeats // 3))
-    print(f"\nOne Newton iteration at paper scale ({cl.n} crosslinks), solver {prob.solver.name}, K_ss "
-          f"{sel.size} unknowns / nnz {Kss.nnz} (K: {m.ndof} / {K.nnz}), medians of {repeats}\n")
+    parts["rebuild (pattern, masks)"] = _timed(prob.rebuild, max(3, repeats // 3))
+    print(f"\nOne Newton iteration at paper scale ({cl.n} crosslinks), solver {prob.solver.name}, "
+          f"K: {m.ndof} unknowns / nnz {K.nnz}, medians of {repeats}\n")
     print("| part | wall ms | CPU ms |")
     print("|---|---|---|")
     for k, (w, cpu) in parts.items():
@@ -398,13 +383,10 @@ def main():
     ap.add_argument("--estimate-increment", choices=("on", "off"), default=None,
                     help="accept a passing residual when one solve with the last factors estimates the error "
                          "below tol_inc (default: the scene's)")
-    ap.add_argument("--rt-sweeps", type=int, default=0)
-    ap.add_argument("--reuse", action="store_true")
     ap.add_argument("--reuse-factors", choices=("on", "off"), default=None,
                     help="refine the previous factors against each new tangent of a solve (default: the scene's)")
     ap.add_argument("--reuse-below", type=float, default=None,
                     help="reuse factors only after an update that cut ||R|| to this fraction (default: the scene's)")
-    ap.add_argument("--refresh-ratio", type=float, default=0.5)
     ap.add_argument("--max-rotation", type=float, default=0.3)
     ap.add_argument("--old-assembler", action="store_true")
     ap.add_argument("--ordinary", action="store_true", help="ordinary Newton (default: mixed-integration-point)")

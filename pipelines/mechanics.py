@@ -27,8 +27,8 @@ import numpy as np
 from beamfem.assembly import Assembler
 from beamfem.brownian import DragCoefficients, ViscousDrag
 from beamfem.linsolve import make_solver
-from beamfem.mixed import MixedStall, MixedStresses
-from beamfem.newton import REUSE_BELOW, NewtonFailure, NewtonSettings, newton
+from beamfem.mixed import MixedStresses
+from beamfem.newton import REUSE_BELOW, NewtonFailure, NewtonSettings, System, newton
 from pipelines.network.refine import element_rotation_angles
 
 
@@ -99,7 +99,6 @@ class Mechanics:
         # the last iterate instead of those of the iterate's strains; same equilibria
         self.mixed = mixed
         self.stresses = MixedStresses(m, [m, self.links])
-        self._mixing = False  # inside a mixed solve
 
     def _elements(self, tangent):
         res, kt = self.model.evaluate(tangent, self.stresses.of(0) if tangent else None)
@@ -142,8 +141,6 @@ class Mechanics:
         return du * (self.max_rotation / big) if big > self.max_rotation else du
 
     def _apply(self, du):
-        if self._mixing:
-            self.stresses.update(du)
         self.model.apply_increment(du)
         if self.watch_rotations:
             a = element_rotation_angles(self.model)
@@ -151,37 +148,15 @@ class Mechanics:
                 self.worst_rotation = a
 
     def _newton(self, evaluate, scale, tol_res, max_iter, redo_ordinary=True, tol_inc=1e-9):
+        """``beamfem.newton.newton`` on ``evaluate`` with this network's masks, solver, limit and
+        (if ``mixed``) mixed stresses; iterations or NewtonFailure."""
         settings = NewtonSettings(tol_res=tol_res, tol_inc=tol_inc, max_iter=max_iter,
                                   reuse_factorization=self.reuse_factors, reuse_below=REUSE_BELOW,
                                   estimate_increment=self.estimate_increment)
-        if self.mixed:  # mixed first; on a stall or a failure, again from the start, ordinary
-            saved = self.model.state()
-
-            def watched(tangent=True):
-                R, K = evaluate(tangent)
-                if not tangent:
-                    self.stresses.watch(float(np.linalg.norm(R[self.free])))
-                return R, K
-            try:
-                return self._newton_once(watched, scale, settings, mixed=True)
-            except (MixedStall, NewtonFailure) as err:
-                self.model.set_state(saved)
-                if not redo_ordinary:
-                    raise NewtonFailure(f"mixed Newton: {err}") from None
-                self.counters["mixed_restarts"] = self.counters.get("mixed_restarts", 0) + 1
-        return self._newton_once(evaluate, scale, settings, mixed=False)
-
-    def _newton_once(self, evaluate, scale, settings, mixed):
-        self.stresses.reset()  # the first tangent of a solve is the ordinary one
-        self._mixing = mixed
-        try:
-            return newton(evaluate, self._apply, self.masks, self.solver, scale, settings,
-                          self.length, self._limit, counters=self.counters)
-        except np.linalg.LinAlgError as err:  # LinearSolverError: an ill-conditioned iteration matrix
-            raise NewtonFailure(f"linear solve failed: {err}") from None
-        finally:
-            self.stresses.reset()
-            self._mixing = False
+        m = self.model
+        system = System(evaluate, self._apply, m.state, m.set_state, self.masks, self.solver, scale,
+                        self.length, self._limit, self.stresses)
+        return newton(system, settings, self.counters, mixed=self.mixed, redo_ordinary=redo_ordinary)
 
     # --- solvers -----------------------------------------------------------------------------
 

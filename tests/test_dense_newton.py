@@ -148,7 +148,28 @@ def test_selection_falls_back_for_crosslinks_large_and_other_solvers():
     big = _cantilever(70)
     assert big.model.ndof >= 600 and "DOFs" in compiled_path_reason(big)
     assert "dense" in compiled_path_reason(_cantilever(solver=make_solver("superlu")))
-    assert compiled_path_reason(_cantilever(), predictor="secant") is not None
+    estimating = _cantilever()
+    estimating.settings.estimate_increment = True
+    assert "estimate_increment" in compiled_path_reason(estimating)
+
+
+def test_a_problem_that_is_not_a_plain_beam_problem_takes_the_python_path(monkeypatch):
+    """The selection reads the problem's declaration ``plain_beam``: a subclass with its own
+    residual declares False and is solved by ``newton.newton`` (its evaluate is called)."""
+    class Scaled(StaticProblem):
+        plain_beam = False
+        calls = 0
+
+        def evaluate(self, tangent=True):
+            Scaled.calls += 1
+            return super().evaluate(tangent)
+    p = _cantilever()
+    q = Scaled(p.model, p.loads, p.fixed, solver=make_solver())
+    assert "not a plain beam problem" in compiled_path_reason(q)
+    with pytest.raises(ValueError, match="not applicable"):
+        solve_static(q, 1, compiled=True)
+    solve_static(q, 2)
+    assert Scaled.calls > 0
 
 
 def test_auto_uses_compiled_path_and_falls_back(monkeypatch):
@@ -252,12 +273,13 @@ def test_dense_sweep_dofs_and_lazy_default_solver():
     m = BeamModel.from_polylines([np.array([[0.0, 0, 0], [1.0, 0, 0]])], 4, SECTION)
     p = StaticProblem(m, [PointLoad.at(m, 0, 1.0, force=[0, 1.0, 0])],
                       support_mask(m, [(0, 0.0, "clamped"), (0, 0.5, "pinned")]))
-    assert p._solver is None and compiled_path_reason(p) is None
-    np.testing.assert_array_equal(dn.DenseArrays(p).sel, p.sweep_dofs())
-    assert dn.DenseArrays(p).sv[dn.S_CHECK] == make_solver().check_tol
+    assert p.given_solver is None and compiled_path_reason(p) is None
+    dense = static._compiled_arrays(p, "auto")
+    np.testing.assert_array_equal(dense.sel, p.sweep_dofs())
+    assert dense.sv[dn.S_CHECK] == make_solver().check_tol
     solve_static(p, 2)
-    assert p._solver is None  # the compiled path never needed it
-    assert p.solver.chain == make_solver().chain and p._solver is not None
+    assert p.given_solver is None  # the compiled path never needed it
+    assert p.solver.chain == make_solver().chain and p.given_solver is p.solver
 
 
 @pytest.mark.parametrize("n", [4, 16])

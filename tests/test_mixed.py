@@ -270,28 +270,45 @@ def test_reusing_factors_in_an_assembly_gives_the_same_network_with_fewer_factor
 
 
 def test_a_failed_mixed_solve_is_redone_ordinary_unless_told_not_to():
-    """``Mechanics._newton``: a mixed solve that stalls is redone with ordinary Newton from the
-    saved state (``redo_ordinary=True``, the default); with False the stall is the solve's failure
-    (a NewtonFailure, the state restored) and no ordinary solve runs."""
-    from types import SimpleNamespace
+    """``newton.newton(mixed=True)``: a mixed attempt that stalls is redone with ordinary Newton
+    from the saved state (``redo_ordinary=True``, the default); with False the stall is the solve's
+    failure (a NewtonFailure, the state restored) and no ordinary attempt runs.  The problem:
+    R(u) = u^3 + u - 2 (root u = 1), K = 3 u^2 + 1; the mixed attempt's watch stalls at once."""
+    import scipy.sparse as sp
 
-    from beamfem.mixed import MixedStall
-    from beamfem.newton import NewtonFailure
-    from pipelines.mechanics import Mechanics
-    calls, state = [], {"x": 0}
+    from beamfem.linsolve import make_solver
+    from beamfem.newton import NewtonFailure, NewtonSettings, System, newton
+    u, calls = np.zeros(1), []
 
-    def once(evaluate, scale, settings, mixed):
-        calls.append(mixed)
-        state["x"] += 1  # an iterate moved the state
-        if mixed:
-            raise MixedStall("no progress")
-        return 7
-    model = SimpleNamespace(state=lambda: dict(state), set_state=lambda s: state.update(s))
-    fake = SimpleNamespace(mixed=True, model=model, counters={}, reuse_factors=False, estimate_increment=False, _newton_once=once,
-                           stresses=SimpleNamespace(watch=lambda r: None), free=slice(None))
-    assert Mechanics._newton(fake, lambda tangent=True: (np.zeros(1), None), 1.0, 1e-8, 25) == 7
-    assert calls == [True, False] and fake.counters["mixed_restarts"] == 1
+    class Stalling:  # a MixedStresses whose watch stalls at the first update's residual
+        def reset(self):
+            self.seen = 0
+
+        def watch(self, rn):
+            calls.append("watch")
+            self.seen += 1
+            if self.seen > 1:
+                raise MixedStall("no progress")
+
+        def update(self, du):
+            calls.append("update")
+
+    def evaluate(tangent):
+        R = u ** 3 + u - 2.0
+        return R, (sp.csr_matrix(np.diag(3 * u ** 2 + 1.0)) if tangent else None)
+
+    def apply(du):
+        u[:] += du
+    none = np.zeros(0, np.int64)
+    system = System(evaluate, apply, lambda: u.copy(), lambda s: u.__setitem__(slice(None), s),
+                    (none, none, none), make_solver("dense"), 2.0, stresses=Stalling())
+    counters = {}
+    its = newton(system, NewtonSettings(tol_res=1e-12, tol_inc=1e-12), counters, mixed=True)
+    assert calls == ["watch", "update", "watch"] and counters["mixed_restarts"] == 1
+    assert abs(u[0] - 1.0) < 1e-12 and counters["iterations"] == its + 1  # the stalled update counts
+    u[:] = 0.0
     calls.clear()
     with pytest.raises(NewtonFailure, match="mixed"):
-        Mechanics._newton(fake, lambda tangent=True: (np.zeros(1), None), 1.0, 1e-8, 25, redo_ordinary=False)
-    assert calls == [True] and state["x"] == 1  # restored to the state before the mixed attempt
+        newton(system, NewtonSettings(), {}, mixed=True, redo_ordinary=False)
+    assert calls == ["watch", "update", "watch"] and u[0] == 0.0  # restored to the start state
+

@@ -10,7 +10,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from beamfem.linsolve import make_solver
-from beamfem.newton import NewtonSettings, newton
+from beamfem.newton import NewtonSettings, System, newton
 
 N = 1200
 
@@ -49,7 +49,8 @@ def _solve(settings):
         u[:] += du
     none = np.zeros(0, np.int64)  # Dirichlet masks of no fixed DOF
     counters = {}
-    newton(evaluate, apply, (none, none, none), solver, float(np.linalg.norm(b)), settings, counters=counters)
+    newton(System(evaluate, apply, None, None, (none, none, none), solver, float(np.linalg.norm(b))), settings,
+           counters)
     its = counters["tangents"]
     R = A @ u + c * u ** 3 - b
     return u.copy(), its, factorizations, solver, float(np.linalg.norm(R) / np.linalg.norm(b))
