@@ -1,5 +1,7 @@
 """The nonlinear solve of every stage: full Newton-Raphson on a ``Problem``, optionally with the
-mixed-integration-point tangents first (``beamfem.mixed``), and load stepping with step cuts.
+mixed-integration-point tangents first (``beamfem.mixed``).  The steppers around it cut their
+step on a ``NewtonFailure``: the load stepping of ``static.solve_static``, the BD time steps of
+``dynamics.BrownianProblem.advance``, the relaxation and load levels of ``pipelines``.
 
 A ``Problem`` is what ``newton`` needs of a nonlinear system (``StaticProblem`` is one; a solve
 whose residual depends on the step, such as an implicit Euler step, passes a ``System`` built from
