@@ -3,9 +3,16 @@
 Why: for a 4-element cantilever (57 DOFs) one Newton iteration of the Python path
 (``static.StaticProblem`` + ``newton.newton``) spends most of its time outside the element
 kernels: load-vector rebuilds, CSR assembly, Dirichlet masks, the checked scipy LU, the
-increment update (``docs/benchmarks.md``, issue 2).  Here one nominal load step (its Newton
-iterations and step cuts) runs in one compiled call (``step_dense``), or all of them
-(``steps_dense``, when ``solve_static`` has no ``on_step`` callback).
+increment update (``docs/benchmarks.md`` section 1 compares the two paths).  Here one nominal
+load step (its Newton iterations and step cuts) runs in one compiled call (``step_dense``), or
+all of them (``steps_dense``, when ``solve_static`` has no ``on_step`` callback).
+``static.solve_static`` takes this path for the problems that ``static.compiled_path_reason``
+admits (a ``plain_beam`` problem: HSR elements, point loads, supports, below
+``linsolve.SMALL_N`` DOFs, a dense-LU solver).
+
+The arguments are grouped: ``state`` (node_r, node_t, node_q, updated in place), ``mesh``
+(node_boundary, node_dof, fixed, sel: the free (r, t) DOFs of the sweeps), ``elements`` (the
+``model.elements`` arrays), ``loads`` (``DenseArrays.loads``) and the ``DenseSettings``.
 
 It computes what the Python path computes, in the same order of operations:
 
@@ -17,9 +24,7 @@ It computes what the Python path computes, in the same order of operations:
   ``max_i |K_ii|`` times the identity (``assembly.apply_dirichlet``);
 * ``du = K^{-1} (-R)`` by a banded LU with partial pivoting (``band_factor``: the DOFs of a
   filament are numbered along it, so K has half-bandwidth w = 20, and the LU costs ~n w (2 w)
-  instead of n^3 / 3 flops: 16 vs 34 us at n = 69, 94 vs 559 us at n = 249, measured; see
-  ``_use_band``), or by
-  LAPACK gesv (``np.linalg.solve``) when the band is not narrow.  The two differ by ~cond(K) eps
+  instead of n^3 / 3 flops; see ``_use_band``), or by LAPACK gesv (``np.linalg.solve``) when the band is not narrow.  The two differ by ~cond(K) eps
   (1e-9 relative on the EA/EI = 1e8 cantilever), so the Python path (scipy getrf) and this one
   converge to the same state to round-off but may differ by one iteration where round-off decides
   a test at the residual floor; checked as ``linsolve.CheckedSolver``
@@ -40,10 +45,11 @@ It computes what the Python path computes, in the same order of operations:
 Dead point forces enter as precomputed vectors ``H^T F`` (no load stiffness); moments are
 re-evaluated at the current triads each time.  The helpers are ``inline="always"`` into
 ``step_dense``: numba re-optimizes a caller's module together with every compiled callee, so each
-extra level of calls re-optimized the element kernels once more (cold compile of this module 49 s
-CPU as separate functions, 38 s inlined, measured).  Norms and the backward-error product are
+extra level of calls would re-optimize the element kernels once more (a longer cold compile).  Norms and the backward-error product are
 plain loops, not BLAS.
 """
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
@@ -59,27 +65,45 @@ NONFINITE_INCREMENT = 4  # (reported by the Python path only; here a failed solv
 LINEAR_FAILED = 5  # backward-error check failed: the caller falls back to the Python path
 STEP_FAILED = 6  # step_dense: more than max_cuts cuts
 
-# layout of the float settings vector (``settings_vector``)
-S_TOL_RES, S_TOL_INC, S_MAX_ITER, S_DIVERGE, S_TOL_STALL, S_STALL, S_SCALE, S_LENGTH, S_CHECK, \
-    S_SWEEPS, S_FRESH, S_BAND = range(12)
 
 
-def settings_vector(settings, scale, length, check_tol, band=-1):
-    """Newton settings (``newton.NewtonSettings``), force scale (pN), length (um), check_tol and
-    the half-bandwidth of K (-1: not banded) as floats."""
-    return np.array([settings.tol_res, settings.tol_inc, settings.max_iter, settings.diverge_factor,
-                     settings.tol_stall, settings.stall_factor, max(float(scale), 1e-300), length, check_tol,
-                     settings.rt_sweeps, float(settings.rt_fresh_first), band])
+class DenseSettings(NamedTuple):
+    """What the compiled Newton reads: the ``newton.NewtonSettings`` tests, the force scale (pN)
+    and length (um) of the problem, the solve check's ``check_tol``, the sweeps and the
+    half-bandwidth of K (-1: not banded)."""
+    tol_res: float
+    tol_inc: float
+    max_iter: int
+    diverge_factor: float
+    tol_stall: float
+    stall_factor: float
+    scale: float
+    length: float
+    check_tol: float
+    sweeps: int
+    fresh_first: bool
+    band: int
+
+    @classmethod
+    def of(cls, settings, scale, length, check_tol, band=-1):
+        return cls(float(settings.tol_res), float(settings.tol_inc), int(settings.max_iter),
+                   float(settings.diverge_factor), float(settings.tol_stall), float(settings.stall_factor),
+                   max(float(scale), 1e-300), float(length), float(check_tol), int(settings.rt_sweeps),
+                   bool(settings.rt_fresh_first), int(band))
 
 
 @njit(cache=True, inline="always")
-def residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
-                   f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, factor, fixed):
+def residual_dense(state, elements, loads, factor, fixed):
     """R = f_int - factor f_ext (ndof,), zero at fixed DOFs (pN, pN um).
 
-    f_dofs (nf, 12), f_vec (nf, 12): DOFs and work-conjugate vectors H^T F of the point forces;
-    m_nodes (nm, 3), m_dofs (nm, 9), m_xi (nm,), m_mom (nm, 3): the point moments.
+    state: (node_r, node_t, node_q); elements: (nodes, dofs, l, jf, jm, g0, k0, cf, cm) of the HSR
+    elements (``model.elements``); loads: (f_dofs (nf, 12), f_vec (nf, 12): DOFs and
+    work-conjugate vectors H^T F of the point forces; m_nodes (nm, 3), m_dofs (nm, 9), m_xi (nm,),
+    m_mom (nm, 3): the point moments).
     """
+    node_r, node_t, node_q = state
+    el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm = elements
+    f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom = loads
     ndof = fixed.shape[0]
     fi = np.zeros(ndof)
     for e in range(el_nodes.shape[0]):
@@ -105,9 +129,12 @@ def residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0,
 
 
 @njit(cache=True, inline="always")
-def tangent_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
-                  m_nodes, m_dofs, m_xi, m_mom, factor, fixed):
-    """Dense K = K_int - factor dF_ext/du with Dirichlet rows/columns -> max|K_ii| I."""
+def tangent_dense(state, elements, loads, factor, fixed):
+    """Dense K = K_int - factor dF_ext/du with Dirichlet rows/columns -> max|K_ii| I (arguments as
+    ``residual_dense``)."""
+    node_r, node_t, node_q = state
+    el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm = elements
+    m_nodes, m_dofs, m_xi, m_mom = loads[2], loads[3], loads[4], loads[5]
     ndof = fixed.shape[0]
     K = np.zeros((ndof, ndof))
     for e in range(el_nodes.shape[0]):
@@ -143,8 +170,10 @@ def tangent_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, 
 
 
 @njit(cache=True)
-def apply_increment_dense(node_r, node_t, node_q, node_boundary, node_dof, du):
-    """r += du_r, t += du_t (boundary nodes); q <- exp(du_theta) q, renormalised (all nodes)."""
+def apply_increment_dense(state, node_boundary, node_dof, du):
+    """r += du_r, t += du_t (boundary nodes); q <- exp(du_theta) q, renormalised (all nodes); state
+    (node_r, node_t, node_q) updated in place."""
+    node_r, node_t, node_q = state
     th = np.empty(3)
     for n in range(node_q.shape[0]):
         d = node_dof[n]
@@ -311,17 +340,18 @@ def _checked_solve(K, R, check_tol, w):
 
 
 @njit(cache=True, inline="always")
-def sweeps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs, l, jf, jm,
-                 g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, factor,
-                 K, R, du, sel, n, w):
+def sweeps_dense(state, mesh, elements, loads, factor, K, R, du, n, w):
     """Position/tangent sweeps after a Newton update, as ``StaticProblem.sweep``.
 
     For fixed triads the force residual is linear in (r, t), so ``K_ss d = -R_s`` with the (r, t)
     block of the iteration's tangent (s = free r, t DOFs ``sel``) removes the stretch that the
     linearized position update leaves after a finite rotation (~EA dtheta^2 / 2).  A sweep is kept
     only if ||R|| drops; they stop when it drops by less than half.  w: half-bandwidth of K (the
-    block of sorted DOFs keeps it).  Returns (R, du + sum d).
+    block of sorted DOFs keeps it); mesh: (node_boundary, node_dof, fixed, sel).  Returns
+    (R, du + sum d).
     """
+    node_r, node_t, node_q = state
+    node_boundary, node_dof, fixed, sel = mesh
     ns = sel.shape[0]
     total = du.copy()
     if ns == 0:
@@ -355,9 +385,8 @@ def sweeps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
         sq[:] = node_q
         for i in range(ns):
             step[sel[i]] = d[i]
-        apply_increment_dense(node_r, node_t, node_q, node_boundary, node_dof, step)
-        R2 = residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
-                            f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
+        apply_increment_dense(state, node_boundary, node_dof, step)
+        R2 = residual_dense(state, elements, loads, factor, fixed)
         n2 = _norm2(R2)
         if not n2 < rn:  # no gain (or non-finite): keep the Newton iterate
             node_r[:] = sr
@@ -374,63 +403,51 @@ def sweeps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_d
 
 
 @njit(cache=True, inline="always")
-def newton_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs, l, jf, jm,
-                 g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, sel, factor, sv):
+def newton_dense(state, mesh, elements, loads, factor, cfg):
     """Newton at load factor ``factor`` from the current state (updated in place).
 
     Returns (status, iterations, last ||R||, target, last ||du||_inf); the same tests, in the
-    same order, as ``newton.newton``; sel: free (r, t) DOFs for the ``rt_sweeps`` sweeps.
+    same order, as ``newton.newton``; mesh: (node_boundary, node_dof, fixed, sel), sel the free
+    (r, t) DOFs of the sweeps; cfg: ``DenseSettings``.
     """
-    tol_res, tol_inc, max_iter = sv[S_TOL_RES], sv[S_TOL_INC], int(sv[S_MAX_ITER])
-    scale, length = sv[S_SCALE], sv[S_LENGTH]
-    target = tol_res * scale
-    sweeps = int(sv[S_SWEEPS])
-    band = int(sv[S_BAND])
-    fresh = sv[S_FRESH] != 0.0
-    R = residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
-                       f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
+    node_boundary, node_dof, fixed = mesh[0], mesh[1], mesh[2]
+    target = cfg.tol_res * cfg.scale
+    R = residual_dense(state, elements, loads, factor, fixed)
     inc = np.inf
     r0 = -1.0  # unset
     it = 0
     rn = 0.0
-    for it in range(max_iter + 1):
+    for it in range(cfg.max_iter + 1):
         rn = _norm2(R)
         if not np.isfinite(rn):
             return NONFINITE_RESIDUAL, it, rn, target, inc
-        if rn <= target and (it == 0 or inc <= tol_inc):
+        if rn <= target and (it == 0 or inc <= cfg.tol_inc):
             break
-        if inc <= sv[S_TOL_STALL] * length and rn <= sv[S_STALL] * target:
+        if inc <= cfg.tol_stall * cfg.length and rn <= cfg.stall_factor * target:
             break  # increment at round-off level: no further iteration can move the state
         if r0 < 0.0:
             r0 = rn
-        if rn > sv[S_DIVERGE] * max(r0, target):
+        if rn > cfg.diverge_factor * max(r0, target):
             return DIVERGED, it, rn, target, inc
-        if it == max_iter:
+        if it == cfg.max_iter:
             return MAX_ITER, it, rn, target, inc
-        K = tangent_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
-                          m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
-        du, ok = _checked_solve(K, R, sv[S_CHECK], band)
+        K = tangent_dense(state, elements, loads, factor, fixed)
+        du, ok = _checked_solve(K, R, cfg.check_tol, cfg.band)
         if not ok:  # includes a non-finite du (the Python path's solver would fall back)
             return LINEAR_FAILED, it, rn, target, inc
-        apply_increment_dense(node_r, node_t, node_q, node_boundary, node_dof, du)
-        R = residual_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
-                           f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
-        if sweeps > 0:
+        apply_increment_dense(state, node_boundary, node_dof, du)
+        R = residual_dense(state, elements, loads, factor, fixed)
+        if cfg.sweeps > 0:
             Ks = K
-            if fresh and it == 0:  # the predictor: sweep with the exact (r, t) block
-                Ks = tangent_dense(node_r, node_t, node_q, el_nodes, el_dofs, l, jf, jm, g0, k0, cf,
-                                   cm, m_nodes, m_dofs, m_xi, m_mom, factor, fixed)
-            R, du = sweeps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs,
-                                 l, jf, jm, g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi,
-                                 m_mom, fixed, factor, Ks, R, du, sel, sweeps, band)
+            if cfg.fresh_first and it == 0:  # the predictor: sweep with the exact (r, t) block
+                Ks = tangent_dense(state, elements, loads, factor, fixed)
+            R, du = sweeps_dense(state, mesh, elements, loads, factor, Ks, R, du, cfg.sweeps, cfg.band)
         inc = np.abs(du).max()
     return CONVERGED, it, rn, target, inc
 
 
 @njit(cache=True)
-def step_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs, l, jf, jm,
-               g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, sel, sv,
-               lam, target, nominal, max_cuts):
+def step_dense(state, mesh, elements, loads, cfg, lam, target, nominal, max_cuts):
     """One nominal load step: lambda from ``lam`` to ``target`` with halving on failure.
 
     Returns info (11,) = [status, lambda reached, iterations, substeps, cuts, last failed trial
@@ -438,6 +455,7 @@ def step_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dof
     (state restored to the last converged sub-step) or LINEAR_FAILED (state restored, lambda at
     the last converged sub-step: redo the rest on the Python path).
     """
+    node_r, node_t, node_q = state
     info = np.zeros(11)
     dlam = nominal
     iters, sub, cuts = 0, 0, 0
@@ -447,10 +465,7 @@ def step_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dof
         sr[:] = node_r
         st[:] = node_t
         sq[:] = node_q
-        status, it, rn, tol, inc = newton_dense(node_r, node_t, node_q, node_boundary, node_dof,
-                                                el_nodes, el_dofs, l, jf, jm, g0, k0, cf, cm,
-                                                f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed,
-                                                sel, trial, sv)
+        status, it, rn, tol, inc = newton_dense(state, mesh, elements, loads, trial, cfg)
         if status != CONVERGED:
             node_r[:] = sr
             node_t[:] = st
@@ -474,21 +489,17 @@ def step_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dof
 
 
 @njit(cache=True)
-def steps_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs, l, jf, jm,
-                g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, sel, sv,
-                steps, max_cuts):
+def steps_dense(state, mesh, elements, loads, cfg, steps, max_cuts):
     """All nominal load steps k = 1 ... steps (targets k / steps, the last 1.0) in one call, as
-    ``static.solve_static`` runs them one ``step_dense`` call at a time (saves ~10 us of Python
-    and dispatch per step).  Returns info (steps, 11): row k - 1 is ``step_dense``'s info of step
+    ``static.solve_static`` runs them one ``step_dense`` call at a time (no Python and dispatch
+    between the steps).  Returns info (steps, 11): row k - 1 is ``step_dense``'s info of step
     k; rows after the first non-converged step stay zero (status 0 with lambda 0: not run)."""
     out = np.zeros((steps, 11))
     nominal = 1.0 / steps
     lam = 0.0
     for k in range(1, steps + 1):
         target = k * nominal if k < steps else 1.0
-        info = step_dense(node_r, node_t, node_q, node_boundary, node_dof, el_nodes, el_dofs, l, jf,
-                          jm, g0, k0, cf, cm, f_dofs, f_vec, m_nodes, m_dofs, m_xi, m_mom, fixed, sel,
-                          sv, lam, target, nominal, max_cuts)
+        info = step_dense(state, mesh, elements, loads, cfg, lam, target, nominal, max_cuts)
         out[k - 1] = info
         if info[0] != CONVERGED:
             break
@@ -528,25 +539,23 @@ class DenseArrays:
                       np.array(m_nodes, i64).reshape(-1, 3), np.array(m_dofs, i64).reshape(-1, 9),
                       np.array(m_xi, float).reshape(-1), np.array(m_mom, float).reshape(-1, 3))
         self.elements = (el.nodes, el.dofs, el.l, el.jf, el.jm, el.g0, el.k0, el.cf, el.cm)
-        self.fixed = np.ascontiguousarray(problem.fixed, bool)
-        self.node_boundary = np.ascontiguousarray(m.node_boundary, bool)
-        self.node_dof = np.ascontiguousarray(m.node_dof, i64)
-        self.sel = sweep_dofs(m.node_dof, m.node_boundary, self.fixed)
+        fixed = np.ascontiguousarray(problem.fixed, bool)
+        self.sel = sweep_dofs(m.node_dof, m.node_boundary, fixed)
+        self.mesh = (np.ascontiguousarray(m.node_boundary, bool), np.ascontiguousarray(m.node_dof, i64),
+                     fixed, self.sel)
         # half-bandwidth: an element (and a moment load inside it) couples its own DOFs only
         band = int((el.dofs.max(axis=1) - el.dofs.min(axis=1)).max()) if len(el.dofs) else 0
-        self.sv = settings_vector(problem.settings, problem.scale, problem.length, check_tol, band)
+        self.settings = DenseSettings.of(problem.settings, problem.scale, problem.length, check_tol, band)
 
     def steps(self, model, steps, max_cuts):
         """``steps_dense`` on the model's state arrays (updated in place); returns its info rows."""
-        return steps_dense(model.node_r, model.node_t, model.node_q, self.node_boundary, self.node_dof,
-                           *self.elements, *self.loads, self.fixed, self.sel, self.sv,
-                           int(steps), int(max_cuts))
+        return steps_dense((model.node_r, model.node_t, model.node_q), self.mesh, self.elements, self.loads,
+                           self.settings, int(steps), int(max_cuts))
 
     def step(self, model, lam, target, nominal, max_cuts):
         """``step_dense`` on the model's state arrays (updated in place); returns its info."""
-        return step_dense(model.node_r, model.node_t, model.node_q, self.node_boundary, self.node_dof,
-                          *self.elements, *self.loads, self.fixed, self.sel, self.sv,
-                          float(lam), float(target), float(nominal), int(max_cuts))
+        return step_dense((model.node_r, model.node_t, model.node_q), self.mesh, self.elements, self.loads,
+                          self.settings, float(lam), float(target), float(nominal), int(max_cuts))
 
 
 def failure_message(info, max_iter):

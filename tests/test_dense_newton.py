@@ -194,7 +194,7 @@ def test_failed_dense_check_redoes_step_in_python(monkeypatch):
 
     def step(self, model, lam, target, nominal, max_cuts):
         if lam > 0.3:  # from the second step on: pretend the check failed
-            self.sv[dn.S_CHECK] = -1.0
+            self.settings = self.settings._replace(check_tol=-1.0)
         seen.append(lam)
         return orig(self, model, lam, target, nominal, max_cuts)
     monkeypatch.setattr(dn.DenseArrays, "step", step)
@@ -219,7 +219,7 @@ def test_all_steps_in_one_call_match_per_step_calls_and_fall_back(monkeypatch):
     seen = []
 
     def steps(self, model, n, max_cuts):
-        self.sv[dn.S_CHECK] = -1.0  # every dense solve fails its check
+        self.settings = self.settings._replace(check_tol=-1.0)  # every dense solve fails its check
         seen.append(n)
         return orig(self, model, n, max_cuts)
     monkeypatch.setattr(dn.DenseArrays, "steps", steps)
@@ -269,14 +269,13 @@ def test_band_solve_matches_gesv_with_pivoting(n, w):
 def test_dense_sweep_dofs_and_lazy_default_solver():
     """DenseArrays' vectorized sweep DOFs equal ``StaticProblem.sweep_dofs``; the default solver
     (None) is built only when asked for and takes the compiled path like make_solver("auto")."""
-    from beamfem import _dense_newton as dn
     m = BeamModel.from_polylines([np.array([[0.0, 0, 0], [1.0, 0, 0]])], 4, SECTION)
     p = StaticProblem(m, [PointLoad.at(m, 0, 1.0, force=[0, 1.0, 0])],
                       support_mask(m, [(0, 0.0, "clamped"), (0, 0.5, "pinned")]))
     assert p.given_solver is None and compiled_path_reason(p) is None
     dense = static._compiled_arrays(p, "auto")
     np.testing.assert_array_equal(dense.sel, p.sweep_dofs())
-    assert dense.sv[dn.S_CHECK] == make_solver().check_tol
+    assert dense.settings.check_tol == make_solver().check_tol
     solve_static(p, 2)
     assert p.given_solver is None  # the compiled path never needed it
     assert p.solver.chain == make_solver().chain and p.given_solver is p.solver
