@@ -19,7 +19,7 @@ import numpy as np
 from beamfem.assembly import Assembler
 from beamfem.linsolve import make_solver
 from beamfem.mixed import MixedStresses
-from beamfem.newton import NewtonFailure, NewtonSettings, System, newton
+from beamfem.newton import NewtonFailure, NewtonSettings, System, limit_rotation, newton
 
 
 class StepError(RuntimeError):
@@ -122,9 +122,7 @@ class BrownianProblem:
 
     def _limit(self, du):
         """Scale an increment whose largest rotation exceeds ``max_rotation`` (free spin modes)."""
-        big = float(np.abs(du[self.rotation_dofs]).max(initial=0.0))
-        cap = self.settings.max_rotation
-        return du * (cap / big) if big > cap else du
+        return limit_rotation(du, self.rotation_dofs, self.settings.max_rotation)
 
     def advance(self, dt, normals=None, time=0.0):
         """Advance by dt with halving on failure; noise from ``normals`` kept over all sub-steps.

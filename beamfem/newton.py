@@ -254,6 +254,14 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
     return it
 
 
+def limit_rotation(du, rotation_dofs, cap):
+    """``du`` scaled so that its largest rotation component ``|du[rotation_dofs]|_inf`` is at most
+    ``cap`` (rad): the ``limit`` of the BD steps and the network solves, a trust region on the
+    nearly free spin modes."""
+    big = float(np.abs(du[rotation_dofs]).max(initial=0.0))
+    return du * (cap / big) if big > cap else du
+
+
 # relative residual of the estimate's solve (CheckedSolver.solve(rtol=...)): the estimate uses the
 # last factored tangent, of the iterate before, so it is itself a first-order approximation; one
 # float32 solve (residual ~1e-3 at paper scale) instead of ~3 refined ones (45 -> ~15 ms)

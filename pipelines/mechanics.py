@@ -28,7 +28,7 @@ from beamfem.assembly import Assembler
 from beamfem.brownian import DragCoefficients, ViscousDrag
 from beamfem.linsolve import make_solver
 from beamfem.mixed import MixedStresses
-from beamfem.newton import REUSE_BELOW, NewtonFailure, NewtonSettings, System, newton
+from beamfem.newton import REUSE_BELOW, NewtonFailure, NewtonSettings, System, limit_rotation, newton
 from pipelines.network.refine import element_rotation_angles
 
 
@@ -137,8 +137,7 @@ class Mechanics:
         return R, K
 
     def _limit(self, du):
-        big = float(np.abs(du[self.rotation_dofs]).max(initial=0.0))
-        return du * (self.max_rotation / big) if big > self.max_rotation else du
+        return limit_rotation(du, self.rotation_dofs, self.max_rotation)
 
     def _apply(self, du):
         self.model.apply_increment(du)
