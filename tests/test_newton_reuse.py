@@ -10,7 +10,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from beamfem.linsolve import make_solver
-from beamfem.newton import NewtonSettings, newton
+from beamfem.newton import NewtonSettings, System, newton
 
 N = 1200
 
@@ -49,7 +49,8 @@ def _solve(settings):
         u[:] += du
     none = np.zeros(0, np.int64)  # Dirichlet masks of no fixed DOF
     counters = {}
-    newton(evaluate, apply, (none, none, none), solver, float(np.linalg.norm(b)), settings, counters=counters)
+    newton(System(evaluate, apply, None, None, (none, none, none), solver, float(np.linalg.norm(b))), settings,
+           counters)
     its = counters["tangents"]
     R = A @ u + c * u ** 3 - b
     return u.copy(), its, factorizations, solver, float(np.linalg.norm(R) / np.linalg.norm(b))
@@ -131,8 +132,8 @@ def test_estimated_increment_accepts_at_the_round_off_floor():
             u[:] += du
         none = np.zeros(0, np.int64)
         settings = NewtonSettings(tol_res=1e-12, tol_inc=1e-6, max_iter=30, estimate_increment=estimate)
-        newton(evaluate, apply, (none, none, none), make_solver("auto", symmetric="refine"),
-               float(np.linalg.norm(b)), settings)
+        newton(System(evaluate, apply, None, None, (none, none, none), make_solver("auto", symmetric="refine"),
+                      float(np.linalg.norm(b))), settings)
         return u
     u = run(True)
     assert np.abs(u - exact).max() <= 1e-6
