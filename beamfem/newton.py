@@ -208,6 +208,8 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
     """Iterate ``u <- u + du`` with ``K du = -R`` until converged (module docstring)."""
     masks, solver, limit = problem.masks, problem.solver, problem.limit
     sweep = problem.sweep if settings.rt_sweeps > 0 else None
+    if hasattr(solver, "start_solve"):
+        solver.start_solve()
     fixed = masks[2]
     scale = max(float(problem.scale), 1e-300)
     target = settings.tol_res * scale

@@ -483,3 +483,41 @@ def test_a_non_finite_solve_falls_back_to_the_next_backend():
     x = s.solve(b)
     assert np.abs(A @ x - b).max() <= 1e-8 * np.abs(b).max()
     assert s.fallbacks >= 1
+
+
+def test_refine_mode_skips_the_symmetric_path_after_it_failed_within_a_solve():
+    """After the symmetric path failed for a tangent (S of a strongly unsymmetric A), the next
+    LU_AFTER_FAILURE[0] factorizations start at the LU (no new fallback), the one after retries
+    the symmetric path, and a failed retry skips it twice as long; ``start_solve`` (a new Newton
+    solve) forgets it all.  Every answer is A's own."""
+    n = L.SMALL_N + 100
+    A0 = (_spd(11, n) + sp.eye(n)).tocsr()
+    b = np.random.default_rng(12).standard_normal(n)
+    far = _nonsym(A0, eps=0.5)
+    s = L.make_solver("auto", symmetric="refine", check_tol=1e-12)
+    skip = L.checked.LU_AFTER_FAILURE[0]
+
+    def step():
+        s.factorize(far)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", L.LinearSolverFallback)
+            x = s.solve(b)
+        np.testing.assert_allclose(x, spsolve(far.tocsc(), b), rtol=1e-6, atol=1e-9 * np.abs(x).max())
+        return s.fallbacks, s.lu_starts
+    s.start_solve()
+    f0, _ = step()
+    assert f0 >= 1
+    for k in range(skip):  # started at the LU: no symmetric attempt, no fallback
+        assert step() == (f0, k + 1)
+    f1, _ = step()  # the retry fails again ...
+    assert f1 > f0
+    for k in range(2 * skip):  # ... and is skipped twice as long
+        assert step() == (f1, skip + k + 1)
+    s.start_solve()
+    f2, lu2 = step()  # a new solve tries the symmetric path first again
+    assert f2 > f1 and lu2 == 3 * skip
+    near = _nonsym(A0, eps=1e-5)
+    s.start_solve()
+    s.factorize(near)
+    s.solve(b)
+    assert L.BACKENDS[s.name]().symmetric and s.lu_starts == 3 * skip

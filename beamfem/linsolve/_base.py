@@ -44,6 +44,11 @@ class LinearSolver:
             self.analyses += 1
         return same
 
+    def start_solve(self) -> None:
+        """A new nonlinear solve begins (``beamfem.newton``): a solver that adapts to the tangents
+        of one solve forgets the last one's, so that a solve's result does not depend on the
+        solves before it (a resumed run repeats an uninterrupted one)."""
+
     def factorize(self, A) -> None:  # pragma: no cover - interface
         raise NotImplementedError
 

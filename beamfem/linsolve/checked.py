@@ -30,7 +30,9 @@ class CheckedSolver(LinearSolver):
     Attributes: ``name`` (the backend that produced the last solution),
     ``chain`` (kinds in order), ``fallbacks`` (how many times a backend had to be
     replaced), ``last_residual``.
-    Each ``factorize`` starts again from the first backend of the chain.
+    Each ``factorize`` starts again from the first backend of the chain, except in refine mode
+    right after the symmetric path failed within the same nonlinear solve (``start_solve``):
+    then a few factorizations start at the first LU (``LU_AFTER_FAILURE``).
     """
 
     def __init__(self, kinds, check_tol=1e-8, small_chain=None, refine_steps=0):
@@ -53,6 +55,11 @@ class CheckedSolver(LinearSolver):
         self._tpos = None  # (indptr, indices, transposition map) of the last pattern (_sym_fast)
         self.check_tol = check_tol
         self.fallbacks = 0
+        # refine mode: after the symmetric path failed for a matrix (indefinite or too unsymmetric
+        # S, ending in an LU), the next ``_skip`` factorizations start at the first LU backend;
+        # ``_backoff`` doubles with every failed retry of the symmetric path (``LU_AFTER_FAILURE``)
+        self._skip, self._backoff = 0, LU_AFTER_FAILURE[0]
+        self.lu_starts = 0  # factorizations that started at the LU (statistics)
         self.last_residual = np.nan
         self._backends = {}
         self._level = 0
@@ -181,7 +188,29 @@ class CheckedSolver(LinearSolver):
             self._S = None  # made by the first backend that needs it (``_sym``)
         self._A = A
         self._normA = _sk.max_abs_row_sum(A.indptr, A.data)
-        self._factorize_from(0)
+        self._factorize_from(self._first_backend())
+
+    def start_solve(self):
+        """Forget the symmetric path's failures of the last nonlinear solve."""
+        self._skip, self._backoff = 0, LU_AFTER_FAILURE[0]
+
+    def _first_backend(self):
+        """Where this factorization's chain starts: 0, or the first LU backend while the symmetric
+        path is being skipped after a failure (refine mode)."""
+        if self._skip <= 0 or self.refine_steps <= 0:
+            return 0
+        self._skip -= 1
+        lu = [i for i in range(len(self.chain)) if not self._backend(i).symmetric]
+        if not lu:
+            return 0
+        self.lu_starts += 1
+        return lu[0]
+
+    def _symmetric_failed(self):
+        """The symmetric path failed for this matrix: skip it for the next ``_backoff``
+        factorizations, and twice as many after the next failure (up to the cap)."""
+        self._skip = self._backoff
+        self._backoff = min(2 * self._backoff, LU_AFTER_FAILURE[1])
 
     def solve(self, b, rtol=None):
         """x with A x = b, checked (module docstring).  ``rtol`` (refine mode): when it exceeds
@@ -223,6 +252,8 @@ class CheckedSolver(LinearSolver):
                 if ok:
                     self.last_residual = float(rel)
                     self.name = self.chain[i]
+                    if self._refined(i) and not self._stale:
+                        self._backoff = LU_AFTER_FAILURE[0]  # the symmetric path works again
                     return x
             if self._stale:  # the earlier factors were not good enough: factor A itself
                 self.stale_failures += 1
@@ -245,6 +276,7 @@ class CheckedSolver(LinearSolver):
             if refined and not backend.single:
                 while nxt < len(self.chain) - 1 and self._backend(nxt).symmetric:
                     nxt += 1
+                self._symmetric_failed()
             elif refined:
                 while nxt < len(self.chain) - 1 and self._backend(nxt).single:
                     nxt += 1
@@ -274,6 +306,10 @@ REFINE_RTOL = 1e-4  # and the relative residual they aim at
 # many solves (``beamfem._krylov``), before the chain moves on; hard steps of a paper-scale
 # assembly otherwise fell through to the double LU of A at 1.4-2.2 s per solve
 RESCUE_SOLVES = 20
+# refine mode: after the symmetric path failed for a tangent, the next 2 factorizations of the same
+# nonlinear solve start at the LU, 4 after a failed retry, ... up to 32 (its tangents are alike: a failed
+# symmetric attempt costs its factorization, the refinement and the GMRES rescue, several LUs)
+LU_AFTER_FAILURE = (2, 32)
 
 
 def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8, single=False) -> CheckedSolver:
