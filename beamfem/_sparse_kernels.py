@@ -161,6 +161,26 @@ def symmetric_gather32(data, pos, tpos_of_pos):
 
 
 @njit(cache=True, parallel=True)
+def max_abs_diagonal(indptr, indices, data):
+    """max_i |a_ii| of a CSR matrix (0 if no diagonal entry is stored): ``np.abs(A.diagonal()).max()``
+    in one pass over the rows, without scipy's diagonal copy; duplicates of a diagonal entry are
+    summed first, as scipy's ``diagonal`` does."""
+    n = indptr.size - 1
+    diag = np.zeros(n)
+    for i in prange(n):
+        s = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            if indices[k] == i:
+                s += data[k]
+        diag[i] = abs(s)
+    best = 0.0
+    for i in range(n):
+        if diag[i] > best:
+            best = diag[i]
+    return best
+
+
+@njit(cache=True, parallel=True)
 def max_abs_row_sum(indptr, data):
     """``||A||_inf`` = max over rows of sum |a_ik| (0 for an empty matrix); the rows on all
     threads, each summed in order (the max of exact row sums: the same whatever the split)."""

@@ -75,6 +75,25 @@ def test_row_sum_norm_equals_scipy(index_dtype):
     assert sk.max_abs_row_sum(A.indptr, A.data) == pytest.approx(float(abs(A).sum(axis=1).max()), rel=1e-13)
 
 
+@pytest.mark.parametrize("index_dtype", [np.int32, np.int64])
+def test_max_abs_diagonal_equals_scipy(index_dtype):
+    """The Dirichlet scale of a Newton tangent: scipy's max |diagonal| exactly, also with a
+    duplicated diagonal entry (summed, as scipy does), a missing one, and unsorted columns."""
+    A = _symmetric_pattern(seed=2).tolil()
+    A[5, 5] = 0.0
+    A = A.tocsr()
+    A.eliminate_zeros()  # row 5 has no stored diagonal
+    rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+    rows, cols, vals = np.r_[rows, 7][::-1], np.r_[A.indices, 7][::-1], np.r_[A.data, -1e3][::-1]
+    B = sp.csr_matrix((vals, (rows, cols)), shape=A.shape)  # duplicates summed by scipy here ...
+    D = sp.csr_matrix((vals, cols.astype(index_dtype), np.r_[0, np.cumsum(np.bincount(rows, minlength=A.shape[0]))].astype(index_dtype)), shape=A.shape)
+    order = np.argsort(rows, kind="stable")
+    D = sp.csr_matrix((vals[order], cols[order].astype(index_dtype), D.indptr), shape=A.shape)  # ... kept here, unsorted
+    assert D.nnz == B.nnz + 1 and not D.has_sorted_indices
+    assert sk.max_abs_diagonal(D.indptr, D.indices, D.data) == float(np.abs(D.diagonal()).max())
+    assert sk.max_abs_diagonal(B.indptr, B.indices, B.data) == float(np.abs(B.diagonal()).max())
+
+
 def test_pattern_recognition_by_memory_and_by_value():
     """LinearSolver._same_pattern: views of the recorded arrays and equal copies are the same
     pattern (no new analysis); a changed pattern is not."""
