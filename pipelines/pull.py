@@ -7,7 +7,7 @@ The paper's protocol (:289-304), config section ``pull``, its solver tuning unde
            shell: 0.5, shell_frame: wrapped, pin: positions, mode: static, ramp_time: 1.0, dt: 0.01,
            prerefine: 0, refine_near: []}
     numerics:
-      pull: {tol_res: 1.0e-10, max_iter: 25, max_cuts: 12, relax_steps: 2000, regularization_time: 1.0e4,
+      pull: {tol_res: 1.0e-8, max_iter: 25, max_cuts: 12, relax_steps: 2000, regularization_time: 1.0e4,
              prune: true, refine_rounds: 3, refine_psi: 1.0, relax_after_cuts: 1, newton: mixed,
              reuse_factors: true, redo_ordinary: first, relax_step_max_iter: 8, relax_step_rtol: 0.1}
 

@@ -184,7 +184,9 @@ class NumericsEquilibrate(Section):
 
 
 class NumericsPull(Section):
-    tol_res: Num = key(1.0e-10, "a level is converged when ||R|| < tol_res F", gt=0)
+    tol_res: Num = key(1.0e-8, "a level is converged when ||R|| < tol_res F (and its Newton increment is below "
+                       "1e-9 um / rad); 1e-8 F is above the residual's round-off floor of a paper-scale network "
+                       "(~4e-9 pN) from 0.5 pN on", gt=0)
     max_iter: Int = key(25, "Newton iterations per load step", ge=1)
     max_cuts: Int = key(12, "halvings of a failed load increment", ge=0)
     relax_steps: Int = key(2000, "pseudo-time steps of a hard level's relaxation", ge=1)

@@ -89,11 +89,14 @@ def test_force_balance_violation(fresh, monkeypatch):
 
 
 def test_residual_violation(fresh, monkeypatch):
+    from pipelines.schema import NumericsPull
+    widest = finish_checks.STALL_FACTOR * NumericsPull().tol_res * 5.0  # level 2: 5 pN
+
     def tamper(rows):
-        rows["residual_norm"][-1] = 1e-5
+        rows["residual_norm"][-1] = 2.0 * widest
     monkeypatch.setattr(finish_checks.PullChecks, "__call__", _at_level_2(finish_checks.PullChecks.__call__, tamper))
     msg = _refused(fresh, "finish check 'residual' failed")
-    assert "static residual 1.000e-05 pN > 10000 tol_res F = 5.000e-06 pN" in msg
+    assert f"static residual {2 * widest:.3e} pN > 10000 tol_res F = {widest:.3e} pN" in msg
 
 
 def test_work_energy_violation(fresh, monkeypatch):

@@ -88,7 +88,10 @@ def test_adaptive_pull_refines_and_restarts(run, monkeypatch, tmp_path):
     assert attrs["refinement_rounds"] == 1 and list(attrs["refined_filaments"]) == [1]
     L = g["levels"]
     F = np.asarray(attrs["force_direction"])[None] * L["force_pN"][:, None]
-    np.testing.assert_allclose(L["reaction_sum"], -F, rtol=1e-8, atol=1e-10)
+    # force balance to the residual: |S + F v| <= sqrt(n) ||R_free|| (finish_checks), n < 10 per node
+    n = 10 * len(g["filaments"]["node_position"])
+    err = np.linalg.norm(L["reaction_sum"] + F, axis=1)
+    assert np.all(err <= np.sqrt(n) * L["residual_norm"] + 1e-12 * np.abs(F).max())
     assert len(g["filaments"]["element_nodes"]) == 51
 
 
