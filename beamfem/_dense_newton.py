@@ -233,7 +233,7 @@ def band_factor(A, w):
             return piv, rend, False
         jend = rend[k]
         m = jend - k
-        ak = A[k, k + 1:jend + 1]  # 1D views: numba vectorizes these loops (2D indexing: 1.8x slower)
+        ak = A[k, k + 1:jend + 1]  # 1D views: numba vectorizes these loops (docs/benchmarks.md, section 1)
         for i in range(k + 1, iend + 1):
             if A[i, k] != 0.0:
                 f = A[i, k] / pk
@@ -283,10 +283,9 @@ def band_solve(K, b, w):
 @njit(cache=True)
 def _use_band(n, w):
     """Banded LU rather than LAPACK gesv for K (n, n) of half-bandwidth w (w < 0: not banded):
-    for w <= 24 (one HSR filament's DOFs span w = 20) or 5 w <= n.  Measured (CPU us per solve,
-    cantilever tangents, w = 20, n = 33 ... 477): band 4.3 / 7.2 / 16.4 / 29.5 / 94 / 261 vs gesv
-    7.8 / 12.6 / 33.6 / 79 / 559 / 2953 at n = 33 / 45 / 69 / 105 / 249 / 477; on dense random
-    bands gesv's blocked kernels win from w ~ n / 5 (n = 150, w = 40: 214 vs 166 us)."""
+    for w <= 24 (one HSR filament's DOFs span w = 20) or 5 w <= n: the banded elimination does
+    O(n w^2) work against gesv's O(n^3), and gesv's blocked kernels win on dense bands from
+    w ~ n / 5 (CPU times: docs/benchmarks.md, section 1)."""
     return 0 <= w and (w <= 24 or 5 * w <= n)
 
 

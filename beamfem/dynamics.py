@@ -32,15 +32,14 @@ class StepSettings:
     restore_after: int = 4
     max_rotation: float = 0.3  # rad per Newton iteration; longer increments are scaled down
     # tol_inc 1e-6 um/rad: near convergence the Newton increment of these stiff tangents is set
-    # by round-off in R (increments of ~1e-7 um measured at ||R|| below the target), so a
-    # tighter 1e-9 costs 1-2 extra iterations per step; the residual test (tol_res) is unchanged and, with
-    # Newton's quadratic convergence, the state changed by <= 1.7e-12 um after 30 steps of a
-    # paper-density sub-box (thermal displacement per step ~0.1 um), same crosslinks over 1.5 s
-    # (docs/benchmarks.md, issue-3 section)
+    # by round-off in R (~1e-7 um at ||R|| below the target), so a tighter tolerance only adds
+    # iterations; the residual test (tol_res) is unchanged and, with Newton's quadratic
+    # convergence, the state is that of a tighter tol_inc to far below the thermal displacement
+    # of a step (~0.1 um) (docs/benchmarks.md, section 6)
     newton: NewtonSettings = field(default_factory=lambda: NewtonSettings(tol_res=1e-8, tol_inc=1e-6, max_iter=12))
     # mixed-integration-point Newton (``beamfem.mixed``): tangents at stresses extrapolated from
-    # the last iterate; on a paper-density sub-box 0.73x the Newton iterations of ordinary Newton
-    # over 1.5 s, same network (docs/benchmarks.md, issue-3 section)
+    # the last iterate; fewer Newton iterations than ordinary Newton, same network
+    # (docs/benchmarks.md, section 6)
     mixed: bool = True
 
 

@@ -14,8 +14,8 @@ where R is the ordinary residual (stresses from the strains) and ``K_geo(sigma_k
 geometric part of the tangent at the *extrapolated* stresses.  The only change from Newton is
 that last point: a linear update of positions and tangents with finite rotations stretches a
 stiff element by ~|dtheta|^2 / 2, and ordinary Newton puts the resulting spurious axial force
-EA |dtheta|^2 / 2 into the next tangent, which then over-corrects (the zigzag of
-docs/benchmarks.md, issue-3 section); the extrapolated stresses do not contain it.  At
+EA |dtheta|^2 / 2 into the next tangent, which then over-corrects (a zigzag; iteration counts:
+docs/benchmarks.md, section 6); the extrapolated stresses do not contain it.  At
 convergence ``sigma = C (eps - eps_0)`` to O(|du|^2): same solution, same quadratic rate.
 
 ``B(u_k) du`` is the directional derivative of the strains along the (limited) increment, taken
@@ -26,8 +26,8 @@ converged state.
 
 The extrapolation pays in the nonlinear phase of a solve (the first few updates of a thermal
 step or a load step); later, in a few hard steps, and near limit points the mixed iteration
-converges more slowly than ordinary Newton or cycles (measured: a pull's snap-through, 25 mixed
-iterations without progress against 19 ordinary ones to converge).  So a solve is mixed for its
+converges more slowly than ordinary Newton or cycles (a pull's snap-through: docs/benchmarks.md,
+section 9).  So a solve is mixed for its
 first ``ITERATIONS`` updates only and ordinary from that iterate on; and the callers watch the
 residual (``watch``): after ``PATIENCE`` residuals without a new lowest (the start's not
 counted) ``MixedStall`` is raised, and the caller redoes the solve, as after any failure, from
@@ -42,10 +42,8 @@ FD_STEP = 1e-5
 PATIENCE = 4
 # mixed updates per solve, then ordinary Newton from that iterate: the mixed iteration takes a
 # thermal step through its nonlinear phase in ~3 updates where ordinary Newton zigzags for 6-8,
-# but in a few hard steps it then converges more slowly or not at all (measured late in a
-# paper-scale assembly: 8 steps in 81 iterations with 4, 83 with 3, 102 with all (one step
-# failed after 25), 92 ordinary; paper-density sub-box over 1.5 s: 1050 with 4, 1041 all, 1421
-# ordinary; docs/benchmarks.md, section 4)
+# but in a few hard steps it then converges more slowly or not at all (iteration counts by
+# ITERATIONS: docs/benchmarks.md, section 6)
 ITERATIONS = 4
 
 

@@ -64,7 +64,7 @@ iteration's total increment (Newton step plus sweeps).  The block is that of the
 update, so a sweep contracts the stretch by ~|dtheta| only; ``rt_fresh_first`` re-evaluates the
 tangent at the updated triads for the sweeps after the first update of a solve (the predictor,
 whose rotation increment is the largest), where the block is then exact: one more tangent per
-solve, measured to save 1-1.5 Newton iterations per load step on the elastica (docs/benchmarks.md).
+solve, for fewer Newton iterations per load step (docs/benchmarks.md, section 1).
 """
 import contextlib
 from dataclasses import dataclass
@@ -77,10 +77,9 @@ from beamfem.linsolve import CheckedSolver
 from beamfem.mixed import MixedStall
 
 
-# the gate used by the pipelines' reuse of factors (``NewtonSettings.reuse_below``): on the
-# paper-density sub-box assembly (bench_assemble.py --history --reuse-factors on --reuse-below X)
-# the same 238 of 1038 factorizations were saved at X = 1 (888 tries), 0.3 (502) and 0.03 (403
-# tries), 206 at 0.001 (236); late in a paper-scale assembly 15 of 20 tries served at 0.03
+# the gate used by the pipelines' reuse of factors (``NewtonSettings.reuse_below``): a looser gate
+# tries the old factors on more iterates without serving more of them, a tighter one serves fewer
+# (docs/benchmarks.md, section 6)
 REUSE_BELOW = 0.03
 
 
@@ -275,8 +274,9 @@ def limit_rotation(du, rotation_dofs, cap):
 
 
 # relative residual of the estimate's solve (CheckedSolver.solve(rtol=...)): the estimate uses the
-# last factored tangent, of the iterate before, so it is itself a first-order approximation; one
-# float32 solve (residual ~1e-3 at paper scale) instead of ~3 refined ones (45 -> ~15 ms)
+# last factored tangent, of the iterate before, so it is itself a first-order approximation: one
+# float32 solve (residual ~1e-3 at paper scale) suffices, no refinement (docs/benchmarks.md,
+# section 6)
 ESTIMATE_RTOL = 1e-2
 
 

@@ -46,16 +46,16 @@ def brownian_problem(net, temperature_on=True, solver=None):
     a = s.assemble
     # accuracy: a step is accepted when ||R|| <= tol_res ||F_noise|| (default 1e-5) and one solve
     # with the last factors estimates the state's remaining error below tol_inc (default 1e-4 um /
-    # rad; estimate_increment), against ~0.1 um of thermal displacement per step.  Late in a
-    # paper-scale assembly: 0.90x the Newton iterations of tol_res 1e-6 / tol_inc 1e-6, end state
-    # within 7e-7 um after 8 steps; docs/benchmarks.md section 4
+    # rad; estimate_increment), against ~0.1 um of thermal displacement per step: fewer Newton
+    # iterations than tighter tolerances, an end state within far less than a step's thermal
+    # displacement of theirs (docs/benchmarks.md, section 6)
     settings = StepSettings(max_halvings=a["max_halvings"], restore_after=a["restore_after"],
                             newton=NewtonSettings(tol_res=a["tol_res"], tol_inc=a["tol_inc"], max_iter=a["max_iter"],
                                                   reuse_factorization=a["reuse_factors"], reuse_below=REUSE_BELOW,
                                                   estimate_increment=True),
                             mixed=a["newton"] == "mixed")
-    # the tangent's symmetric part factored (Cholesky), refined against the tangent: 0.73x the
-    # wall time of an LU per step late in a paper-scale assembly (bench_assemble_late.py)
+    # the tangent's symmetric part factored (Cholesky), refined against the tangent: faster than
+    # an LU of the tangent per step (docs/benchmarks.md, section 6)
     return BrownianProblem(net.model, ViscousDrag(net.model, c), noise, extra=[net.crosslinks],
                            solver=solver or make_solver("auto", symmetric="refine", single=a["factor_precision"] == "single"),
                            settings=settings)

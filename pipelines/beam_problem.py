@@ -15,9 +15,9 @@ Contract (optional keys in brackets)::
     [solver: auto]                       # a kind of beamfem.linsolve.make_solver
 
 ``newton.rt_sweeps``, ``newton.rt_fresh_first``: position/tangent sweeps after each Newton update
-(``beamfem.newton``); the defaults (3, true) cut the elastica's Newton iterations from 69 / 104 to
-40 / 48 (P L^2/EI = 1 / 10, 4 elements, 10 steps; plus one tangent per step) with the same
-converged answer; ``rt_sweeps: 0`` is plain Newton.
+(``beamfem.newton``); the defaults (3, true) cut the elastica's Newton iterations, for one more
+tangent per step, with the same converged answer (docs/benchmarks.md, section 1: plain Newton's
+in brackets); ``rt_sweeps: 0`` is plain Newton.
 Problems below ``linsolve.SMALL_N`` DOFs with the dense-LU solver ("auto") are solved by the
 compiled path ``beamfem._dense_newton`` (``static.solve_static``), larger ones in Python.
 
@@ -34,7 +34,7 @@ from beamfem.static import StaticProblem, solve_static
 from pipelines.config import (ConfigError, boolean, choice, get, integer, items, no_unknown, nonnegative,
                               number, positive, vector3)
 
-RT_SWEEPS = 3  # default position/tangent sweeps per Newton update (measured, docs/benchmarks.md)
+RT_SWEEPS = 3  # default position/tangent sweeps per Newton update (docs/benchmarks.md, section 1)
 RT_FRESH_FIRST = True  # ... the first with a re-evaluated tangent
 TOP_KEYS = {"material", "section", "filaments", "supports", "loads", "steps", "probes", "newton", "solver"}
 

@@ -24,18 +24,16 @@ the crosslink set is frozen.  Two methods (config section ``equilibrate``, its s
 (``pipelines/network/refine.py``: centreline exact, triads interpolated, crosslinks and spots
 kept), so the equilibrated network, and every pull from it, has 2^n times the assembly's
 elements.  The assembly's 1 um elements are longer than the mean segment between crosslinks
-(0.55 um): under load they fold and produce spurious limit points; one halving made the
-paper-scale pull 5.8x faster and moved its answers by up to 10 %; the low-force compliance is
-within 3.6 % of its extrapolated limit at ``refine: 2`` (docs/benchmarks.md, elements per
-filament).
+(0.55 um): under load they fold and produce spurious limit points, which slow the pulls and
+shift their answers; the low-force compliance is within 3.6 % of its extrapolated limit at
+``refine: 2`` (docs/benchmarks.md, section 10).
 
 ``refine_at``: ``start`` (default) refines the assembled (thermal) state and relaxes the refined
 network; ``end`` relaxes at the assembly's discretization first and then, once per halving,
 refines and finds the nearest equilibrium (``refined_equilibrium``: a few regularized Newton
-iterations from the refined equilibrium, relaxation only if they fail; static method only).  At
-paper scale with ``refine: 2`` both reached the same equilibrium (energies equal to 13 digits) and
-``end`` took 1.2x the CPU time of ``start``: its re-equilibrations after each halving fall back to
-relaxation.
+iterations from the refined equilibrium, relaxation only if they fail; static method only).
+Both reach the same equilibrium; ``end`` is not the default because its re-equilibrations after
+each halving fall back to relaxation (CPU times: docs/benchmarks.md, section 10).
 
 ``step_max_iter`` (default 8; null: ``max_iter``): Newton iterations allowed in one pseudo-time
 step of the static method before the step is halved (the final regularized Newton solve keeps

@@ -73,8 +73,8 @@ class Mechanics:
         self.full_asm = Assembler(m.ndof, [m.elements.dofs] + self.drag.dofmaps + self.links.dofmaps)
         self.masks = self.full_asm.dirichlet_masks(self.fixed)
         self.free = ~self.fixed
-        # the symmetric part factored (Cholesky, else LDL^T), refined against the tangent: the
-        # +t pull at paper scale in 0.86x the time of an LU (docs/benchmarks.md, elements per filament)
+        # the symmetric part factored (Cholesky, else LDL^T), refined against the tangent: faster
+        # than an LU of the tangent, the same answers (docs/benchmarks.md, section 10)
         self.solver = solver or static_solver(single)
         # accept an iterate whose residual passes when one solve with the last factors estimates
         # its remaining error below the increment tolerance (NewtonSettings.estimate_increment)
@@ -198,8 +198,8 @@ class Mechanics:
         (no increment test), and a step whose mixed Newton fails is halved at once (no ordinary
         redo): each step is solved to the relative accuracy that the path to the equilibrium needs,
         not to the end tolerance.  ``None``: every step converged to ``step_tol_res`` (default
-        ``tol_res``) with the increment test, a failed mixed solve redone ordinary (the measured
-        alternative of ``benchmarks/bench_relaxation.py``).
+        ``tol_res``) with the increment test, a failed mixed solve redone ordinary (the two
+        compared: docs/benchmarks.md, section 15).
 
         ``on_step(steps, dt, residual)``: after every converged step.  ``on_resume_point(state)``:
         a ``RelaxState`` each time the model holds the state that the next attempt starts from

@@ -155,8 +155,8 @@ class PullSetup:
         """The ``Mechanics`` of a pull: the load-free parts (if pruned) left out of the solve."""
         kept = (None, None) if self.path is None else (self.path.element_kept, self.path.link_kept)
         # the assembly's solver settings: float32 factors refined in double, factors reused by
-        # converging iterates, the increment test by an estimate with the last factors (measured:
-        # benchmarks/bench_pull_settings.py, docs/benchmarks.md)
+        # converging iterates, the increment test by an estimate with the last factors
+        # (docs/benchmarks.md, section 14)
         return Mechanics(self.net, self.fixed, solver=self.solver, element_kept=kept[0], link_kept=kept[1],
                          mixed=self.p["newton"] == "mixed", reuse_factors=self.p["reuse_factors"],
                          single=True, estimate_increment=True)

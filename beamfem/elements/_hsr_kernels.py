@@ -22,8 +22,8 @@ flat local variables ``rho = Lambda_3^T r'``, ``Psi_1``, ``Psi_2``:
 
 The consistent tangent ``tangent`` is that residual's derivative written out by the chain rule
 through the same flat variables (flat 18 x 18 Hessian from 6 x 6 point Hessians, then the linear
-maps above and their derivatives at fixed gradient; see its docstring): 3-4x the residual's cost
-(docs/benchmarks.md, section 4).
+maps above and their derivatives at fixed gradient; see its docstring); its cost against the
+residual's: docs/benchmarks.md, section 4.
 It is tested against the complex-step derivative of the residual (``tests/oracles.py``:
 ``tangent_complex_step``, exact to round-off).  Both are exactly the derivative a Newton step with
 multiplicative rotation updates needs (not symmetric away from equilibrium).

@@ -7,8 +7,8 @@ import scipy.sparse as sp
 from beamfem import _sparse_kernels as _sk
 
 # below this many unknowns "auto" uses a dense LU (SuperLU as fallback): PARDISO's per-call
-# overhead (0.7 ms on a 50-DOF cantilever) and scipy's sparse bookkeeping exceed the dense
-# O(n^3) work there (bench_beam.py)
+# overhead and scipy's sparse bookkeeping exceed the dense O(n^3) work there
+# (docs/benchmarks.md, section 1)
 SMALL_N = 600
 
 

@@ -99,8 +99,8 @@ class CheckedSolver(LinearSolver):
 
     def _sym_fast(self, A):
         """(A + A^T)/2; for a structurally symmetric sorted pattern by one gather with the
-        transposition map cached per pattern (``_sym_part`` costs ~0.2 s at paper scale; the
-        map is ``_sparse_kernels.transpose_positions``, the gather compiled)."""
+        transposition map cached per pattern (``_sym_part``, scipy's, costs more: docs/benchmarks.md,
+        section 2; the map is ``_sparse_kernels.transpose_positions``, the gather compiled)."""
         tpos = self._transposition(A)
         if tpos is None:
             return _sym_part(A)
@@ -237,7 +237,7 @@ class CheckedSolver(LinearSolver):
                 r, rmax = _residual(self._A, x, b)
                 # normwise backward error: a backward-stable solve gives ~eps times the element growth
                 # whatever the conditioning, while ||r||/||b|| of a correct solve is ~eps * cond(A)
-                # (measured 1e-7 on a stiff cantilever tangent, cond ~1e10)
+                # (cond ~1e10 for a stiff cantilever tangent: docs/benchmarks.md, section 2)
                 den = self._normA * np.abs(x).max() + nb
                 rel = rmax / den if den > 0 else rmax
                 if not np.isfinite(rel):
@@ -303,8 +303,9 @@ def _allowed():
 REFINE_STEPS = 8  # symmetric="refine": refinement solves before falling back to LU
 REFINE_RTOL = 1e-4  # and the relative residual they aim at
 # a refinement that stalls is first handed to flexible GMRES with the same factors, at most this
-# many solves (``beamfem._krylov``), before the chain moves on; hard steps of a paper-scale
-# assembly otherwise fell through to the double LU of A at 1.4-2.2 s per solve
+# many solves (``beamfem._krylov``), before the chain moves on: otherwise hard steps of a
+# paper-scale assembly fall through to the double LU of A, the slowest factorization of the chain
+# (docs/benchmarks.md, section 2)
 RESCUE_SOLVES = 20
 # refine mode: after the symmetric path failed for a tangent, the next 2 factorizations of the same
 # nonlinear solve start at the LU, 4 after a failed retry, ... up to 32 (its tangents are alike: a failed
@@ -324,11 +325,10 @@ def make_solver(kind: str = "auto", symmetric=False, check_tol: float = 1e-8, si
     price of a symmetric factorization, for tangents that are nearly symmetric.
     check_tol: bound on the backward error ``||A x - b|| / (||A|| ||x|| + ||b||)`` (inf-norms)
     after each solve.  single (refine mode only): a single-precision Cholesky of the symmetric
-    part first (``pardiso_chol32``, 0.7x the factorization time of the double one on a
-    paper-scale assembly tangent, the same refinement history), then a single-precision LDL^T
-    (``pardiso_ldlt32``) for a symmetric part that is indefinite, then the double chain.  Late in a
-    paper-scale assembly ~3 % of the tangents have an indefinite symmetric part, which the float32
-    LDL^T factors faster than a failed double Cholesky followed by the double LDL^T.  A float32
+    part first (``pardiso_chol32``, faster to factor than the double one, the same refinement
+    history: docs/benchmarks.md, section 2), then a single-precision LDL^T
+    (``pardiso_ldlt32``) for a symmetric part that is indefinite (which it factors faster than a
+    failed double Cholesky followed by the double LDL^T), then the double chain.  A float32
     refinement that stalls (float32's precision) goes straight to the double chain.
     """
     if single and symmetric != "refine":

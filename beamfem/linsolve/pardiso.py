@@ -12,8 +12,7 @@ from beamfem import _sparse_kernels as _sk
 from beamfem.linsolve._base import LinearSolver, _csr, _same_arrays
 
 # fill-reducing ordering of PARDISO's analyses: METIS 5 on the compressed graph (beamfem._ordering:
-# 0.77-0.88x the factorization time of PARDISO's own METIS on the DOF graph on paper-scale
-# assembly tangents; benchmarks/bench_ordering.py)
+# faster factorizations than PARDISO's own METIS on the DOF graph; docs/benchmarks.md, section 3)
 _ORDER_CACHE = [None]  # (pattern record as in _same_arrays, order) of the last pattern
 
 
@@ -30,8 +29,9 @@ def _node_order(A):
 
 
 def _locate_mkl_rt():
-    """Set $PYPARDISO_MKL_RT from the ``mkl`` wheel's file list (2 ms), if it has one: pypardiso
-    otherwise globs the whole of ``sys.prefix/lib`` for it (~1 s per process, measured)."""
+    """Set $PYPARDISO_MKL_RT from the ``mkl`` wheel's file list, if it has one: pypardiso
+    otherwise globs the whole of ``sys.prefix/lib`` for it, far slower (docs/benchmarks.md,
+    section 2)."""
     try:
         import importlib.metadata as md
         for f in md.files("mkl") or ():
@@ -64,11 +64,12 @@ class PardisoSolver(LinearSolver):
         self.symmetric = mtype in (2, -2)
         self.spd_only = mtype == 2
         # single: factors and solves in float32 (iparm(28) = 1), for use under refinement in
-        # double against the matrix (CheckedSolver's refine mode): 0.7x the factorization time
+        # double against the matrix (CheckedSolver's refine mode): a faster factorization
+        # (docs/benchmarks.md, section 2)
         self.single = bool(single)
         self.name = {11: "pardiso", 2: "pardiso_chol", -2: "pardiso_ldlt"}[mtype] + ("32" if single else "")
         self._ps = PyPardisoSolver(mtype=mtype)
-        # pypardiso walks site-packages for mkl_rt on every construction (~1 s): remember the path
+        # pypardiso walks site-packages for mkl_rt on every construction: remember the path
         os.environ.setdefault("PYPARDISO_MKL_RT", self._ps.libmkl._name)
         self._M = None
         self._triu_cache = None
@@ -89,7 +90,7 @@ class PardisoSolver(LinearSolver):
 
     def _pardiso(self, phase, M, b):
         """pypardiso's ``_call_pardiso`` without its per-call one-based copies of the index arrays
-        (~10 ms per call at paper scale): zero-based indexing (iparm(35) = 1) on the int32 arrays
+        (their cost: docs/benchmarks.md, section 2): zero-based indexing (iparm(35) = 1) on the int32 arrays
         cached per pattern."""
         ps = self._ps
         ia, ja, _ = self._index32
@@ -204,9 +205,8 @@ class PardisoSolver(LinearSolver):
         usable (the next ``factorize`` analyses again).
 
         PARDISO allocates its factors in MKL's memory, outside Python's reach: a solver that is
-        merely dropped keeps them for the life of the process (measured: +230 MB per dropped LU of
-        a 64k-unknown Laplacian; a campaign worker reached 11.9 GB after a few paper-scale pulls).
-        Hence ``__del__`` calls this.
+        merely dropped keeps them for the life of the process (a campaign worker's memory grows
+        by every dropped solver's factors: docs/benchmarks.md, section 2).  Hence ``__del__`` calls this.
         """
         if self._index32 is None:
             return  # never analysed: PARDISO holds nothing
