@@ -18,7 +18,7 @@ Memory (``malloc=True``).  glibc serves large blocks by ``mmap`` and unmaps them
 every tangent evaluation page-faults its fresh element blocks and CSR values in again.  With
 ``mallopt(M_MMAP_MAX, 0)`` and ``M_TRIM_THRESHOLD`` at its maximum, freed blocks stay in the heap
 and are reused.  The price is a heap that does not shrink: the process keeps its peak memory until
-it exits.  Measurements: docs/benchmarks.md, section "Runtime settings".
+it exits.  Measurements: docs/benchmarks.md, section 7.
 
 Compilation (``share_compilation=True``).  A kernel declared with ``cache=True`` is compiled
 under a file lock beside its cache entry (``beamfem._compile_lock``), so that processes starting

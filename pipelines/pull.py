@@ -65,7 +65,7 @@ The paper's protocol (:289-304), config section ``pull``, its solver tuning unde
   (``nearest_equilibrium``), kept in ``RUN/refined_near.h5`` and loaded by the network's other
   pulls (``cached_local_setup``).  The load deforms a region around its point: elements are fine
   where the filaments bend and coarse (the assembly's) in the far field, which carries little
-  force (accuracy and run time against uniform refinement: ``docs/benchmarks.md``).
+  force (accuracy and run time against uniform refinement: ``docs/benchmarks.md``, section 16).
 * **Adaptive refinement** (``refine_rounds``, ``refine_psi``).  A level that cannot be converged
   because a filament folds more tightly than its elements can represent (the triad interpolation
   of an element needs less than pi of rotation between its middle and end nodes) triggers a

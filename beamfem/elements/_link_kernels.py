@@ -19,7 +19,7 @@ both spots) plus the dependence of Itilde on the triads at fixed moments.
 ``evaluate_links`` (the one callers use) does all of it analytically with the tuple kernels of
 ``beamfem._rotations``, tuple section (K_l: ``_link_blocks``, the same flat-variable chain rule as the HSR element's
 ``tangent``; Itilde and its triad derivative: ``_spot_full``), allocation-free per linker and
-parallel over linkers (timings: docs/benchmarks.md).  It is tested against the complex-step
+parallel over linkers (timings: docs/benchmarks.md, section 4).  It is tested against the complex-step
 reference ``tests/oracles.py: evaluate_links_reference`` (spot loads ``link_gradient``, their
 stiffness ``link_stiffness_complex_step``, explicit interpolation matrices).
 """
