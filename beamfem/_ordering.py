@@ -17,7 +17,7 @@ resumed from a checkpoint repeats an uninterrupted one.
 import numpy as np
 from numba import njit
 
-NSEPS = 3  # separators tried per bisection: fewer flops than nseps = 1 (docs/benchmarks.md section 3)
+NSEPS = 3  # separators METIS tries per bisection, keeping the smallest (its nseps option)
 # METIS's random seed: any fixed value makes the order reproducible; this one is kept because
 # the order, and so every factorization's round-off, depends on it
 SEED = 20261218
