@@ -22,4 +22,9 @@ assemble: {time: 1.5, dt: 0.01, checkpoint_every: 10}
 # (8 elements: -15.5 %), and the -n1 pull 349 s without refinement rounds (8 elements: 2440 s with
 # one); the equilibration from the assembled state 322 CPU-s (docs/benchmarks_pull.md)
 equilibrate: {refine: 2}
+# the filaments within 2 um of the load point halved once more (0.125 um elements) for the pulls,
+# once per network (RUN_DIR/refined_near.h5): at paper scale the +t and -t pulls of realization 0
+# then need no adaptive refinement round, whose failed first attempt cost three quarters of a
+# pull (docs/benchmarks.md section 21)
+pull: {refine_near: [2.0]}
 campaign: {realizations: 10}
