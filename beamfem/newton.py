@@ -40,10 +40,7 @@ factorization only to confirm it.  With this option an iterate whose residual pa
 increment does not is given one solve with the factors at hand, ``d = K_last^-1 (-R)`` (the
 quasi-Newton estimate of its remaining error, a solve costing ~1/10 of a factorization at paper
 scale, done only to a relative residual of ``ESTIMATE_RTOL``); it is accepted if ``||d||_inf <= tol_inc``, and ``d`` is not applied.  Otherwise the
-iteration goes on as usual (the solve is lost).  The estimate is also made for an iterate whose
-residual is above the target but within ``stall_factor`` of it when its update has stalled (the
-residual fell by less than ``STALLED``): that is the round-off floor of large stiff systems
-(below), where the residual test cannot pass and the increment decides.
+iteration goes on as usual (the solve is lost).
 
 Round-off floor: the residual cannot drop below about ``eps * EA`` (the force terms cancel
 ``Lambda^T r' - Gamma_0``), which for stiff sections can exceed ``tol_res * scale``.  An iterate
@@ -125,10 +122,6 @@ class System:
     stresses: object = None
     sweep: object = None
 
-
-# an update that leaves the residual above this fraction of the one before has stalled: within
-# ``stall_factor`` of the target that is the round-off floor, where the increment estimate decides
-STALLED = 0.5
 
 _observers = []  # callbacks of ``observe``
 
@@ -226,9 +219,7 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
                 raise NewtonFailure(f"non-finite residual at iteration {it}")
             if rn <= target and (it == 0 or inc <= settings.tol_inc):
                 break
-            stalled = rn <= settings.stall_factor * target and rn > STALLED * r_last  # at the round-off floor
-            if ((rn <= target or stalled) and settings.estimate_increment and tangents > 0
-                    and _estimate_small(solver, R, settings.tol_inc)):
+            if rn <= target and settings.estimate_increment and tangents > 0 and _estimate_small(solver, R, settings.tol_inc):
                 break
             if inc <= settings.tol_stall * problem.length and rn <= settings.stall_factor * target:
                 break

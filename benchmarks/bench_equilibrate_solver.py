@@ -10,10 +10,7 @@ side: compare CPU seconds).  Variants:
 * ``lu_start`` (the library): after the symmetric path (Cholesky / LDL^T of (K + K^T)/2 refined
   against K, GMRES rescue) failed for a tangent, the next factorizations of the same Newton solve
   start at the LU;
-* ``every_time``: every factorization starts at the symmetric path (the chain's order alone);
-* ``estimate``: ``lu_start`` with Newton's increment estimate (``NewtonSettings.estimate_increment``:
-  an iterate whose residual passes, or has stalled at the round-off floor, is accepted when one
-  solve with the last factors puts its remaining error below the increment tolerance).
+* ``every_time``: every factorization starts at the symmetric path (the chain's order alone).
 
 Prints a markdown table: CPU s, Newton iterations, solver fallbacks, LU starts, GMRES rescues,
 the equilibrium's elastic energy and the largest node distance to the first variant's.
@@ -31,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-VARIANTS = ("lu_start", "every_time", "estimate")
+VARIANTS = ("lu_start", "every_time")
 
 
 def child(run_dir, config, variant, out_json):
@@ -49,8 +46,6 @@ def child(run_dir, config, variant, out_json):
     mechanics = eq.Mechanics
 
     def recorded(*a, **k):
-        if variant == "estimate":
-            k = {**k, "estimate_increment": True}
         m = mechanics(*a, **k)
         made.append(m)
         return m

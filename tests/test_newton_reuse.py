@@ -105,37 +105,3 @@ def test_estimated_increment_refuses_an_iterate_whose_estimate_is_too_large():
     assert solver.n_solves > itse + 1  # at least one estimate was made and refused before the accepted one
     assert np.abs(ue - exact).max() <= 1e-6
 
-
-def test_estimated_increment_accepts_at_the_round_off_floor():
-    """A residual floor above the target (round-off: here a fixed-size perturbation of every
-    residual, 1e-9 ||b||, against a target of 1e-12 ||b||) can never pass the residual test.
-    Within ``stall_factor`` of the target the estimate decides: the iterate is accepted once one
-    solve puts its remaining error below tol_inc, and it is then within tol_inc of the solution.
-    Without the estimate the same solve can only exhaust max_iter (the increments stay at the
-    floor's size, far above the stall test's round-off length)."""
-    import pytest
-    from beamfem.newton import NewtonFailure
-    A, b, c = _problem()
-    exact, *_ = _solve(NewtonSettings(tol_res=1e-14, tol_inc=1e-14, max_iter=60, tol_stall=0.0))
-    floor = 1e-9 * np.linalg.norm(b)
-
-    def run(estimate):
-        rng = np.random.default_rng(5)
-        u = np.zeros(N)
-
-        def evaluate(tangent):
-            noise = rng.standard_normal(N)
-            R = A @ u + c * u ** 3 - b + floor * noise / np.linalg.norm(noise)
-            return R, (A + sp.diags(3.0 * c * u ** 2)).tocsr() if tangent else None
-
-        def apply(du):
-            u[:] += du
-        none = np.zeros(0, np.int64)
-        settings = NewtonSettings(tol_res=1e-12, tol_inc=1e-6, max_iter=30, estimate_increment=estimate)
-        newton(System(evaluate, apply, None, None, (none, none, none), make_solver("auto", symmetric="refine"),
-                      float(np.linalg.norm(b))), settings)
-        return u
-    u = run(True)
-    assert np.abs(u - exact).max() <= 1e-6
-    with pytest.raises(NewtonFailure):
-        run(False)
