@@ -10,7 +10,12 @@ the crosslink set is frozen.  Two methods (config section ``equilibrate``, its s
                     regularization_time: 1.0e4, refine_at: start, step_max_iter: 8}
 
 * ``damped`` -- the paper's protocol: ``time`` (1 s) of implicit Euler dynamics with the filament
-  drag at step ``dt`` (halved on Newton failure).  The static residual reached is stored; it is
+  drag on the grid of step ``dt``, each sub-step solved to ``tol`` (absolute).  A sub-step that
+  Newton does not converge in ``step_max_iter`` iterations is halved at once; the sub-step is kept
+  from one grid step to the next and doubled again after ``DAMPED_RESTORE_AFTER`` converged
+  sub-steps that end on a multiple of the doubled sub-step, so the sub-steps land on the grid.
+  (The assembled network's first steps need ~1e-5 s: restarting every grid step at ``dt`` would
+  pay the failed attempts again at each of them.)  The static residual reached is stored; it is
   generally *not* below ``tol`` (the slowest network modes relax over seconds).
 * ``static`` (default) -- a direct static equilibrium solve: pseudo-time relaxation with a growing
   step (``dt`` times ``growth`` after every converged step, up to ``regularization_time``), then a
@@ -35,9 +40,10 @@ iterations from the refined equilibrium, relaxation only if they fail; static me
 Both reach the same equilibrium; ``end`` is not the default because its re-equilibrations after
 each halving fall back to relaxation (CPU times: docs/benchmarks.md, section 10).
 
-``step_max_iter`` (default 8; null: ``max_iter``): Newton iterations allowed in one pseudo-time
-step of the static method before the step is halved (the final regularized Newton solve keeps
-``max_iter``): a step that needs more is too long, and failing it early is cheaper.
+``step_max_iter`` (default 8; null: ``max_iter``): Newton iterations allowed in one implicit
+Euler step (a pseudo-time step of the static method, a sub-step of the damped one) before the
+step is halved (the static method's final regularized Newton solve keeps ``max_iter``): a step
+that needs more is too long, and failing it early is cheaper.
 ``iterations`` counts the converged solves, ``iterations_attempted`` all.
 
 ``tol`` is absolute: the 2-norm of the static residual over all DOFs, pN (forces) and pN um
@@ -267,36 +273,59 @@ class PartialCheckpoint:
         self.last = _time.perf_counter()
 
 
+DAMPED_RESTORE_AFTER = 4  # converged sub-steps before a halved damped sub-step is doubled (as the assembly)
+DAMPED_CARRY = ("substep_level", "substeps_in_row")  # the sub-step control carried to the next grid step
+
+
 def _damped(mech, e, progress, ck=None):
     n = int(round(e["time"] / e["dt"]))
     bar = Progress(n, "equilibrate (damped)", progress)
     resumed = ck.load() if ck is not None else None
-    stats = {k: resumed[k] if resumed else 0 for k in STATS}
+    stats = {k: resumed.get(k, 0) if resumed else 0 for k in STATS + DAMPED_CARRY}
     stats["pseudo_time"] = float(stats["pseudo_time"])
     first = bar.step = int(stats["steps"])
     with bar.watching_newton():
         _damped_steps(mech, e, bar, ck, stats, first, n)
+    for k in DAMPED_CARRY:
+        stats.pop(k)
     return stats
 
 
 def _damped_steps(mech, e, bar, ck, stats, first, n):
+    """Grid steps ``first`` .. n-1 of length dt, each in sub-steps dt / 2^level; ``level`` (and the
+    count of converged sub-steps in a row) carried in ``stats`` from step to step and through a
+    resume.  Raises NewtonFailure after ``max_halvings`` halvings."""
+    dt, max_iter = e["dt"], e["max_iter"] if e["step_max_iter"] is None else e["step_max_iter"]
+    level, in_row = int(stats["substep_level"]), int(stats["substeps_in_row"])
     for k in range(first, n):
-        done, h, level = 0.0, e["dt"], 0
-        while done < e["dt"] * (1 - 1e-12):
+        done = 0.0
+        while done < dt * (1 - 1e-12):
+            h = min(dt / 2 ** level, dt - done)
             saved = mech.model.state()
             try:
-                stats["iterations"] += mech.step(min(h, e["dt"] - done), 1.0, e["tol"], e["max_iter"])
-            except NewtonFailure:
+                stats["iterations"] += mech.step(h, 1.0, e["tol"], max_iter, redo_ordinary=False)
+            except NewtonFailure as err:
                 mech.model.set_state(saved)
-                level += 1
+                level, in_row = level + 1, 0
                 stats["halvings"] += 1
                 if level > e["max_halvings"]:
-                    raise
-                h *= 0.5
+                    raise NewtonFailure(f"damped step {k + 1} at t = {k * dt + done:.6g} s: no convergence with "
+                                        f"sub-step {dt / 2 ** e['max_halvings']:.3g} s ({e['max_halvings']} halvings "
+                                        f"of {dt:g} s): {err}") from None
                 continue
-            done += min(h, e["dt"] - done)
+            done += h
+            in_row += 1
+            if level > 0 and in_row >= DAMPED_RESTORE_AFTER and _on_grid(done, 2 * h):
+                level, in_row = level - 1, 0
         stats["steps"] += 1
-        stats["pseudo_time"] += e["dt"]
-        bar.update(k + 1, first, residual=f"{mech.residual_norms()[0]:.2e}", newton=bar.iterations)
+        stats["pseudo_time"] += dt
+        stats["substep_level"], stats["substeps_in_row"] = level, in_row
+        bar.update(k + 1, first, residual=f"{mech.residual_norms()[0]:.2e}", substep=f"{dt / 2 ** level:.3g}s",
+                   newton=bar.iterations)
         if ck is not None:
             ck.save(stats, final=k + 1 == n)
+
+
+def _on_grid(t, h):
+    """Whether t (s) is a multiple of h: a doubled sub-step from t still lands on the grid."""
+    return abs(t / h - round(t / h)) < 1e-9

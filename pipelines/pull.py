@@ -35,8 +35,9 @@ The paper's protocol (:289-304), config section ``pull``, its solver tuning unde
   instead of ``s``; its output is ``pull_DIR@AT.h5``.  The elongated scene's ``[+t, -t@start]``
   are the two tensile pulls, one at each end of the central filament (20 pulls from 10 networks,
   as the paper).
-* **Levels**: the force magnitude at which results are recorded, pN (default 0.5, 1, 2, ..., 10,
-  15, 20, 30, ..., 100).  ``mode: static`` (default): load continuation through the levels, each
+* **Levels**: the force magnitude at which results are recorded, pN (default: 0.5, 1, 2, ..., 10,
+  15, 20, 30, ..., 100 in ``mode: static``; in ``mode: dynamic`` every time step of the ramp to
+  100 pN, 1, 2, ..., 100 at the paper's ``ramp_time`` 1 s and ``dt`` 0.01 s, as the paper records it).  ``mode: static`` (default): load continuation through the levels, each
   level a regularized Newton solve (iteration matrix ``K + C/regularization_time``, exact static
   residual; ``pipelines/mechanics.py``) from the previous level, the increment halved on failure
   (``relax_after_cuts`` = 1 time, at most ``max_cuts``), then a pseudo-time relaxation (past a

@@ -27,6 +27,13 @@ DIRECTIONS = ("+t", "-t", "+n1", "-n1", "+n2", "-n2")
 DEFAULT_LEVELS = (0.5, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 15, 20, 30, 40, 50, 60, 70, 80, 90, 100)  # pN
 
 
+def ramp_levels(ramp_time, dt, f_max=DEFAULT_LEVELS[-1]):
+    """The dynamic ramp's levels when none are given: the force at every time step, as the paper
+    records it, ``F_k = f_max k / n`` for k = 1..n, n = round(ramp_time / dt) (pN)."""
+    n = max(1, int(round(ramp_time / dt)))
+    return [f_max * k / n for k in range(1, n + 1)]
+
+
 def merged(cfg):
     """The stage form of ``cfg`` (either layout), defaults filled in; ConfigError naming the key."""
     return schema.resolve(cfg)
@@ -184,7 +191,12 @@ def parse_pull(p):
         experiment(d, f"pull.directions[{i}]")
     if len(set(dirs)) != len(dirs):
         raise ConfigError(f"key 'pull.directions': an experiment is listed twice in {dirs!r}")
-    levels = list(DEFAULT_LEVELS) if p["levels"] is None else items(p["levels"], "pull.levels")
+    if p["levels"] is not None:
+        levels = items(p["levels"], "pull.levels")
+    elif p["mode"] == "dynamic":
+        levels = ramp_levels(p["ramp_time"], p["dt"])
+    else:
+        levels = list(DEFAULT_LEVELS)
     levels = [positive(v, f"pull.levels[{i}]") for i, v in enumerate(levels)]
     if not levels or any(b <= a for a, b in zip(levels, levels[1:])):
         raise ConfigError(f"key 'pull.levels': must be a non-empty increasing list of forces in pN, got {levels!r}")

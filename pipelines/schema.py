@@ -134,7 +134,8 @@ class Pull(Section):
                           "experiments: DIR or DIR@AT (AT: start, mid, end or an arc length in um)",
                           type="direction or list of directions")
     levels: Optional[list] = key(None, "recorded force levels, increasing; null: 0.5, 1, 2, ..., 10, 15, 20, 30, "
-                                 "..., 100", "pN", "list of numbers > 0 or null")
+                                 "..., 100 (mode static), every time step of the ramp to 100 pN (mode dynamic, "
+                                 "as the paper records it)", "pN", "list of numbers > 0 or null")
     filament: Optional[Int] = key(None, "loaded filament; null: the one whose midpoint is nearest the box centre",
                                   ge=0)
     s: Any = key(None, "load point's arc length; null: the filament's midpoint", "um",

@@ -7,6 +7,7 @@ import sys
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from hypothesis import given, settings, strategies as st
@@ -223,3 +224,14 @@ def test_config_show_of_a_sweep_keeps_its_block_and_checks_its_paths(tmp_path):
     p.write_text(yaml.safe_dump({**TINY, "sweep": {"grid": {"numerics.pull.max_cutz": [1]}}}))
     res = CliRunner().invoke(app, ["config", "show", str(p)])
     assert res.exit_code == 2 and "numerics.pull.max_cutz" in res.stderr, res.output
+
+
+def test_default_levels_follow_the_protocol():
+    """levels: null records the static protocol's 21 levels, and every time step of the dynamic
+    ramp to 100 pN (the paper's data points: F = 100 pN * t / ramp_time at t = dt, 2 dt, ...)."""
+    static = parse_scene(merged(copy.deepcopy(TINY))).pull["levels"]
+    assert static[:2] == [0.5, 1] and static[-2:] == [90, 100] and len(static) == 21
+    dyn = parse_scene(merged({**copy.deepcopy(TINY), "pull": {"mode": "dynamic", "ramp_time": 0.5, "dt": 0.02}}))
+    np.testing.assert_allclose(dyn.pull["levels"], 100.0 * np.arange(1, 26) / 25, rtol=0, atol=1e-12)
+    given_levels = parse_scene(merged({**copy.deepcopy(TINY), "pull": {"mode": "dynamic", "levels": [1.0, 2.0]}}))
+    assert given_levels.pull["levels"] == [1.0, 2.0]
