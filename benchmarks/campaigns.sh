@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # The paper's two campaigns end to end, from a frozen checkout, with their analyses:
 #
-#     benchmarks/campaigns.sh [COMMIT]      # default: HEAD
+#     [PROTOCOL=paper|quasi-static] benchmarks/campaigns.sh [COMMIT]      # default: paper, HEAD
 #
-# 1. `netforce campaign configs/paper.yaml -o runs/paper_campaign -j 2`, then `netforce analyze`;
-# 2. `netforce campaign configs/elongated.yaml -o runs/elongated_campaign -j 2`, then `netforce analyze`.
+# 1. `netforce campaign configs/paper.yaml --protocol P -o runs/paper_P_campaign -j 2`, then `netforce analyze`;
+# 2. `netforce campaign configs/elongated.yaml --protocol P -o runs/elongated_P_campaign -j 2`, then
+#    `netforce analyze`.
 #
 # The code runs from a git worktree of COMMIT in ../frozen (created if missing), so that editing the
 # working tree meanwhile changes nothing in a run that takes hours; rerunning the script resumes
@@ -22,9 +23,11 @@ fi
 export PYTHONPATH="$FROZEN" NUMBA_NUM_THREADS=1 MKL_NUM_THREADS=1 OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
 cd "$FROZEN"  # the frozen packages come first on sys.path (python -m puts the cwd first)
 mkdir -p "$ROOT/runs"
+PROTOCOL="${PROTOCOL:-paper}"
 for scene in paper elongated; do
-    out="$ROOT/runs/${scene}_campaign"
-    /usr/bin/time -v python -m cli.main campaign "$FROZEN/configs/$scene.yaml" -o "$out" -j 2 \
-        >> "$ROOT/runs/${scene}_campaign.log" 2>&1
-    /usr/bin/time -v python -m cli.main analyze "$out" >> "$ROOT/runs/${scene}_campaign_analyze.log" 2>&1
+    name="${scene}_${PROTOCOL}_campaign"
+    out="$ROOT/runs/$name"
+    /usr/bin/time -v python -m cli.main campaign "$FROZEN/configs/$scene.yaml" --protocol "$PROTOCOL" -o "$out" -j 2 \
+        >> "$ROOT/runs/$name.log" 2>&1
+    /usr/bin/time -v python -m cli.main analyze "$out" >> "$ROOT/runs/${name}_analyze.log" 2>&1
 done

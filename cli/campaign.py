@@ -1,4 +1,5 @@
-"""`netforce campaign [CONFIG] -o DIR [--realizations N] [--jobs J] [--backend local|dask --scheduler ADDR]`."""
+"""`netforce campaign [CONFIG] -o DIR [--protocol paper|quasi-static] [--realizations N] [--jobs J]
+[--backend local|dask --scheduler ADDR]`."""
 from pathlib import Path
 
 import typer
@@ -8,6 +9,8 @@ from cli.errors import user_errors
 
 def campaign(config: Path = typer.Argument(None, help="scene or sweep YAML (default: the built-in quick scene)"),
              out: Path = typer.Option(..., "-o", "--out", help="campaign directory (resumes what is there)"),
+             protocol: str = typer.Option(None, "--protocol", help="paper or quasi-static: the scene's `protocol` key "
+                                                              "(default: the scene's)"),
              realizations: int = typer.Option(None, "--realizations", "-n", help="number of realizations"),
              jobs: int = typer.Option(None, "--jobs", "-j", help="local worker processes (default: campaign.jobs or all cores)"),
              backend: str = typer.Option("local", "--backend", help="local (joblib processes) or dask (a dask.distributed scheduler)"),
@@ -17,11 +20,13 @@ def campaign(config: Path = typer.Argument(None, help="scene or sweep YAML (defa
     """Assemble, equilibrate and pull every realization of every sweep point; resumes a killed campaign.
 
     `netforce sweep CONFIG -o DIR` prints what this would run."""
-    from pipelines.campaign import campaign as run, plan
+    from pipelines.campaign import campaign as run, plan, with_protocol
     from pipelines.config import load_yaml
     from pipelines.warmup import announce, warm
     with user_errors():
         cfg = load_yaml(config) if config else None
+        if protocol is not None:
+            cfg = with_protocol(cfg, protocol)
         plan(cfg, out, realizations)  # bad input is reported before the compile announcement
         if announce(not quiet):  # compiled once here, so that no two workers compile a kernel
             warm(progress=not quiet)

@@ -11,10 +11,10 @@ def pull(run_dir: Path = typer.Argument(..., help="run directory holding equilib
                                        help="+t, -t, +n1, -n1, +n2, -n2 (optionally @start, @mid, @end or @<s in um>: "
                                             "another load point on the loaded filament; comma-separated list), "
                                             "or all (the config's experiments)"),
-         mode: str = typer.Option(None, "--mode", help="static (load continuation, default) or dynamic (1 s ramp)"),
+         mode: str = typer.Option(None, "--mode", help="static (load continuation) or dynamic (the 1 s ramp); default: the scene's pull.mode, else its protocol's"),
          filament: int = typer.Option(None, "--filament", help="loaded filament (default: midpoint nearest the centre)"),
          s: str = typer.Option(None, "--s", help="arc length of the load point, um, or start/mid/end"),
-         config: Path = typer.Option(None, "--config", "-c", help="YAML whose 'pull' section overrides the stored one"),
+         config: Path = typer.Option(None, "--config", "-c", help="YAML whose 'pull' section (and 'protocol') overrides the stored one"),
          force: bool = typer.Option(False, "--force", help="recompute outputs that are already complete"),
          quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress line")):
     """Point-force experiments on an equilibrated network (writes pull_<direction>.h5)."""

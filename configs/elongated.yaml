@@ -3,6 +3,10 @@
 # density: (900 um^3 * 3.336 um/um^3 - 20 um) / 4 um = 745 filaments, 9000 linkers.
 name: elongated
 seed: 2
+# the paper's protocol (:286-299): 1 s of damped relaxation at kT = 0, then the force ramped to
+# 100 pN in 1 s with viscous drag at dt = 0.01 s, every time step recorded; `protocol:
+# quasi-static` switches to the static equilibrium and load continuation (the slow-loading limit)
+protocol: paper
 box: [25.0, 6.0, 6.0]
 filaments: {count: 745, length: 4.0, elements: 4}
 central_filament: {length: 20.0, elements: 100, axis: [1, 0, 0]}

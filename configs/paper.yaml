@@ -3,6 +3,10 @@
 # T = 293 K, eta = 1e-3 Pa s; E = 1 GPa, nu = 0.3, A = 1.9e-7 um^2, I = 2.85e-11 um^4, Ip = 5.7e-11 um^4.
 name: paper
 seed: 1
+# the paper's protocol (:286-299): 1 s of damped relaxation at kT = 0, then the force ramped to
+# 100 pN in 1 s with viscous drag at dt = 0.01 s, every time step recorded; `protocol:
+# quasi-static` switches to the static equilibrium and load continuation (the slow-loading limit)
+protocol: paper
 box: [10.0, 10.0, 10.0]
 filaments: {count: 834, length: 4.0, elements: 4}
 material: {E: 1.0e9, nu: 0.3}

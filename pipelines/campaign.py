@@ -216,6 +216,12 @@ def _backend(backend, jobs, scheduler, threads, scene):
     return lambda: LocalBackend(jobs, threads)
 
 
+def with_protocol(config, protocol):
+    """``config`` (None: ``QUICK_SCENE``) with its ``protocol`` key set (``netforce campaign
+    --protocol``): the equilibration method and pull mode follow where the scene leaves them null."""
+    return {**(QUICK_SCENE if config is None else config), "protocol": protocol}
+
+
 def campaign(config=None, out="runs/campaign", realizations=None, jobs=None, progress=True, log=None,
              backend="local", scheduler=None, threads=1, timeout=None):
     """Run or resume a campaign (or sweep); returns the pull files as seen from the run folders.

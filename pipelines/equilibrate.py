@@ -93,10 +93,16 @@ class EquilibrationError(ConvergenceError):
 
 def scene_of(path, override=None):
     """The scene stored in a checkpoint (``config_yaml``), with stage sections of ``override`` (and its
-    ``numerics`` subsections) on top."""
+    ``numerics`` subsections) on top.  A ``protocol`` in ``override`` replaces the stored one and
+    the stored ``equilibrate.method`` and ``pull.mode`` it sets (the override's own sections
+    still win)."""
     attrs, _ = checkpoint.read(path)
     cfg = loads_yaml(attrs["config_yaml"])
     override = stage_overrides(override)
+    if override and override.get("protocol") is not None:
+        cfg["protocol"] = override["protocol"]
+        for k, field in (("equilibrate", "method"), ("pull", "mode")):
+            cfg[k] = {f: v for f, v in (cfg.get(k) or {}).items() if f != field}
     for k in ("equilibrate", "pull", "campaign"):
         if override and k in override:
             cfg[k] = {**(cfg.get(k) or {}), **(override[k] or {})}

@@ -121,8 +121,9 @@ class Assemble(Section):
 
 
 class Equilibrate(Section):
-    method: Literal["static", "damped"] = key("static", "static: pseudo-time relaxation and regularized Newton "
-                                              "to `numerics.equilibrate.tol`; damped: the paper's damped dynamics")
+    method: Optional[Literal["static", "damped"]] = key(
+        None, "static: pseudo-time relaxation and regularized Newton to `numerics.equilibrate.tol`; damped: the "
+        "paper's damped dynamics; null: the `protocol`'s (quasi-static: static, paper: damped)", type="static, damped or null")
     time: Num = key(1.0, "damped dynamics time (method damped)", "s", ge=0)
     dt: Num = key(0.01, "time step (damped) or first pseudo-time step (static)", "s", gt=0)
     refine: Int = key(0, "halvings of every element before the relaxation; 0 keeps the assembly's elements (the "
@@ -143,8 +144,9 @@ class Pull(Section):
     shell: Num = key(0.5, "pinned shell thickness at the box faces", "um", ge=0)
     shell_frame: Literal["wrapped", "unwrapped"] = key("wrapped", "frame the shell is measured in")
     pin: Literal["positions", "all"] = key("positions", "DOFs of the shell nodes held")
-    mode: Literal["static", "dynamic"] = key("static", "static: load continuation through the levels; dynamic: "
-                                             "the paper's viscous ramp")
+    mode: Optional[Literal["static", "dynamic"]] = key(
+        None, "static: load continuation through the levels; dynamic: the paper's viscous ramp; null: the "
+        "`protocol`'s (quasi-static: static, paper: dynamic)", type="static, dynamic or null")
     ramp_time: Num = key(1.0, "ramp time to the last level (mode dynamic)", "s", gt=0)
     dt: Num = key(0.01, "time step of the ramp (mode dynamic)", "s", gt=0)
     prerefine: Int = key(0, "halvings of every element before the pulls", ge=0)
@@ -213,9 +215,17 @@ class Numerics(Section):
     pull: NumericsPull = key(NumericsPull(), "solver tuning of the pulls")
 
 
+# what each protocol sets where the scene does not: (equilibrate.method, pull.mode)
+PROTOCOLS = {"quasi-static": ("static", "static"), "paper": ("damped", "dynamic")}
+
+
 class Scene(Section):
     name: Any = key(None, "label of the scene", type="text or null")
     seed: Int = key(1, "random seed (with the realization index)", ge=0)
+    protocol: Literal["quasi-static", "paper"] = key(
+        "quasi-static", "quasi-static: static equilibrium, then load continuation through the levels (the limit "
+        "of slow loading); paper: the paper's 1 s damped relaxation, then its viscous ramp to 100 pN in 1 s, every "
+        "time step recorded. Sets `equilibrate.method` and `pull.mode` where they are null")
     box: Annotated[list[Annotated[Num, Field(gt=0)]], Field(min_length=3, max_length=3)] = key(
         [10.0, 10.0, 10.0], "periodic box edges", "um", "[x, y, z], each > 0")
     filaments: Filaments = key(Filaments(), "random filaments")
@@ -324,6 +334,16 @@ def stage_form(model):
             del d[k]
     for stage in STAGES:
         d[stage].update(getattr(model.numerics, stage).model_dump())
+    return _protocol_filled(d)
+
+
+def _protocol_filled(d):
+    """``d`` with a null ``equilibrate.method`` / ``pull.mode`` set from ``d["protocol"]``."""
+    method, mode = PROTOCOLS[d["protocol"]]
+    if d["equilibrate"]["method"] is None:
+        d["equilibrate"]["method"] = method
+    if d["pull"]["mode"] is None:
+        d["pull"]["mode"] = mode
     return d
 
 
@@ -345,7 +365,7 @@ def shown(cfg):
     for k in ("name", "central_filament"):
         if d[k] is None:
             del d[k]
-    return d
+    return _protocol_filled(d)
 
 
 # --- errors ----------------------------------------------------------------------------------

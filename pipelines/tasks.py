@@ -28,10 +28,14 @@ import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pipelines.scene import DEFAULT_LEVELS, ramp_levels
+
 KINDS = ("assemble", "equilibrate", "pull")
 OUTPUT = {"assemble": "assembled.h5", "equilibrate": "equilibrated.h5"}
-# sections a stage's key leaves out: the later stages' and the campaign's (no effect on results)
-LATER = {"assemble": ("equilibrate", "pull", "campaign"), "equilibrate": ("pull", "campaign"),
+# sections a stage's key leaves out: the later stages' and the campaign's (no effect on results);
+# ``protocol`` acts only through the resolved equilibrate.method and pull.mode, so the two
+# protocols of a scene share its assembly
+LATER = {"assemble": ("equilibrate", "pull", "campaign", "protocol"), "equilibrate": ("pull", "campaign"),
          "pull": ("campaign",)}
 # relative costs for the ETA (wall seconds per unit on the quick scene, 53 filaments)
 WEIGHT_ASSEMBLE_STEP = 1.0
@@ -97,8 +101,11 @@ def weights(cfg):
     """ETA weights {kind: weight} of one task (cost grows with the filament count)."""
     size = max(cfg["filaments"]["count"], 1) / 53
     steps = int(round(cfg["assemble"]["time"] / cfg["assemble"]["dt"]))
-    levels = cfg["pull"]["levels"]
-    n_levels = 21 if levels is None else len(levels)
+    p = cfg["pull"]
+    if p["levels"] is not None:
+        n_levels = len(p["levels"])
+    else:
+        n_levels = len(ramp_levels(p["ramp_time"], p["dt"])) if p["mode"] == "dynamic" else len(DEFAULT_LEVELS)
     return {"assemble": WEIGHT_ASSEMBLE_STEP * steps * size, "equilibrate": WEIGHT_EQUILIBRATE * size,
             "pull": WEIGHT_PULL_LEVEL * n_levels * size}
 

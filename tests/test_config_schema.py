@@ -235,3 +235,26 @@ def test_default_levels_follow_the_protocol():
     np.testing.assert_allclose(dyn.pull["levels"], 100.0 * np.arange(1, 26) / 25, rtol=0, atol=1e-12)
     given_levels = parse_scene(merged({**copy.deepcopy(TINY), "pull": {"mode": "dynamic", "levels": [1.0, 2.0]}}))
     assert given_levels.pull["levels"] == [1.0, 2.0]
+
+
+def test_campaign_protocol_switch(tmp_path):
+    """``netforce campaign --protocol`` sets the scene's protocol: the paper scene runs the paper's
+    protocol by default and the quasi-static one with the switch (the same assembly tasks); a
+    bad value exits 2 naming the key, and no campaign directory is made."""
+    from pipelines.campaign import with_protocol
+    from pipelines.tasks import stage_configs, stage_keys
+    paper = load_yaml(ROOT / "configs" / "paper.yaml")
+    runs = {}
+    for name, cfg in (("paper", paper), ("quasi-static", with_protocol(paper, "quasi-static"))):
+        resolved = merged(cfg)
+        runs[name] = (stage_configs(resolved), stage_keys(resolved))
+    assert runs["paper"][0]["equilibrate"]["equilibrate"]["method"] == "damped"
+    assert runs["paper"][0]["pull"]["pull"]["mode"] == "dynamic"
+    assert runs["quasi-static"][0]["equilibrate"]["equilibrate"]["method"] == "static"
+    assert runs["quasi-static"][0]["pull"]["pull"]["mode"] == "static"
+    assert runs["paper"][1]["assemble"] == runs["quasi-static"][1]["assemble"]
+    assert runs["paper"][1]["equilibrate"] != runs["quasi-static"][1]["equilibrate"]
+    res = CliRunner().invoke(app, ["campaign", str(ROOT / "configs" / "tiny.yaml"), "--protocol", "slow",
+                                   "-o", str(tmp_path / "c")])
+    assert res.exit_code == 2 and "'protocol'" in res.output and "slow" in res.output
+    assert not (tmp_path / "c").exists()

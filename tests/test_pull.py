@@ -17,7 +17,7 @@ from beamfem.static import StaticProblem
 from cli.main import app
 from pipelines import checkpoint
 from pipelines.analysis.synthetic import crosslinked_network
-from pipelines.equilibrate import equilibrate, load_network
+from pipelines.equilibrate import equilibrate, load_network, scene_of
 from pipelines.inspect import summarize
 from pipelines.mechanics import Mechanics
 from pipelines.network.state import Network
@@ -384,3 +384,16 @@ def test_bad_experiment_names_the_key(run, token):
 def level_data(path):
     with h5py.File(path, "r") as f:
         return {k: f["levels"][k][()] for k in f["levels"] if k != "wall_time_s"}
+
+
+def test_protocol_of_an_override_replaces_the_stored_method_and_mode(run):
+    """The stored scene (quasi-static) equilibrates statically and pulls statically; an override's
+    ``protocol: paper`` makes both the paper's (damped, dynamic with every ramp step recorded),
+    and its own sections still win over the protocol."""
+    stored = scene_of(run / "equilibrated.h5")
+    assert (stored.equilibrate["method"], stored.pull["mode"]) == ("static", "static")
+    paper = scene_of(run / "equilibrated.h5", {"protocol": "paper"})
+    assert (paper.equilibrate["method"], paper.pull["mode"]) == ("damped", "dynamic")
+    assert len(paper.pull["levels"]) == round(paper.pull["ramp_time"] / paper.pull["dt"])
+    mixed = scene_of(run / "equilibrated.h5", {"protocol": "paper", "pull": {"mode": "static"}})
+    assert (mixed.equilibrate["method"], mixed.pull["mode"]) == ("damped", "static")
