@@ -10,9 +10,10 @@ import functools
 import numpy as np
 
 from beamfem import _sparse_kernels as _sk
+from beamfem import continuation
 from beamfem.assembly import Assembler, apply_dirichlet
 from beamfem.loads import external_forces
-from beamfem.newton import NewtonFailure, NewtonSettings, newton
+from beamfem.newton import NewtonSettings, newton
 
 
 class ConvergenceError(RuntimeError):
@@ -331,24 +332,14 @@ def _compiled_record(problem, info, k, steps, target, max_cuts):
 
 
 def _python_step(problem, k, steps, lam, target, nominal, max_cuts):
-    """One nominal step with ``newton.newton``: (lambda, iterations, substeps)."""
+    """One nominal step with ``newton.newton`` under ``continuation.advance`` (halving up to
+    ``max_cuts`` times, doubling back up to ``nominal``): (lambda, iterations, substeps)."""
+    def give_up(trial, err):
+        raise ConvergenceError(
+            f"load step {k} of {steps} (load factor {trial.start:.6g} -> {target:.6g}) did not "
+            f"converge after {max_cuts} step cuts: {err}") from None
     model = problem.model
-    dlam, iters, sub, cuts = nominal, 0, 0, 0
-    while lam < target - 1e-14:
-        trial = min(lam + dlam, target)
-        saved = model.state()
-        try:
-            iters += problem.solve_at(trial)
-        except NewtonFailure as err:
-            model.set_state(saved)
-            cuts += 1
-            if cuts > max_cuts:
-                raise ConvergenceError(
-                    f"load step {k} of {steps} (load factor {lam:.6g} -> {target:.6g}) did not "
-                    f"converge after {max_cuts} step cuts: {err}") from None
-            dlam *= 0.5
-            continue
-        lam = trial
-        sub += 1
-        dlam = min(2.0 * dlam, nominal)
-    return lam, iters, sub
+    r = continuation.advance(lambda trial: problem.solve_at(trial.value), lam, target,
+                             continuation.Steps(nominal, max_cuts=max_cuts, max_step=nominal),
+                             model.state, model.set_state, until=target - 1e-14, last_resort=give_up)
+    return r.value, r.iterations, r.steps

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from beamfem import continuation
 from beamfem.newton import NewtonFailure
 from beamfem.static import ConvergenceError  # the CLI maps it to exit code 1
 from pipelines import finish_checks, pull_record
@@ -64,51 +65,78 @@ def _fold_check(mech):
 def _reach_level(setup, mech, f_unit, F_prev, F, label, guess=None):
     """Continue from the equilibrium at F_prev to F (pN); Newton iterations used.
 
+    ``continuation.advance`` in force steps from F - F_prev, halved on failure down to
+    (F - F_prev) / 2^min(max_cuts, relax_after_cuts), doubled back after each converged step, a
+    last step of up to 1.5 steps taken whole; the pull's hooks (``_LevelHooks``): the guess, the
+    fold check and the relaxation as the last resort.
+
     ``guess``: a state near an equilibrium at F (a coarser discretization's), tried once when the
     first continuation step fails: continuation comes first because it follows the path (the
     guess may lie on another branch), the guess then saves the cuts and the relaxation of a limit
     point that the coarse pull has already passed."""
     p = setup.p
-    tol, h = p["tol_res"], p["regularization_time"]
-    cur, sub, iters, cuts = F_prev, F - F_prev, 0, 0
     # a level that still fails after a few halvings is usually past a limit point (snap-through),
     # where smaller load steps cannot help but the pseudo-time relaxation can
-    min_sub = (F - F_prev) / 2 ** min(p["max_cuts"], p["relax_after_cuts"])
-    while cur < F * (1 - 1e-14):
-        trial = min(cur + sub, F) if cur + 1.5 * sub < F else F
-        mech.external = trial * f_unit
-        saved = setup.model.state()
+    steps = continuation.Steps(F - F_prev, min_step=(F - F_prev) / 2 ** min(p["max_cuts"], p["relax_after_cuts"]),
+                               max_step=F - F_prev, snap=1.5)
+    hooks = _LevelHooks(setup, mech, f_unit, F, label, guess)
+    return continuation.advance(hooks.attempt, F_prev, F, steps, setup.model.state, setup.model.set_state,
+                                until=F * (1 - 1e-14), on_failure=hooks.on_failure,
+                                last_resort=hooks.relax).iterations
+
+
+class _LevelHooks:
+    """What ``_reach_level`` adds to ``continuation.advance`` at level F (pN): the Newton solve
+    of a trial force (a failed mixed solve redone ordinary per ``redo_ordinary``), the guess
+    tried once after the first failure, the fold check (``FOLD_LIMIT``, ``FOLD_CUTS``) and the
+    pseudo-time relaxation as the last resort, with the pull's error messages."""
+
+    def __init__(self, setup, mech, f_unit, F, label, guess):
+        self.setup, self.mech, self.f_unit, self.F, self.label, self.guess = setup, mech, f_unit, F, label, guess
+        self.p = setup.p
+
+    def attempt(self, trial):
+        p = self.p
+        self.mech.external = trial.value * self.f_unit
+        redo = p["redo_ordinary"] == "always" or (p["redo_ordinary"] == "first" and trial.cuts == 0)
+        return self.mech.newton_static(p["regularization_time"], trial.value, p["tol_res"], p["max_iter"],
+                                       redo_ordinary=redo)
+
+    def folded(self):
+        return self.mech.worst_rotation.max(initial=0.0) > FOLD_LIMIT
+
+    def on_failure(self, trial, err):
+        """The guess (its iterations if it converges: the level reached), then the fold check:
+        after ``FOLD_CUTS`` failures with folded iterates, refinement (``fold_error``)."""
+        if self.guess is not None:
+            got = _warm_level(self.setup, self.mech, self.f_unit, self.F, self.guess)
+            self.guess = None
+            if got is not None:
+                return got
+            self.mech.external = trial.value * self.f_unit
+        if self.folded() and trial.cuts + 1 >= FOLD_CUTS:
+            self.fold_error(trial, err)
+        return None
+
+    def fold_error(self, trial, err):
+        """Neither smaller steps nor relaxation can help: refine."""
+        raise PullError(f"{self.label}force level {self.F:g} pN: no equilibrium at {trial.value:.6g} pN: Newton "
+                        f"iterates fold an element to |Psi| = {self.mech.worst_rotation.max():.3f} rad "
+                        f"(limit pi) ({err})") from None
+
+    def relax(self, trial, err):
+        """The last resort: pseudo-time relaxation at ``trial.value``; its Newton iterations."""
+        if self.folded():
+            self.fold_error(trial, err)
+        p, mech = self.p, self.mech
         try:
-            redo = p["redo_ordinary"] == "always" or (p["redo_ordinary"] == "first" and cuts == 0)
-            iters += mech.newton_static(h, trial, tol, p["max_iter"], redo_ordinary=redo)
-        except NewtonFailure as err:
-            setup.model.set_state(saved)
-            if guess is not None:
-                got = _warm_level(setup, mech, f_unit, F, guess)
-                guess = None
-                if got is not None:
-                    return iters + got
-                mech.external = trial * f_unit
-            cuts += 1
-            folded = mech.worst_rotation.max(initial=0.0) > FOLD_LIMIT
-            if sub > min_sub and not (folded and cuts >= FOLD_CUTS):
-                sub *= 0.5
-                continue
-            if folded:  # neither smaller steps nor relaxation can help: refine
-                raise PullError(f"{label}force level {F:g} pN: no equilibrium at {trial:.6g} pN: Newton "
-                                f"iterates fold an element to |Psi| = {mech.worst_rotation.max():.3f} rad "
-                                f"(limit pi) ({err})") from None
-            try:
-                iters += mech.relax(trial, tol, dt0=p["dt"], h_newton=h, max_iter=p["max_iter"],
-                                    max_steps=p["relax_steps"], step_max_iter=p["relax_step_max_iter"],
-                                    step_rtol=p["relax_step_rtol"],
-                                    on_step=None if p["relax_step_rtol"] is None else _fold_check(mech))["iterations"]
-            except NewtonFailure as err2:
-                raise PullError(f"{label}force level {F:g} pN: no equilibrium at {trial:.6g} pN "
-                                f"(Newton: {err}; relaxation: {err2})") from None
-        cur = trial
-        sub = min(2 * sub, F - F_prev)
-    return iters
+            return mech.relax(trial.value, p["tol_res"], dt0=p["dt"], h_newton=p["regularization_time"],
+                              max_iter=p["max_iter"], max_steps=p["relax_steps"],
+                              step_max_iter=p["relax_step_max_iter"], step_rtol=p["relax_step_rtol"],
+                              on_step=None if p["relax_step_rtol"] is None else _fold_check(mech))["iterations"]
+        except NewtonFailure as err2:
+            raise PullError(f"{self.label}force level {self.F:g} pN: no equilibrium at {trial.value:.6g} pN "
+                            f"(Newton: {err}; relaxation: {err2})") from None
 
 
 def _dynamic_levels(setup, mech, f_unit, rec, bar, label="", start=0):
@@ -124,28 +152,33 @@ def _dynamic_levels(setup, mech, f_unit, rec, bar, label="", start=0):
         t = float(grid[np.nonzero(np.abs(t_levels[start - 1] - grid) <= 1e-12 * T)[0][0]])
         grid = grid[grid > t]
     for t_next in grid:
-        done, h, level = t, t_next - t, 0
-        while done < t_next - 1e-15:
-            step = min(h, t_next - done)
-            Fs = Fmax * (done + step) / T
-            mech.external = Fs * f_unit
-            saved = setup.model.state()
-            try:
-                iters += mech.step(step, max(Fs, 0.5), max(p["tol_res"], 1e-9), p["max_iter"])
-            except NewtonFailure as err:
-                setup.model.set_state(saved)
-                level += 1
-                if level > p["max_cuts"]:
-                    raise PullError(f"{label}dynamic ramp: step at t = {done:.6g} s failed after {p['max_cuts']} halvings: {err}") from None
-                h *= 0.5
-                continue
-            done += step
+        iters += _ramp_interval(setup, mech, f_unit, (Fmax, T), t, t_next, label)
         t = t_next
         while k < len(levels) and abs(t_levels[k] - t) <= 1e-12 * T:
             rec.record(float(levels[k]), iters)
             bar.update(k + 1, 0, F=f"{levels[k]:g}pN", newton=iters)
             iters = 0
             k += 1
+
+
+def _ramp_interval(setup, mech, f_unit, ramp, t, t_next, label):
+    """Implicit Euler from t to t_next (s) at the ramp force F(t) = F_max t / T, the step halved on
+    failure up to ``max_cuts`` times in all (``continuation.advance``); Newton iterations.
+    ``ramp``: (F_max (pN), T (s))."""
+    p = setup.p
+    Fmax, T = ramp
+
+    def attempt(trial):
+        Fs = Fmax * trial.value / T
+        mech.external = Fs * f_unit
+        return mech.step(trial.step, max(Fs, 0.5), max(p["tol_res"], 1e-9), p["max_iter"])
+
+    def give_up(trial, err):
+        raise PullError(f"{label}dynamic ramp: step at t = {trial.start:.6g} s failed after {p['max_cuts']} "
+                        f"halvings: {err}") from None
+    steps = continuation.Steps(t_next - t, max_cuts=p["max_cuts"], grow=1.0, snap=None)
+    return continuation.advance(attempt, t, t_next, steps, setup.model.state, setup.model.set_state,
+                                until=t_next - 1e-15, last_resort=give_up).iterations
 
 
 def run_pull(setup, direction, out_path, realization=0, progress=True, refinement=None, warm=(), resume=None,
