@@ -85,6 +85,12 @@ class Steps:
         return min(h * self.grow, self.max_step)
 
 
+def reraise(trial, err):
+    """A ``last_resort`` that raises the last failure itself (no step cut left: the caller's
+    ``NewtonFailure``)."""
+    raise err
+
+
 @dataclass
 class Reached:
     """The result of ``advance``: the value reached, Newton iterations of the converged attempts

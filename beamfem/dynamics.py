@@ -16,10 +16,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from beamfem import continuation
 from beamfem.assembly import Assembler
 from beamfem.linsolve import make_solver
 from beamfem.mixed import MixedStresses
-from beamfem.newton import NewtonFailure, NewtonSettings, System, limit_rotation, newton
+from beamfem.newton import NewtonSettings, System, limit_rotation, newton
 
 
 class StepError(RuntimeError):
@@ -126,33 +127,22 @@ class BrownianProblem:
     def advance(self, dt, normals=None, time=0.0):
         """Advance by dt with halving on failure; noise from ``normals`` kept over all sub-steps.
 
+        ``continuation.advance`` in time from 0 to dt: a failed sub-step is halved, down to
+        ``dt / 2^max_halvings``; after ``restore_after`` converged sub-steps in a row it doubles
+        (up to dt) if the time reached is a multiple of the doubled sub-step.
         Returns {"iterations", "substeps", "min_dt"}.
         """
         self.set_noise(normals, dt)
-        level, done, ok_in_row, iters, subs, min_dt = 0, 0.0, 0, 0, 0, dt
         s = self.settings
-        while done < dt * (1 - 1e-12):
-            h = dt / 2 ** level
-            h = min(h, dt - done)
-            saved = self.model.state()
-            try:
-                iters += self.step(h)
-            except NewtonFailure as err:
-                self.model.set_state(saved)
-                level += 1
-                ok_in_row = 0
-                if level > s.max_halvings:
-                    raise StepError(f"time step at t = {time + done:.6g} s did not converge with sub-step "
-                                    f"{dt / 2 ** s.max_halvings:.3g} s ({s.max_halvings} halvings of {dt:g} s): {err}") from None
-                continue
-            done += h
-            subs += 1
-            min_dt = min(min_dt, h)
-            ok_in_row += 1
-            if level > 0 and ok_in_row >= s.restore_after and abs((done / (2 * h)) - round(done / (2 * h))) < 1e-9:
-                level -= 1
-                ok_in_row = 0
-        return {"iterations": iters, "substeps": subs, "min_dt": min_dt}
+
+        def give_up(trial, err):
+            raise StepError(f"time step at t = {time + trial.start:.6g} s did not converge with sub-step "
+                            f"{dt / 2 ** s.max_halvings:.3g} s ({s.max_halvings} halvings of {dt:g} s): {err}") from None
+        steps = continuation.Steps(dt, min_step=dt / 2 ** s.max_halvings, grow_after=s.restore_after, max_step=dt,
+                                   align=True, snap=None)
+        r = continuation.advance(lambda trial: self.step(trial.step), 0.0, dt, steps, self.model.state,
+                                 self.model.set_state, until=dt * (1 - 1e-12), last_resort=give_up)
+        return {"iterations": r.iterations, "substeps": r.steps, "min_dt": min(dt, r.min_step)}
 
 
 def _scatter(ndof, dofmap, vals):

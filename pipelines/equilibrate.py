@@ -66,6 +66,7 @@ from pathlib import Path
 
 import numpy as np
 
+from beamfem import continuation
 from beamfem.newton import NewtonFailure
 from beamfem.static import ConvergenceError  # the CLI maps it to exit code 1
 from pipelines import checkpoint, finish_checks
@@ -281,22 +282,20 @@ def _damped(mech, e, progress, ck=None):
 
 def _damped_steps(mech, e, bar, ck, stats, first, n):
     for k in range(first, n):
-        done, h, level = 0.0, e["dt"], 0
-        while done < e["dt"] * (1 - 1e-12):
-            saved = mech.model.state()
-            try:
-                stats["iterations"] += mech.step(min(h, e["dt"] - done), 1.0, e["tol"], e["max_iter"])
-            except NewtonFailure:
-                mech.model.set_state(saved)
-                level += 1
-                stats["halvings"] += 1
-                if level > e["max_halvings"]:
-                    raise
-                h *= 0.5
-                continue
-            done += min(h, e["dt"] - done)
+        r = _damped_step(mech, e)
+        stats["iterations"] += r.iterations
+        stats["halvings"] += r.cuts
         stats["steps"] += 1
         stats["pseudo_time"] += e["dt"]
         bar.update(k + 1, first, residual=f"{mech.residual_norms()[0]:.2e}", newton=bar.iterations)
         if ck is not None:
             ck.save(stats, final=k + 1 == n)
+
+
+def _damped_step(mech, e):
+    """One damped step of ``dt``: ``continuation.advance`` in time, a failed sub-step halved up to
+    ``max_halvings`` times in all, the next failure raised (``NewtonFailure``)."""
+    steps = continuation.Steps(e["dt"], max_cuts=e["max_halvings"], grow=1.0, snap=None)
+    return continuation.advance(lambda trial: mech.step(trial.step, 1.0, e["tol"], e["max_iter"]), 0.0, e["dt"],
+                                steps, mech.model.state, mech.model.set_state, until=e["dt"] * (1 - 1e-12),
+                                last_resort=continuation.reraise)
