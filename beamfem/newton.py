@@ -1,7 +1,9 @@
 """The nonlinear solve of every stage: full Newton-Raphson on a ``Problem``, optionally with the
 mixed-integration-point tangents first (``beamfem.mixed``).  The steppers around it cut their
-step on a ``NewtonFailure``: the load stepping of ``static.solve_static``, the BD time steps of
-``dynamics.BrownianProblem.advance``, the relaxation and load levels of ``pipelines``.
+step on a ``NewtonFailure``: ``continuation.advance`` (the load stepping of
+``static.solve_static``, the BD time steps of ``dynamics.BrownianProblem.advance``, the load
+levels, the dynamic ramp and the damped equilibration of ``pipelines``) and the pseudo-time
+relaxation of ``pipelines.mechanics``.
 
 A ``Problem`` is what ``newton`` needs of a nonlinear system (``StaticProblem`` is one; a solve
 whose residual depends on the step, such as an implicit Euler step, passes a ``System`` built from

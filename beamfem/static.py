@@ -3,7 +3,8 @@
 Residual ``R(u; lambda) = f_int(u) - lambda f_ext(u)``, tangent ``K = K_int - lambda dF_ext/du``
 (dead loads; a dead moment inside an element has a load stiffness).  The load factor ``lambda``
 goes 0 -> 1 in ``steps`` equal increments; a failed increment is halved (state restored) up to
-``max_cuts`` times and grows back after each success; results are reported at the nominal steps.
+``max_cuts`` times and grows back after each success (``continuation.advance`` on the Python
+path, its compiled twin in ``_dense_newton``); results are reported at the nominal steps.
 """
 import functools
 
