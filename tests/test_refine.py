@@ -178,6 +178,37 @@ def test_mapped_coarse_solution_is_tried_when_the_direct_step_fails(run, monkeyp
     np.testing.assert_allclose(fine.model.node_r, r_cold, atol=1e-7)
 
 
+@pytest.mark.parametrize("relax_after_cuts, at", [(1, 0.5), (6, 0.25)])
+def test_folded_iterates_end_a_level_in_the_fold_error(run, monkeypatch, relax_after_cuts, at):
+    """Newton iterates that fold an element (``FOLD_LIMIT`` lowered so that any bending folds, one
+    iteration per solve so that every trial fails): the level ends in the fold error, naming the
+    trial force, instead of the relaxation; at the last cut (``relax_after_cuts`` 1: 1.0 and 0.5
+    of the level fail) or, with cuts left, after ``FOLD_CUTS`` = 3 failures (1.0, 0.5, 0.25)."""
+    net, _, _ = load_network(run / "equilibrated.h5", "equilibrate",
+                             {"numerics": {"pull": {"max_iter": 1, "relax_after_cuts": relax_after_cuts}}})
+    setup = PS.PullSetup(net)
+    mech = setup.mechanics()
+    mech.watch_rotations = True
+    _, f = setup.unit_force_vector("+n1")
+    monkeypatch.setattr(PC, "FOLD_LIMIT", 1e-6)
+    relaxed = []
+
+    def relax(*a, **k):
+        relaxed.append(a)
+        raise PC.NewtonFailure("stand-in relaxation")
+    monkeypatch.setattr(mech, "relax", relax)
+    with pytest.raises(PC.PullError, match=rf"force level 1 pN: no equilibrium at {at:g} pN: Newton iterates fold"):
+        PC._reach_level(setup, mech, f, 0.0, 1.0, "")
+    assert relaxed == []
+    monkeypatch.setattr(PC, "FOLD_LIMIT", 2.8)  # no fold: the relaxation is the last resort
+    mech.worst_rotation = np.zeros(0)
+    setup.model.set_state(setup.reference_state)
+    last = 1.0 / 2 ** min(relax_after_cuts, setup.p["max_cuts"])
+    with pytest.raises(PC.PullError, match=rf"no equilibrium at {last:g} pN \(Newton: .*; relaxation: stand-in relaxation\)"):
+        PC._reach_level(setup, mech, f, 0.0, 1.0, "")
+    assert len(relaxed) == 1 and relaxed[0][0] == last
+
+
 def test_prerefine_halves_every_element_before_the_pull(run, tmp_path):
     import shutil
     shutil.copy(run / "equilibrated.h5", tmp_path / "equilibrated.h5")
