@@ -66,12 +66,14 @@ section, the method included: ``source_digest``) is ignored.  A finished equilib
 With ``refine_at: end`` only the relaxation at the assembly's discretization is checkpointed.
 """
 import hashlib
+import math
 import sys
 import time as _time
 from pathlib import Path
 
 import numpy as np
 
+from beamfem import continuation
 from beamfem.newton import NewtonFailure
 from beamfem.static import ConvergenceError  # the CLI maps it to exit code 1
 from pipelines import checkpoint, finish_checks
@@ -304,25 +306,10 @@ def _damped_steps(mech, e, bar, ck, stats, first, n):
     dt, max_iter = e["dt"], e["max_iter"] if e["step_max_iter"] is None else e["step_max_iter"]
     level, in_row = int(stats["substep_level"]), int(stats["substeps_in_row"])
     for k in range(first, n):
-        done = 0.0
-        while done < dt * (1 - 1e-12):
-            h = min(dt / 2 ** level, dt - done)
-            saved = mech.model.state()
-            try:
-                stats["iterations"] += mech.step(h, 1.0, e["tol"], max_iter, redo_ordinary=False)
-            except NewtonFailure as err:
-                mech.model.set_state(saved)
-                level, in_row = level + 1, 0
-                stats["halvings"] += 1
-                if level > e["max_halvings"]:
-                    raise NewtonFailure(f"damped step {k + 1} at t = {k * dt + done:.6g} s: no convergence with "
-                                        f"sub-step {dt / 2 ** e['max_halvings']:.3g} s ({e['max_halvings']} halvings "
-                                        f"of {dt:g} s): {err}") from None
-                continue
-            done += h
-            in_row += 1
-            if level > 0 and in_row >= DAMPED_RESTORE_AFTER and _on_grid(done, 2 * h):
-                level, in_row = level - 1, 0
+        r = _damped_step(mech, e, k, level, in_row, max_iter)
+        stats["iterations"] += r.iterations
+        stats["halvings"] += r.cuts
+        level, in_row = int(round(math.log2(dt / r.step))), r.in_row
         stats["steps"] += 1
         stats["pseudo_time"] += dt
         stats["substep_level"], stats["substeps_in_row"] = level, in_row
@@ -332,6 +319,20 @@ def _damped_steps(mech, e, bar, ck, stats, first, n):
             ck.save(stats, final=k + 1 == n)
 
 
-def _on_grid(t, h):
-    """Whether t (s) is a multiple of h: a doubled sub-step from t still lands on the grid."""
-    return abs(t / h - round(t / h)) < 1e-9
+def _damped_step(mech, e, k, level, in_row, max_iter):
+    """Grid step k (of length dt) by ``continuation.advance`` in time: sub-steps dt / 2^level, a
+    failed one halved down to dt / 2^max_halvings (then NewtonFailure), doubled after
+    ``DAMPED_RESTORE_AFTER`` converged ones in a row (``in_row`` of them already made) that end on
+    the doubled sub-step's grid.  Returns ``continuation.Reached`` (its ``step``, ``in_row``: what
+    grid step k + 1 starts with)."""
+    dt = e["dt"]
+    steps = continuation.Steps(dt / 2 ** level, min_step=dt / 2 ** e["max_halvings"], grow_after=DAMPED_RESTORE_AFTER,
+                               max_step=dt, align=True, snap=None)
+
+    def exhausted(trial, err):
+        raise NewtonFailure(f"damped step {k + 1} at t = {k * dt + trial.start:.6g} s: no convergence with sub-step "
+                            f"{dt / 2 ** e['max_halvings']:.3g} s ({e['max_halvings']} halvings of {dt:g} s): {err}")
+
+    return continuation.advance(lambda trial: mech.step(trial.step, 1.0, e["tol"], max_iter, redo_ordinary=False),
+                                0.0, dt, steps, mech.model.state, mech.model.set_state, until=dt * (1 - 1e-12),
+                                last_resort=exhausted, in_row=in_row)
