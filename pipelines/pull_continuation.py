@@ -181,6 +181,11 @@ def _ramp_interval(setup, mech, f_unit, ramp, t, t_next, label):
                                 until=t_next - 1e-15, last_resort=give_up).iterations
 
 
+def _flush(checkpoint, rec):
+    if checkpoint is not None:
+        checkpoint.flush(rec)
+
+
 def run_pull(setup, direction, out_path, realization=0, progress=True, refinement=None, warm=(), resume=None,
              checkpoint=None):
     """One pull experiment from the equilibrated state held by ``setup``; writes ``out_path``.
@@ -215,6 +220,10 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
                 _static_levels(setup, mech, f_unit, rec, bar, label, warm, start)
     except PullError as err:
         err.states = rec.states
+        _flush(checkpoint, rec)
+        raise
+    except KeyboardInterrupt:  # SIGINT, SIGTERM (cli.errors.Terminated): keep every level reached
+        _flush(checkpoint, rec)
         raise
     finally:
         setup.last_worst_rotation = mech.worst_rotation

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from beamfem import post
-from pipelines import checkpoint
+from pipelines import checkpoint, finish_checks
 from pipelines.config import ConfigError
 from pipelines.pull_setup import centre_positions
 
@@ -75,15 +75,30 @@ def _unstack(g):
 
 
 class LevelCheckpoint:
-    """Called by the ``Recorder`` after every recorded level: writes the partial file."""
+    """Called by the ``Recorder`` after every recorded level: writes the partial file once
+    ``checkpoint.interval_s()`` of wall time has passed since the last write (or the start), and
+    holds the level otherwise: a partial holds every level so far, so writing it at every one of
+    the dynamic ramp's 100 levels costs time growing with the square of their number.  ``flush``
+    writes what is held (a failing level, a failed or interrupted pull: nothing reached is lost)."""
 
     def __init__(self, path, source_digest, token, rounds, warm, config):
         self.path, self.digest, self.token = Path(path), source_digest, token
         self.rounds, self.warm, self.config = [list(r) for r in rounds], list(warm), config
+        self.last, self.written = _time.perf_counter(), 0  # time of the last write, its levels
 
     def __call__(self, rec):
-        levels = rec.groups()["levels"]
-        r, t, q = _stack(rec.states)
+        if _time.perf_counter() - self.last >= checkpoint.interval_s():
+            self.write(rec, len(rec.states))
+
+    def flush(self, rec, levels=None):
+        """Write the first ``levels`` (default: all) recorded levels if the partial lacks some."""
+        n = len(rec.states) if levels is None else levels
+        if n > self.written:
+            self.write(rec, n)
+
+    def write(self, rec, n):
+        levels = {k: (v[0][:n], *v[1:]) for k, v in rec.groups()["levels"].items()}
+        r, t, q = _stack(rec.states[:n])
         wr, wt, wq = _stack(self.warm)
         sizes = np.array([len(x) for x in self.rounds], np.int64)
         flat = np.array([f for x in self.rounds for f in x], np.int64)
@@ -91,8 +106,9 @@ class LevelCheckpoint:
                   "states": {"r": (r, "um"), "t": (t, "1"), "q": (q, "1")},
                   "warm": {"r": (wr, "um"), "t": (wt, "1"), "q": (wq, "1")},
                   "refinement": {"round_sizes": (sizes, "1"), "filaments": (flat, "1")}}
-        attrs = {"experiment": self.token, "levels_done": len(rec.states), "source_digest": self.digest}
+        attrs = {"experiment": self.token, "levels_done": n, "source_digest": self.digest}
         checkpoint.write(self.path, STAGE, groups, attrs, config=self.config)
+        self.last, self.written = _time.perf_counter(), n
 
 
 def load(path, source_digest, progress=True):
@@ -213,7 +229,12 @@ class Recorder:
         row["wall_time_s"].append(_time.perf_counter() - self.t0)
         self.states.append(m.state())
         if self.check is not None:
-            self.check(self.rows)
+            try:
+                self.check(self.rows)
+            except finish_checks.FinishCheckError:
+                if self.checkpoint is not None:  # the levels before the failing one
+                    self.checkpoint.flush(self, len(self.states) - 1)
+                raise
         if self.checkpoint is not None:
             self.checkpoint(self)
 

@@ -22,6 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def failing_write(monkeypatch, at_call, code):
+    monkeypatch.setenv(checkpoint.INTERVAL_ENV, "0")  # a partial after every level
     real, calls = checkpoint._write_bytes, []
 
     def write(path, data):
@@ -93,8 +94,24 @@ def test_a_real_full_disk(small_disk):
     """equilibrated.h5 (95 kB) and one level checkpoint (43 kB) fit in 200 kB, the second does not."""
     shutil.copy(DATA / "equilibrated.h5", small_disk)
     res = subprocess.run([sys.executable, "-m", "cli.main", "pull", str(small_disk), "-d", "+t", "-q", "-c", str(LEVELS)],
-                         cwd=ROOT, capture_output=True, text=True)
+                         cwd=ROOT, capture_output=True, text=True, env={**os.environ, checkpoint.INTERVAL_ENV: "0"})
     assert res.returncode == 1, res.stderr
     assert res.stderr.strip().count("\n") == 0 and "the disk is full" in res.stderr, res.stderr
     attrs, _ = checkpoint.read(small_disk / "pull_+t.partial.h5", "pull-partial")
     assert attrs["levels_done"] >= 1 and not list(small_disk.glob("*.tmp"))
+
+
+def test_level_checkpoints_wait_for_the_interval(tmp_path, monkeypatch):
+    """With the default interval a three-level tiny pull writes no partial, only its final file;
+    with the interval 0 one partial after every level, then the final file."""
+    written = []
+    real = checkpoint._write_bytes
+    monkeypatch.setattr(checkpoint, "_write_bytes", lambda path, data: (written.append(Path(path).name), real(path, data)))
+    for interval, expected in (("60", ["pull_+t.h5.tmp"]), ("0", ["pull_+t.partial.h5.tmp"] * 3 + ["pull_+t.h5.tmp"])):
+        d = tmp_path / interval
+        d.mkdir()
+        shutil.copy(DATA / "equilibrated.h5", d)
+        monkeypatch.setenv(checkpoint.INTERVAL_ENV, interval)
+        written.clear()
+        assert pull_in(d).exit_code == 0
+        assert written == expected
