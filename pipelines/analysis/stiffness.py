@@ -4,9 +4,10 @@ The displacement is the load point's displacement *along the force*, d = u_lp . 
 work-conjugate of the force magnitude F: dW = F dd).  The effective spring constant is the secant
 slope k = Delta F / Delta d, pN/um:
 
-* ``k_low``  from the first two recorded levels (smallest forces; with the default levels 0.5 and
-  1 pN; the unloaded state is not one of the data points),
-* ``k_high`` from the two largest recorded forces (default 90 and 100 pN).
+* ``k_low``  from the first two recorded levels, the paper's "first two data points" (static
+  pulls' default levels: 0.5 and 1 pN; the paper protocol's ramp, every step recorded: 1 and
+  2 pN; the unloaded state is not one of the data points),
+* ``k_high`` from the two largest recorded forces (90 and 100 pN; 99 and 100 pN on the ramp).
 """
 import numpy as np
 
