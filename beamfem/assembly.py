@@ -20,6 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 from numba import njit, prange
 
+from beamfem import _sparse_kernels as _sk
 from beamfem._parallel import threaded
 
 # block entries of a group from which ``matrix`` scatters it on all threads (row-partitioned,
@@ -326,3 +327,10 @@ def apply_dirichlet(A, rhs, masks, scale=1.0):
     A.data[diag] = scale
     rhs[fixed] = 0.0
     return A, rhs
+
+
+def apply_dirichlet_scaled(A, rhs, masks):
+    """``apply_dirichlet`` with the fixed rows' diagonal set to the largest |A_ii| (1 if A's
+    diagonal is zero): a unit of the matrix's own size, so that the fixed rows neither dominate
+    nor vanish in the solver's pivoting and backward-error checks.  One compiled pass over A."""
+    return apply_dirichlet(A, rhs, masks, scale=_sk.max_abs_diagonal(A.indptr, A.indices, A.data) or 1.0)

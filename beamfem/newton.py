@@ -70,8 +70,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from beamfem import _sparse_kernels as _sk
-from beamfem.assembly import apply_dirichlet
+from beamfem.assembly import apply_dirichlet_scaled
 from beamfem.linsolve import CheckedSolver
 from beamfem.mixed import MixedStall
 
@@ -234,7 +233,7 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
             _, K = evaluate(True)  # a tangent at the current iterate (its residual is the same R)
             tangents += 1
             if fixed.size:  # (the diagonal's scale costs a pass over K: only when needed)
-                apply_dirichlet(K, R.copy(), masks, scale=_sk.max_abs_diagonal(K.indptr, K.indices, K.data) or 1.0)
+                apply_dirichlet_scaled(K, R.copy(), masks)
             if settings.reuse_factorization and tangents > 1 and rn <= settings.reuse_below * r_last:
                 solver.factorize(K, reuse=True)
             else:

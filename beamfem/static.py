@@ -10,9 +10,8 @@ import functools
 
 import numpy as np
 
-from beamfem import _sparse_kernels as _sk
 from beamfem import continuation
-from beamfem.assembly import Assembler, apply_dirichlet
+from beamfem.assembly import Assembler, apply_dirichlet_scaled
 from beamfem.loads import external_forces
 from beamfem.newton import NewtonSettings, newton
 
@@ -166,7 +165,7 @@ class StaticProblem:
             return R, du
         if fresh:
             _, K = self.evaluate(True)
-            apply_dirichlet(K, R.copy(), self.masks, scale=_sk.max_abs_diagonal(K.indptr, K.indices, K.data) or 1.0)
+            apply_dirichlet_scaled(K, R.copy(), self.masks)
         Kss = K[sel][:, sel]
         if sel.size < SMALL_N:
             lu = lu_factor(Kss.toarray(), check_finite=False)

@@ -253,7 +253,7 @@ def _krylov_step(p, dt, rec, a):
     only when GMRES misses eta_k within ``a.krylov`` iterations."""
     import scipy.sparse.linalg as spla
     import beamfem.dynamics as dyn
-    from beamfem.assembly import apply_dirichlet
+    from beamfem.assembly import apply_dirichlet_scaled
     from beamfem.newton import NewtonFailure
     from beamfem.linsolve import make_solver
     ns = p.settings.newton
@@ -274,7 +274,7 @@ def _krylov_step(p, dt, rec, a):
         if it == ns.max_iter:
             raise NewtonFailure(f"no convergence (residual {rn:.3e}, target {target:.3e})")
         _, K = p._evaluate(previous, dt, True)
-        apply_dirichlet(K, R.copy(), p.masks, scale=float(np.abs(K.diagonal()).max() or 1.0))
+        apply_dirichlet_scaled(K, R.copy(), p.masks)
         eta = a.eta_max if rprev is None else min(a.eta_max, max(a.eta_min, 0.9 * (rn / rprev) ** 2))
         eta = max(eta, 0.5 * target / rn)  # no need to solve below the nonlinear tolerance
         du = None

@@ -35,10 +35,10 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 def iteration_matrix(mech, h):
     """(K + C/h with the Dirichlet rows, the static residual) at the current state (copies)."""
-    from beamfem.assembly import apply_dirichlet
+    from beamfem.assembly import apply_dirichlet_scaled
     R, K = mech._evaluate(None, h, True, anchored=False)
     R[mech.masks[2]] = 0.0
-    apply_dirichlet(K, R.copy(), mech.masks, scale=float(np.abs(K.diagonal()).max() or 1.0))
+    apply_dirichlet_scaled(K, R.copy(), mech.masks)
     return K.copy(), R
 
 
