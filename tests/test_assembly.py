@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from beamfem.assembly import Assembler, apply_dirichlet
+from beamfem.assembly import Assembler, apply_dirichlet, apply_dirichlet_scaled
 
 
 class ReferenceAssembler:
@@ -95,6 +95,26 @@ def test_non_contiguous_blocks_and_dirichlet():
     for i in np.nonzero(fixed)[0]:
         assert D[i, i] == 3.0 and np.count_nonzero(D[i]) == 1 and np.count_nonzero(D[:, i]) == 1
     assert np.all(rhs[fixed] == 0.0)
+
+
+def test_dirichlet_scaled_takes_the_largest_diagonal_magnitude():
+    """The fixed rows' diagonal is max |A_ii| before the fixing (a free row's -7 here), and 1 for a
+    matrix whose diagonal is zero."""
+    rng = np.random.default_rng(8)
+    ndof = 12
+    maps = _maps(rng, ndof, [(6, 4)])
+    asm = Assembler(ndof, maps)
+    fixed = np.zeros(ndof, bool)
+    fixed[[2, 9]] = True
+    A = asm.matrix([rng.uniform(-1, 1, size=(6, 4, 4))])
+    free_diag = np.nonzero(~fixed & (A.diagonal() != 0))[0][0]
+    A[free_diag, free_diag] = -7.0
+    rhs = np.ones(ndof)
+    apply_dirichlet_scaled(A, rhs, asm.dirichlet_masks(fixed))
+    assert np.all(A.diagonal()[fixed] == 7.0) and np.all(rhs[fixed] == 0.0)
+    Z = asm.matrix([np.zeros((6, 4, 4))])
+    apply_dirichlet_scaled(Z, np.ones(ndof), asm.dirichlet_masks(fixed))
+    assert np.all(Z.diagonal()[fixed] == 1.0)
 
 
 
