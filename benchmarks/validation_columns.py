@@ -28,6 +28,8 @@ ROWS = [
     ("chain fraction vs threshold at 2 pN ~ E^b", "b ~ -6 (:692)", lambda s: _exp(s, "vs_threshold", "2")),
     ("crosslinks > 8 pN at 100 pN, per pull", "(shown, :673)", lambda s: f"{s['loaded_crosslinks']['mean_count_at_max_force']:.1f}"),
     ("E_eff (continuum fit at 2 pN), Pa", "(linear only at 2 pN, :571)", lambda s: f"{s['continuum_fit']['E_eff_Pa']:.3g}"),
+    ("decay length xi at 2, 10, 20, 50, 100 pN, um (elongated scene)", "2.24, 2.99, 3.55, 3.80, 3.67 (:761)",
+     lambda s: ", ".join(f"{s['xi_um'][k]:.2f}" for k in ("2", "10", "20", "50", "100"))),
 ]
 
 
