@@ -34,6 +34,12 @@ def ramp_levels(ramp_time, dt, f_max=DEFAULT_LEVELS[-1]):
     return [f_max * k / n for k in range(1, n + 1)]
 
 
+def protocol_levels(p):
+    """The levels of a ``pull`` section (resolved ``mode``) whose ``levels`` is null: every ramp
+    step in mode dynamic, ``DEFAULT_LEVELS`` in mode static (pN)."""
+    return ramp_levels(p["ramp_time"], p["dt"]) if p["mode"] == "dynamic" else list(DEFAULT_LEVELS)
+
+
 def merged(cfg):
     """The stage form of ``cfg`` (either layout), defaults filled in; ConfigError naming the key."""
     return schema.resolve(cfg)
@@ -191,12 +197,7 @@ def parse_pull(p):
         experiment(d, f"pull.directions[{i}]")
     if len(set(dirs)) != len(dirs):
         raise ConfigError(f"key 'pull.directions': an experiment is listed twice in {dirs!r}")
-    if p["levels"] is not None:
-        levels = items(p["levels"], "pull.levels")
-    elif p["mode"] == "dynamic":
-        levels = ramp_levels(p["ramp_time"], p["dt"])
-    else:
-        levels = list(DEFAULT_LEVELS)
+    levels = items(p["levels"], "pull.levels") if p["levels"] is not None else protocol_levels(p)
     levels = [positive(v, f"pull.levels[{i}]") for i, v in enumerate(levels)]
     if not levels or any(b <= a for a, b in zip(levels, levels[1:])):
         raise ConfigError(f"key 'pull.levels': must be a non-empty increasing list of forces in pN, got {levels!r}")

@@ -28,7 +28,7 @@ import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pipelines.scene import DEFAULT_LEVELS, ramp_levels
+from pipelines.scene import protocol_levels
 
 KINDS = ("assemble", "equilibrate", "pull")
 OUTPUT = {"assemble": "assembled.h5", "equilibrate": "equilibrated.h5"}
@@ -102,10 +102,7 @@ def weights(cfg):
     size = max(cfg["filaments"]["count"], 1) / 53
     steps = int(round(cfg["assemble"]["time"] / cfg["assemble"]["dt"]))
     p = cfg["pull"]
-    if p["levels"] is not None:
-        n_levels = len(p["levels"])
-    else:
-        n_levels = len(ramp_levels(p["ramp_time"], p["dt"])) if p["mode"] == "dynamic" else len(DEFAULT_LEVELS)
+    n_levels = len(p["levels"] if p["levels"] is not None else protocol_levels(p))
     return {"assemble": WEIGHT_ASSEMBLE_STEP * steps * size, "equilibrate": WEIGHT_EQUILIBRATE * size,
             "pull": WEIGHT_PULL_LEVEL * n_levels * size}
 
