@@ -72,15 +72,28 @@ def triad_from_tangent(t):
     return np.array([[x, a, y * c - z * b], [y, b, z * a - x * c], [z, c, x * b - y * a]])
 
 
-def _resample_polyline(points, n_elements):
-    """Node positions at equal arc length along a polyline and the unit directions there."""
+def _resample_polyline(points, n_elements, boundaries=None):
+    """Node positions along a polyline and the unit directions there: element boundaries at equal
+    arc length, or at the arc lengths ``boundaries`` (n_elements + 1, 0 first, the length last),
+    each element's middle node halfway between its boundaries."""
     pts = np.asarray(points, float)
     seg = np.diff(pts, axis=0)
     seglen = np.linalg.norm(seg, axis=1)
     if np.any(seglen <= 0):
         raise ValueError("polyline has repeated points")
     cum = np.concatenate([[0.0], np.cumsum(seglen)])
-    s = np.linspace(0.0, cum[-1], 2 * n_elements + 1)  # boundary and middle stations
+    if boundaries is None:
+        s = np.linspace(0.0, cum[-1], 2 * n_elements + 1)  # boundary and middle stations
+    else:
+        b = np.asarray(boundaries, float)
+        if b.shape != (n_elements + 1,) or np.any(np.diff(b) <= 0) or b[0] != 0.0 or abs(b[-1] - cum[-1]) > 1e-9 * cum[-1]:
+            raise ValueError(f"element boundaries must rise from 0 to the length {cum[-1]:g} um in "
+                             f"{n_elements} steps, got {b.tolist()}")
+        b = b.copy()
+        b[-1] = cum[-1]
+        s = np.empty(2 * n_elements + 1)
+        s[0::2] = b
+        s[1::2] = 0.5 * (b[:-1] + b[1:])
     k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
     pos = pts[k] + ((s - cum[k]) / seglen[k])[:, None] * seg[k]
     dirs = seg[k] / seglen[k][:, None]
@@ -108,16 +121,21 @@ class BeamModel:
     # --- construction ----------------------------------------------------------------------
 
     @classmethod
-    def from_polylines(cls, polylines, n_elements, stiffness):
+    def from_polylines(cls, polylines, n_elements, stiffness, stations=None):
         """Filaments along polylines (um), ``n_elements`` each (int or list), one ``Stiffness``
-        or a list of them.  Stress-free in this configuration."""
+        or a list of them.  Stress-free in this configuration.
+
+        ``stations``: None (every filament in elements of equal length), or one entry per
+        filament: None (equal lengths) or the arc lengths (um) of its element boundaries, 0 first
+        and the filament's length last (``n_elements + 1`` increasing values)."""
         n_el = np.broadcast_to(np.asarray(n_elements, int), (len(polylines),))
         stiff = stiffness if isinstance(stiffness, (list, tuple)) else [stiffness] * len(polylines)
+        stations = [None] * len(polylines) if stations is None else list(stations)
         r, t, q, bnd, enodes, cf, cm, fils = [], [], [], [], [], [], [], []
-        for pts, ne, st in zip(polylines, n_el, stiff):
+        for pts, ne, st, sb in zip(polylines, n_el, stiff, stations):
             if ne < 1:
                 raise ValueError(f"elements must be >= 1, got {ne}")
-            pos, dirs = _resample_polyline(pts, ne)
+            pos, dirs = _resample_polyline(pts, ne, sb)
             base = len(r)
             for i in range(2 * ne + 1):
                 boundary = i % 2 == 0
@@ -141,6 +159,17 @@ class BeamModel:
             m.filaments.append(Filament(els, np.concatenate([[0.0], np.cumsum(lens)[:-1]]), float(lens.sum())))
         m.reference = (m.node_r.copy(), m.node_t.copy(), m.node_q.copy())
         return m
+
+    def stations(self):
+        """Per filament: None if its elements have equal lengths (to 1e-9), else the arc lengths
+        of its element boundaries (um, 0 first, the length last): ``from_polylines(...,
+        stations=...)`` rebuilds this discretization."""
+        out = []
+        for fil in self.filaments:
+            l = self.elements.l[fil.elements]
+            uniform = np.all(np.abs(l - l.mean()) <= 1e-9 * l.mean())
+            out.append(None if uniform else np.append(fil.s_start, fil.length))
+        return out
 
     def _number_dofs(self):
         per_node = np.where(self.node_boundary, 9, 3)

@@ -17,7 +17,8 @@ the analysis' own functions (element measure: the assembly's elements) and compa
   axial-force statistics at the largest force (mean, std and median: the largest difference in
   units of the reference's std, since the median and mean are near zero; the skewness: relative)
   and the chain fractions (thresholds 0.01, 0.1, 1 aJ at 2, 20, 100 pN: the largest relative
-  error of the nine, pull-averaged), each against the reference's value;
+  error of those of the nine, pull-averaged, that the reference resolves, i.e. at least one
+  element per pull), each against the reference's value;
 * time per network: the equilibration's wall time plus the six pulls' (``wall_time_s`` of the
   equilibrated file, ``wall_time_total_s`` of the pull files: the campaign ran one task at a time,
   ``-j 1``), median over networks, and the solved elements.
@@ -76,7 +77,8 @@ def pooled(pulls):
     cf = chains.chain_fraction_table(pulls, THRESHOLDS, FORCES)
     return {"E_eff": continuum.continuum_comparison(pulls)["fit"].get("E_eff_Pa"),
             "axial": {k: ax[k] for k in ("mean", "std", "median", "skewness")},
-            "chains": {(t, F): cf[t].get(F) for t in THRESHOLDS for F in FORCES}}
+            "chains": {(t, F): cf[t].get(F) for t in THRESHOLDS for F in FORCES},
+            "resolution": float(np.median([chains.resolution(p) for p in pulls]))}
 
 
 def network_times(point_dir, pulls):
@@ -130,8 +132,11 @@ def main(argv=None):
         rq = pooled([q for _, q in pairs]) if len(pairs) < len(ref) else ref_pooled
         ax = max(abs(po["axial"][k] - rq["axial"][k]) / rq["axial"]["std"] for k in ("mean", "std", "median"))
         skew = rel(po["axial"]["skewness"], rq["axial"]["skewness"])
-        ch = max(rel(po["chains"][k], rq["chains"][k]) for k in po["chains"]
-                 if po["chains"][k] is not None and rq["chains"][k])
+        # a fraction below one element per pull (the reference's, ``chains.resolution``) is a count
+        # of single elements in a few pulls, not a resolved quantity: left out
+        counted = [k for k in po["chains"] if po["chains"][k] is not None and rq["chains"][k]
+                   and rq["chains"][k] >= rq["resolution"]]
+        ch = max(rel(po["chains"][k], rq["chains"][k]) for k in counted)
         times = network_times(pts[name], pulls)
         radii = [float(x) for x in np.atleast_1d(pulls[0].attrs.get("refine_near_um", []))]
         extra = {run: setup_time(pts[name], run, radii) for run in times} if a.setup and radii else {}
@@ -147,7 +152,8 @@ def main(argv=None):
             print(f"{'':34s} (setups: {', '.join(f'{r} {v:.1f} CPU-s' for r, v in extra.items())}, included once)")
     print("errors: relative to the reference, max over pulls (u.f: over levels too; med: median over pulls); "
           "N/std: worst of mean/std/median of the axial force at the largest force over the reference's std; "
-          "chains: worst of 9 fractions")
+          "chains: worst of the 9 fractions resolved in the reference (at least one element per pull: "
+          f"{', '.join(f'{t:g} aJ at {F:g} pN' for t, F in counted)})")
 
 
 if __name__ == "__main__":

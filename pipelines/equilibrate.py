@@ -80,7 +80,7 @@ from pipelines import checkpoint, finish_checks
 from pipelines.assemble import OUTPUT as ASSEMBLED, Progress
 from pipelines.config import ConfigError, loads_yaml
 from pipelines.mechanics import Mechanics, RelaxState
-from pipelines.network.refine import refined
+from pipelines.network.refine import refined, with_crosslink_nodes
 from pipelines.network.state import Network
 from pipelines.scene import parse_scene, stage_overrides
 
@@ -135,6 +135,8 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
     at_start = e["refine"] if e["refine_at"] == "start" else 0
     for _ in range(at_start):
         net, _ = refined(net, range(len(net.model.filaments)))
+    if e["crosslink_nodes"]:
+        net = with_crosslink_nodes(net, CROSSLINK_NODE_GAP)
     mech = Mechanics(net, solver=solver, mixed=net.scene.equilibrate["newton"] == "mixed")
     e0 = mech.elastic_energy()
     t0 = _time.perf_counter()
@@ -157,7 +159,7 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
                  "iterations": stats["iterations"], "steps": stats["steps"], "halvings": stats["halvings"],
                  "relaxation_time_s": stats["pseudo_time"], "wall_time_s": _time.perf_counter() - t0,
                  "elastic_energy_aJ": mech.elastic_energy(), "assembled_elastic_energy_aJ": e0,
-                 "refine": e["refine"], "refine_at": e["refine_at"],
+                 "refine": e["refine"], "refine_at": e["refine_at"], "crosslink_nodes": bool(e["crosslink_nodes"]),
                  "iterations_attempted": int(attempted + mech.counters.get("iterations", 0))}
     finish_checks.equilibrated(net.model, out_attrs, f"{run_dir.name}/{OUTPUT}: ")
     net.save(out, "equilibrate", out_attrs)
@@ -165,6 +167,9 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
     return out
 
 
+# a crosslink closer than this to a node stays inside its element (um): no elements shorter than
+# the linker's diameter scale
+CROSSLINK_NODE_GAP = 0.02
 NEAREST_ITER = 8  # Newton iterations allowed for the nearest equilibrium of a refined network
 
 

@@ -128,6 +128,8 @@ class Equilibrate(Section):
     dt: Num = key(0.01, "time step (damped) or first pseudo-time step (static)", "s", gt=0)
     refine: Int = key(0, "halvings of every element before the relaxation; 0 keeps the assembly's elements (the "
                       "quick and tiny scenes, fast); the paper scenes set 2 and say why", ge=0)
+    crosslink_nodes: Bool = key(False, "after the halvings, a node at every crosslink attachment point farther "
+                                "than 0.02 um from a node (pipelines/network/refine.py: with_crosslink_nodes)")
 
 
 class Pull(Section):

@@ -776,3 +776,19 @@ def test_linker_patch_uniform_rotation(axis, phi):
     M = np.zeros(3)
     M[axis] = c * phi / L0
     _check_linker_state(pair, np.zeros(3), M, 0.5 * c * phi ** 2 / L0)
+
+
+def test_reference_length_of_short_straight_elements_far_from_the_origin():
+    """``hsr.hermite_length`` of straight elements of 0.02-0.03 um (the crosslink nodes' shortest)
+    placed 5 um from the origin, their nodes and unit tangents in round-off: the fixed point
+    oscillates at the positions' round-off (~1e-15 um), above 1e-14 of the chord; it is accepted
+    there and the length is the chord to 1e-12."""
+    from beamfem.elements.hsr import hermite_length
+    rng = np.random.default_rng(5)
+    for _ in range(2000):
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        p0 = rng.uniform(-5.0, 5.0, 3)
+        s0, c = rng.uniform(0.0, 4.0), rng.uniform(0.02, 0.03)
+        x = np.concatenate([p0 + s0 * d, d, p0 + (s0 + c) * d, d])
+        assert abs(hermite_length(x) - c) <= 1e-12

@@ -277,6 +277,31 @@ def test_actin_transverse_point_load(a):
     check_reactions(p, [(at(m, a), np.array([0.0, P, 0.0]), np.zeros(3))], P, ACTIN_L)
 
 
+def test_node_at_a_point_moment_is_exact():
+    """A point moment M inside a cantilever (s = a) bends it with a jump of curvature there,
+    which the cubic centreline of one element cannot carry: with a node at a (element boundaries
+    given to ``from_polylines``) two elements reproduce Euler-Bernoulli, v = M s^2 / 2EI before a
+    and M a (s - a/2) / EI after it, to the geometric nonlinearity (M L / EI = 1e-3: ~1e-7
+    relative); four equal elements, the moment inside the second, are 1 % off at the load point.
+    This is why crosslinks, which pass moments, get nodes (``equilibrate.crosslink_nodes``)."""
+    a = 1.3
+    M = 1e-3 * ACTIN_EI / ACTIN_L
+
+    def errors(stations, n):
+        m = BeamModel.from_polylines([np.array([[0.0, 0.0, 0.0], [ACTIN_L, 0.0, 0.0]])], n, ACTIN, stations)
+        p = StaticProblem(m, [PointLoad.at(m, 0, a, moment=[0.0, 0.0, M])], support_mask(m, [(0, 0.0, "clamped")]),
+                          solver=solver())
+        solve_static(p, steps=1)
+        out = []
+        for s in (0.7, a, 3.0, ACTIN_L):
+            v_eb = M * s * s / (2 * ACTIN_EI) if s <= a else M * a * (s - a / 2) / ACTIN_EI
+            out.append(abs(at(m, s, "displacement")[1] / v_eb - 1.0))
+        return np.array(out)
+    at_node = errors([np.array([0.0, a, ACTIN_L])], 2)
+    assert at_node.max() <= 1e-6, at_node
+    assert errors(None, 4)[1] >= 5e-3  # the moment inside an element
+
+
 def test_actin_torsional_stiffness():
     """Small end torque about the axis: T / phi_tip = G Ip / L (uniform twist is exact)."""
     T = 1e-3 * ACTIN.GIp / ACTIN_L

@@ -16,13 +16,23 @@ from pipelines.config import ConfigError
 def test_summing_matrix_groups_consecutive_sub_elements():
     # filament 0: 2 assembly elements solved as 8; filament 1: 3 left as 3; elements interleaved
     ef = np.array([1, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0])
-    S = summing_matrix(ef, [8, 3], [2, 3]).toarray()
+    l = np.where(ef == 0, 0.25, 1.0)  # filament 0: 2 um in 8, filament 1: 3 um in 3
+    S = summing_matrix(ef, l, [2, 3]).toarray()
     rows = [np.nonzero(S[:, e])[0][0] for e in range(len(ef))]
     # filament 0's elements in index order: 1,2,4,5 -> assembly 0; 6,7,9,10 -> 1; filament 1's -> 2,3,4
     assert rows == [2, 0, 0, 3, 0, 0, 1, 1, 4, 1, 1]
     assert np.all(S.sum(axis=0) == 1)
-    with pytest.raises(ConfigError, match="refinement"):
-        summing_matrix(ef, [7, 3], [2, 3])
+    with pytest.raises(ConfigError, match="refinement"):  # 7 equal elements across 2 assembly ones
+        summing_matrix(ef[ef == 0][:7], np.full(7, 2.0 / 7), [2])
+
+
+def test_summing_matrix_by_arc_length_for_unequal_elements():
+    # a 2 um filament of 2 assembly elements with nodes added at 0.3, 0.7 and 1.55 um
+    l = np.diff([0.0, 0.3, 0.7, 1.0, 1.55, 2.0])
+    S = summing_matrix(np.zeros(5, int), l, [2]).toarray()
+    assert S.tolist() == [[1, 1, 1, 0, 0], [0, 0, 0, 1, 1]]
+    with pytest.raises(ConfigError, match="refinement"):  # an element across the boundary at 1 um
+        summing_matrix(np.zeros(4, int), np.diff([0.0, 0.3, 0.7, 1.55, 2.0]), [2])
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,8 @@ import pytest
 from pipelines import checkpoint
 from pipelines.equilibrate import equilibrate, load_network
 from pipelines.mechanics import Mechanics
-from pipelines.network.refine import element_rotation_angles, map_point, refined
+from pipelines.network.refine import crosslink_stations, element_rotation_angles, map_point, refined, \
+    with_crosslink_nodes
 from pipelines import pull as P
 from pipelines import pull_continuation as PC
 from pipelines import pull_refine as PR
@@ -245,6 +246,74 @@ def test_equilibrate_refine_gives_a_refined_equilibrium_that_pulls(run, tmp_path
     F = np.asarray(pa["force_direction"])[None] * L["force_pN"][:, None]
     assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= 1e-8 * L["force_pN"])
     assert len(pg["filaments"]["element_nodes"]) == len(g["filaments"]["element_nodes"])
+
+
+def crosslink_points(net):
+    """Positions (n, 2, 3) of the crosslinks' attachment points."""
+    from beamfem import post
+    m, cl = net.model, net.crosslinks
+    return np.array([[post.point_values(m, int(cl.elem[k, j]), float(cl.xi[k, j]))["position"] for j in range(2)]
+                     for k in range(cl.n)])
+
+
+def test_crosslink_nodes_put_a_node_at_every_attachment_and_keep_the_state(run, tmp_path):
+    """``with_crosslink_nodes``: every crosslink end farther than the gap from an old node gets a
+    node (its xi = +-1), the others stay inside their element; the centreline (spots) and the
+    attachment points are unchanged, the triads at the attachments too; the old nodes stay; the
+    discretization survives a save and load, and a halving of it halves every element."""
+    net, _, _ = load_network(run / "equilibrated.h5", "equilibrate")
+    gap = 0.02
+    net2 = with_crosslink_nodes(net, gap)
+    m, m2 = net.model, net2.model
+    topo = net.crosslink_topology()
+    for f, (fo, fn) in enumerate(zip(m.filaments, m2.filaments)):
+        old_b = np.append(fo.s_start, fo.length)
+        new_b = np.append(fn.s_start, fn.length)
+        assert np.abs(old_b[:, None] - new_b[None]).min(axis=1).max() <= 1e-12  # the old boundaries are kept
+        for s in topo["s"][topo["filament"] == f]:
+            assert np.abs(new_b - s).min() <= max(gap, 1e-12)
+    on_node = np.abs(np.abs(net2.crosslinks.xi) - 1.0) <= 1e-9
+    assert on_node.mean() > 0.5
+    np.testing.assert_allclose(crosslink_points(net2), crosslink_points(net), atol=1e-12)
+    p1, g1 = net.spot_states()
+    p2, g2 = net2.spot_states()
+    np.testing.assert_allclose(p2, p1, atol=1e-12)
+    assert m2.elements.n == m.elements.n + int(sum(len(b) - 1 - len(f.elements) for b, f in
+                                                  zip(crosslink_stations(net, gap), m.filaments) if b is not None))
+    net2.save(tmp_path / "x.h5", "equilibrate", {"realization": 0})
+    net3, _, _ = load_network(tmp_path / "x.h5", "equilibrate")
+    np.testing.assert_allclose(net3.model.elements.l, m2.elements.l, rtol=1e-12)
+    for a, b in zip(net3.model.state(), m2.state()):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_allclose(Mechanics(net3).static_residual(), Mechanics(net2).static_residual(), atol=1e-12)
+    net4, _ = refined(net2, range(len(m2.filaments)))
+    np.testing.assert_allclose(net4.model.elements.l, np.repeat(m2.elements.l, 2) / 2, rtol=1e-12)
+    np.testing.assert_allclose(crosslink_points(net4), crosslink_points(net), atol=1e-12)
+
+
+def test_equilibrate_with_crosslink_nodes_pulls_and_analyses(run, tmp_path):
+    """``equilibrate.crosslink_nodes``: an equilibrium below the tolerance on the new elements,
+    a pull with force balance on them, and the analysis' assembly measure maps every solved
+    element into one assembly element (their lengths sum to the assembly's)."""
+    import shutil
+    from pipelines.analysis.loading import read_pull
+    shutil.copy(run / "assembled.h5", tmp_path / "assembled.h5")
+    out = equilibrate(tmp_path, {"equilibrate": {"refine": 1, "crosslink_nodes": True}}, progress=False)
+    attrs, g = checkpoint.read(out, "equilibrate")
+    _, g0 = checkpoint.read(run / "equilibrated.h5", "equilibrate")
+    assert attrs["crosslink_nodes"] and attrs["converged"]
+    assert len(g["filaments"]["element_nodes"]) > 2 * len(g0["filaments"]["element_nodes"])
+    net, _, _ = load_network(out, "equilibrate")
+    assert Mechanics(net).residual_norms()[0] <= attrs["tolerance"]
+    (path,) = P.pull(tmp_path, ["+n1"], {"pull": {"levels": [0.5, 5.0]}}, progress=False)
+    pa, pg = checkpoint.read(path, "pull")
+    L = pg["levels"]
+    F = np.asarray(pa["force_direction"])[None] * L["force_pN"][:, None]
+    assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= 1e-8 * L["force_pN"])
+    pull_ = read_pull(path, tmp_path.name, "assembly")
+    S = pull_.summing_matrix()
+    assert np.all(S.sum(axis=0) == 1)
+    np.testing.assert_allclose(pull_.measure_length(), np.asarray(g0["filaments"]["element_length"]), rtol=1e-9)
 
 
 def test_equilibrate_refine_at_end_needs_the_static_method(run, tmp_path):

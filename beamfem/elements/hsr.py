@@ -78,11 +78,17 @@ def hermite_length(x12, tol=1e-14, max_iter=50):
     xg, wg = rule("exact")
     chord = np.linalg.norm(x12[6:9] - x12[0:3])
     l = chord
+    # the round-off of the arc-length sum is that of the positions (um), not of the chord: a short
+    # straight element far from the origin may oscillate above tol * chord at that floor
+    floor = 64 * np.finfo(float).eps * max(np.abs(x12[0:3]).max(), np.abs(x12[6:9]).max(), chord)
     for _ in range(max_iter):
         ln = sum(w * np.linalg.norm(kern.centreline(x12, l, kern.hermite_d(x))) for x, w in zip(xg, wg))
-        if abs(ln - l) <= tol * chord:
+        change = abs(ln - l)
+        if change <= tol * chord:
             return ln
         l = ln
+    if change <= floor:
+        return ln
     raise ValueError(f"reference element length did not converge (chord {chord:g} um): element too curved")
 
 

@@ -80,7 +80,8 @@ class Pull:
                 self._sum = sp.identity(ne, format="csr")
             else:
                 n = np.asarray(self.network["filaments"]["elements_per_filament"], np.int64)
-                self._sum = ms.summing_matrix(self.element_filament(), n, ms.assembly_counts(self.config, len(n)))
+                self._sum = ms.summing_matrix(self.element_filament(), self.element_length(),
+                                              ms.assembly_counts(self.config, len(n)))
         return self._sum
 
     def measure_length(self):

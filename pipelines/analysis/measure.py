@@ -9,9 +9,8 @@
   length, so a threshold E_th selects other material on shorter elements.
 * ``solved``: the elements the pull solved, as stored.
 
-Element ``j`` of filament ``f`` (elements numbered along the filament, the ``from_polylines``
-layout) with ``n_f`` solved and ``n0_f`` assembly elements belongs to assembly element
-``j * n0_f // n_f`` of that filament (refinement halves every element of a filament).
+A solved element belongs to the assembly element of its filament that contains it, by arc length
+(``summing_matrix``): halvings and nodes added at crosslinks keep the assembly's element boundaries.
 """
 import numpy as np
 import scipy.sparse as sp
@@ -34,17 +33,31 @@ def assembly_counts(config, n_filaments):
     return np.asarray(n0, np.int64)
 
 
-def summing_matrix(element_filament, n_solved, n0):
-    """Sparse (n_measure, ne) 0/1 matrix: row i sums the solved elements of assembly element i."""
+def summing_matrix(element_filament, element_length, n0):
+    """Sparse (n_measure, ne) 0/1 matrix: row i sums the solved elements of assembly element i.
+
+    The solved elements of filament f (numbered along it in index order; lengths in um) cover it
+    from s = 0; assembly element k of its ``n0[f]`` equal ones spans [k, k + 1] L_f / n0[f].  Each
+    solved element must lie inside one of them (a halving or a node added inside an element
+    keeps the assembly's boundaries): ConfigError otherwise."""
     ef = np.asarray(element_filament, np.int64)
-    n_solved, n0 = np.asarray(n_solved, np.int64), np.asarray(n0, np.int64)
-    if np.any(n_solved % n0):
-        raise ConfigError("a filament's element count is not a refinement of its assembly count "
-                          f"({n_solved.tolist()} against {n0.tolist()})")
+    l = np.asarray(element_length, float)
+    n0 = np.asarray(n0, np.int64)
     order = np.argsort(ef, kind="stable")  # elements of each filament in their order along it
-    j = np.empty(len(ef), np.int64)
-    start = np.concatenate([[0], np.cumsum(n_solved)[:-1]])
-    j[order] = np.arange(len(ef)) - np.repeat(start, n_solved)
+    fo, lo = ef[order], l[order]
+    end = np.cumsum(lo)
+    first_of = np.searchsorted(fo, fo, side="left")
+    end -= np.concatenate([[0.0], end])[first_of]  # arc length at each element's end, per filament
+    start = end - lo
+    length = np.zeros(len(n0))
+    np.maximum.at(length, fo, end)
+    unit = length[fo] / n0[fo]
+    k0 = np.floor(start / unit + 1e-9).astype(np.int64)
+    k1 = np.ceil(end / unit - 1e-9).astype(np.int64) - 1
+    if np.any(k0 != k1):
+        raise ConfigError("a filament's solved elements are not a refinement of its assembly elements "
+                          f"({np.bincount(ef, minlength=len(n0)).tolist()} elements against {n0.tolist()})")
     first = np.concatenate([[0], np.cumsum(n0)[:-1]])
-    row = first[ef] + j * n0[ef] // n_solved[ef]
+    row = np.empty(len(ef), np.int64)
+    row[order] = first[fo] + np.clip(k0, 0, n0[fo] - 1)
     return sp.csr_matrix((np.ones(len(ef)), (row, np.arange(len(ef)))), shape=(int(n0.sum()), len(ef)))

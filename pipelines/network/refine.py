@@ -67,7 +67,12 @@ def refined(net, filaments):
     n_el = np.array(net.n_elements, int).copy()
     n_el[filaments] *= 2
     polylines = [np.array(e) for e in net.endpoints]
-    new = BeamModel.from_polylines(polylines, n_el, net.scene.stiffness)
+    stations = old.stations()
+    for f in filaments:
+        if stations[f] is not None:  # each element split at its middle
+            b = stations[f]
+            stations[f] = np.insert(b, np.arange(1, len(b)), 0.5 * (b[:-1] + b[1:]))
+    new = BeamModel.from_polylines(polylines, n_el, net.scene.stiffness, stations)
     refined_state(old, new, filaments)
     emap = {}  # old element -> (new left-half element, new right-half element or None)
     for f, (fo, fn) in enumerate(zip(old.filaments, new.filaments)):
@@ -143,3 +148,84 @@ def _split_state(old, fo, new, fn):
             if j == 2:
                 new.node_r[node] = r
                 new.node_t[node] = drdxi * 2.0 / l
+
+
+def crosslink_stations(net, min_gap):
+    """Per filament (``BeamModel.stations`` layout): its element boundaries with a boundary added
+    at every crosslink attachment point farther than ``min_gap`` (um) from the boundaries kept so
+    far; the filament's own entry (None for equal elements) where none is added."""
+    m = net.model
+    topo = net.crosslink_topology()
+    old = m.stations()
+    out = []
+    for f, fil in enumerate(m.filaments):
+        b = np.append(fil.s_start, fil.length)
+        added = False
+        for s in np.sort(topo["s"][topo["filament"] == f]):
+            k = int(np.searchsorted(b, s))
+            gap = min(s - b[k - 1] if k > 0 else np.inf, b[k] - s if k < len(b) else np.inf)
+            if gap > min_gap:
+                b = np.insert(b, k, s)
+                added = True
+        out.append(b if added else old[f])
+    return out
+
+
+def with_crosslink_nodes(net, min_gap):
+    """A new ``Network`` with a node at every crosslink attachment point (``crosslink_stations``):
+    a crosslink between element nodes sits on a node, where the elements' interpolation of the
+    centreline and the triads (cubic, exact for a load-free segment of a straight beam) is not
+    strained across the point load.  The current state is interpolated from the old elements
+    (exact on the centreline, the triads to the old interpolation error: re-equilibrate before
+    use); crosslinks and binding spots keep their arc lengths."""
+    from pipelines.network.state import Network
+    old = net.model
+    stations = crosslink_stations(net, min_gap)
+    n_el = np.array([len(old.filaments[f].elements) if b is None else len(b) - 1 for f, b in enumerate(stations)])
+    new = BeamModel.from_polylines([np.array(e) for e in net.endpoints], n_el, net.scene.stiffness, stations)
+    for f, (fo, fn) in enumerate(zip(old.filaments, new.filaments)):
+        if len(fo.elements) == len(fn.elements):
+            _copy_state(old, fo, new, fn)
+        else:
+            _resampled_state(old, f, new, fn)
+    topo = net.crosslink_topology()
+    out = Network._assemble_parts(net.scene, new, np.array(net.endpoints), n_el)
+    out.linkers, out.link_of_linker = net.linkers, net.link_of_linker.copy()
+    out.time, out.step = net.time, net.step
+    cl, c2 = net.crosslinks, out.crosslinks
+    elem, xi = cl.elem.copy(), cl.xi.copy()
+    for k in range(cl.n):
+        for j in range(2):
+            elem[k, j], xi[k, j] = new.locate(int(topo["filament"][k, j]), float(topo["s"][k, j]))
+    c2.elem, c2.xi, c2.Q, c2.shift, c2.L0 = elem, xi, cl.Q.copy(), cl.shift.copy(), cl.L0.copy()
+    if not (np.array_equal(out.spots.filament, net.spots.filament) and np.allclose(out.spots.s, net.spots.s)):
+        raise RuntimeError("remeshing changed the binding spots")  # bonds refer to spot ids
+    return out
+
+
+def _resampled_state(old, f, new, fn):
+    """The state of filament ``f`` of ``old`` written onto its new elements ``fn`` (other
+    boundaries): a boundary node that is an old one is copied, any other node gets the old
+    element's interpolation at its arc length (``r``, ``t = dr/ds``, the triad)."""
+    fo = old.filaments[f]
+    a, b = _nodes_of(old, fo), _nodes_of(new, fn)
+    s_old = np.append(fo.s_start, fo.length)
+    s_new = np.append(fn.s_start, fn.length)
+    mids = 0.5 * (s_new[:-1] + s_new[1:])
+    stations = np.empty(len(b))
+    stations[0::2], stations[1::2] = s_new, mids
+    el = old.elements
+    for node, s, boundary in zip(b, stations, np.arange(len(b)) % 2 == 0):
+        if boundary:
+            hit = np.nonzero(np.abs(s_old - s) <= 1e-12 * fo.length)[0]
+            if hit.size:
+                src = a[2 * hit[0]]
+                new.node_r[node], new.node_t[node], new.node_q[node] = old.node_r[src], old.node_t[src], old.node_q[src]
+                continue
+        e, x_i = old.locate(f, float(s))
+        x, q1, q2, q3 = hk.gather(old.node_r, old.node_t, old.node_q, el.nodes[e])
+        r, drdxi, lam = hk.point_state(x, q1, q2, q3, el.l[e], x_i, 1.0)
+        q = rot.quat_from_rotmat(np.ascontiguousarray(lam))
+        new.node_q[node] = q / np.linalg.norm(q)
+        if boundary:
+            new.node_r[node], new.node_t[node] = r, drdxi * 2.0 / el.l[e]

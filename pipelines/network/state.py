@@ -39,6 +39,18 @@ def random_filaments(scene, rng):
     return polylines, n_el
 
 
+def stored_stations(element_filament, element_length):
+    """``BeamModel.stations`` of a stored discretization (elements numbered along each filament,
+    the ``from_polylines`` layout): None for a filament of equal elements."""
+    ef, l = np.asarray(element_filament, np.int64), np.asarray(element_length, float)
+    out = []
+    for f in range(int(ef.max(initial=-1)) + 1):
+        lf = l[ef == f]
+        uniform = np.all(np.abs(lf - lf.mean()) <= 1e-9 * lf.mean())
+        out.append(None if uniform else np.concatenate([[0.0], np.cumsum(lf)]))
+    return out
+
+
 @dataclass
 class Network:
     scene: object
@@ -172,7 +184,8 @@ class Network:
         attrs, g = checkpoint.read(path, stage)
         f = g["filaments"]
         polylines = list(f["endpoints"])
-        model = BeamModel.from_polylines(polylines, f["elements_per_filament"], scene.stiffness)
+        model = BeamModel.from_polylines(polylines, f["elements_per_filament"], scene.stiffness,
+                                         stored_stations(f["element_filament"], f["element_length"]))
         model.node_r[:] = f["node_position"]
         model.node_t[:] = f["node_tangent"]
         model.node_q[:] = f["node_quaternion"]
