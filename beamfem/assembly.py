@@ -308,12 +308,27 @@ class Assembler:
         return self._row_of_entry
 
     def dirichlet_masks(self, fixed):
-        """(entries to zero, diagonal positions, fixed DOF ids) for a bool (ndof,) mask."""
+        """(entries to zero, diagonal positions, fixed DOF ids) for a bool (ndof,) mask, with the
+        positions of the whole diagonal as ``.diagonal`` (``DirichletMasks``)."""
         fixed = np.asarray(fixed, bool)
         if not fixed.any():  # (a free problem, e.g. the periodic assembly: no pass over the entries)
-            return np.zeros(self.nnz, bool), self.diag_pos[:0], np.zeros(0, np.int64)
+            return DirichletMasks((np.zeros(self.nnz, bool), self.diag_pos[:0], np.zeros(0, np.int64)), self.diag_pos)
         zero = fixed[self.row_of_entry] | fixed[self.indices]
-        return zero, self.diag_pos[fixed], np.nonzero(fixed)[0]
+        return DirichletMasks((zero, self.diag_pos[fixed], np.nonzero(fixed)[0]), self.diag_pos)
+
+
+class DirichletMasks(tuple):
+    """``Assembler.dirichlet_masks``: the tuple (entries to zero, diagonal positions of the fixed
+    DOFs, fixed DOF ids), and ``diagonal``, the data positions of every diagonal entry of the
+    assembler's pattern (the scale of ``apply_dirichlet_scaled`` without a pass over all entries)."""
+
+    def __new__(cls, parts, diagonal):
+        out = super().__new__(cls, parts)
+        out.diagonal = diagonal
+        return out
+
+    def __reduce__(self):
+        return DirichletMasks, (tuple(self), self.diagonal)
 
 
 def apply_dirichlet(A, rhs, masks, scale=1.0):
@@ -332,5 +347,12 @@ def apply_dirichlet(A, rhs, masks, scale=1.0):
 def apply_dirichlet_scaled(A, rhs, masks):
     """``apply_dirichlet`` with the fixed rows' diagonal set to the largest |A_ii| (1 if A's
     diagonal is zero): a unit of the matrix's own size, so that the fixed rows neither dominate
-    nor vanish in the solver's pivoting and backward-error checks.  One compiled pass over A."""
-    return apply_dirichlet(A, rhs, masks, scale=_sk.max_abs_diagonal(A.indptr, A.indices, A.data) or 1.0)
+    nor vanish in the solver's pivoting and backward-error checks.  With ``DirichletMasks`` of A's
+    pattern the diagonal is read at its positions (~1/50 of a pass over A at paper scale), else
+    found by one compiled pass over A."""
+    diagonal = getattr(masks, "diagonal", None)
+    if diagonal is not None and A.data.size == masks[0].size and diagonal.size == A.shape[0]:
+        big = float(np.abs(A.data[diagonal]).max(initial=0.0))
+    else:
+        big = _sk.max_abs_diagonal(A.indptr, A.indices, A.data)
+    return apply_dirichlet(A, rhs, masks, scale=big or 1.0)

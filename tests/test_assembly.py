@@ -115,6 +115,12 @@ def test_dirichlet_scaled_takes_the_largest_diagonal_magnitude():
     Z = asm.matrix([np.zeros((6, 4, 4))])
     apply_dirichlet_scaled(Z, np.ones(ndof), asm.dirichlet_masks(fixed))
     assert np.all(Z.diagonal()[fixed] == 1.0)
+    # read at the pattern's diagonal positions or found by a pass over A: the same scale
+    B = asm.matrix([rng.uniform(-1, 1, size=(6, 4, 4))])
+    C = B.copy()
+    apply_dirichlet_scaled(B, np.ones(ndof), asm.dirichlet_masks(fixed))
+    apply_dirichlet_scaled(C, np.ones(ndof), tuple(asm.dirichlet_masks(fixed)))
+    np.testing.assert_array_equal(B.data, C.data)
 
 
 

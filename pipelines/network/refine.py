@@ -61,7 +61,6 @@ def refined_levels(net, levels):
 
 def refined(net, filaments):
     """A new ``Network`` with the elements of ``filaments`` split in two (see the module docstring)."""
-    from pipelines.network.state import Network
     old = net.model
     filaments = sorted(set(int(f) for f in filaments))
     n_el = np.array(net.n_elements, int).copy()
@@ -82,6 +81,16 @@ def refined(net, filaments):
         else:
             for e, e2 in zip(fo.elements, fn.elements):
                 emap[int(e)] = (int(e2), None)
+    cl = net.crosslinks
+    out = _rebuilt(net, new, n_el, lambda k, j: map_point(emap, int(cl.elem[k, j]), float(cl.xi[k, j])))
+    return out, emap
+
+
+def _rebuilt(net, new, n_el, point_of):
+    """The ``Network`` of ``net`` on the new model ``new`` (``n_el`` elements per filament, its
+    state already written): linkers, time and crosslink joints kept, crosslink end (k, j) at the
+    new (element, xi) ``point_of(k, j)``; the binding spots must come out the same."""
+    from pipelines.network.state import Network
     out = Network._assemble_parts(net.scene, new, np.array(net.endpoints), n_el)
     out.linkers, out.link_of_linker = net.linkers, net.link_of_linker.copy()
     out.time, out.step = net.time, net.step
@@ -89,11 +98,11 @@ def refined(net, filaments):
     elem, xi = cl.elem.copy(), cl.xi.copy()
     for k in range(cl.n):
         for j in range(2):
-            elem[k, j], xi[k, j] = map_point(emap, int(cl.elem[k, j]), float(cl.xi[k, j]))
+            elem[k, j], xi[k, j] = point_of(k, j)
     c2.elem, c2.xi, c2.Q, c2.shift, c2.L0 = elem, xi, cl.Q.copy(), cl.shift.copy(), cl.L0.copy()
     if not (np.array_equal(out.spots.filament, net.spots.filament) and np.allclose(out.spots.s, net.spots.s)):
-        raise RuntimeError("refinement changed the binding spots")  # bonds refer to spot ids
-    return out, emap
+        raise RuntimeError("the new elements changed the binding spots")  # bonds refer to spot ids
+    return out
 
 
 def refined_state(old, new, filaments):
@@ -178,7 +187,6 @@ def with_crosslink_nodes(net, min_gap):
     strained across the point load.  The current state is interpolated from the old elements
     (exact on the centreline, the triads to the old interpolation error: re-equilibrate before
     use); crosslinks and binding spots keep their arc lengths."""
-    from pipelines.network.state import Network
     old = net.model
     stations = crosslink_stations(net, min_gap)
     n_el = np.array([len(old.filaments[f].elements) if b is None else len(b) - 1 for f, b in enumerate(stations)])
@@ -189,18 +197,7 @@ def with_crosslink_nodes(net, min_gap):
         else:
             _resampled_state(old, f, new, fn)
     topo = net.crosslink_topology()
-    out = Network._assemble_parts(net.scene, new, np.array(net.endpoints), n_el)
-    out.linkers, out.link_of_linker = net.linkers, net.link_of_linker.copy()
-    out.time, out.step = net.time, net.step
-    cl, c2 = net.crosslinks, out.crosslinks
-    elem, xi = cl.elem.copy(), cl.xi.copy()
-    for k in range(cl.n):
-        for j in range(2):
-            elem[k, j], xi[k, j] = new.locate(int(topo["filament"][k, j]), float(topo["s"][k, j]))
-    c2.elem, c2.xi, c2.Q, c2.shift, c2.L0 = elem, xi, cl.Q.copy(), cl.shift.copy(), cl.L0.copy()
-    if not (np.array_equal(out.spots.filament, net.spots.filament) and np.allclose(out.spots.s, net.spots.s)):
-        raise RuntimeError("remeshing changed the binding spots")  # bonds refer to spot ids
-    return out
+    return _rebuilt(net, new, n_el, lambda k, j: new.locate(int(topo["filament"][k, j]), float(topo["s"][k, j])))
 
 
 def _resampled_state(old, f, new, fn):
