@@ -19,16 +19,18 @@ fluid: {viscosity: 1.0e-3, temperature: 293.0}
 linkers: {count: 10000, length: 0.1, tolerance: 0.002, k_on: 1.0e5, k_off: 0.0, spot_spacing: 0.1,
           free_binding: sphere}
 assemble: {time: 1.5, dt: 0.01, checkpoint_every: 10}
-# the network is equilibrated (and pulled) with every element halved twice (0.25 um for the 4 um
-# filaments; the 0.55 um mean segment between crosslinks spans two elements): the assembly's 1 um
-# elements fold under load and give spurious limit points, and their low-force compliance is 23 %
-# low.  At paper scale (realization 0): u.f at 0.5 pN within 3.6 % of its element-converged limit
-# (8 elements: -15.5 %), and the -n1 pull 349 s without refinement rounds (8 elements: 2440 s with
-# one); the equilibration from the assembled state 322 CPU-s (docs/benchmarks_pull.md)
-equilibrate: {refine: 2}
-# the filaments within 2 um of the load point halved once more (0.125 um elements) for the pulls,
-# once per network (RUN_DIR/refined_near.h5): at paper scale the +t and -t pulls of realization 0
-# then need no adaptive refinement round, whose failed first attempt cost three quarters of a
-# pull (docs/benchmarks.md section 21)
+# the network is equilibrated (and pulled) with every element halved once and a node at every
+# crosslink attachment point (about 13 elements per 4 um filament, 11143 in all): a crosslink
+# passes a moment to its filament at a point, which the cubic centreline cannot carry inside an
+# element.  On the mid networks, against the finest scheme measured (crosslink nodes after three
+# halvings), u.f is within 3.8 % and k_low 2.1 %, where every element halved twice without
+# crosslink nodes (13344 elements) is 7.6 % and 8.5 % off; at paper scale a Newton iteration costs
+# the same for both (docs/benchmarks.md section 24).  The assembly's 1 um elements alone fold
+# under load and give spurious limit points (section 10).
+equilibrate: {refine: 1, crosslink_nodes: true}
+# the filaments within 2 um of the load point halved once more (0.25 um elements between their
+# crosslink nodes) for the pulls, once per network (RUN_DIR/refined_near.h5): at paper scale the
+# +t and -t pulls of realization 0 then need no adaptive refinement round, whose failed first
+# attempt cost three quarters of a pull (docs/benchmarks.md sections 21 and 24)
 pull: {refine_near: [2.0]}
 campaign: {realizations: 10}
