@@ -72,6 +72,16 @@ def triad_from_tangent(t):
     return np.array([[x, a, y * c - z * b], [y, b, z * a - x * c], [z, c, x * b - y * a]])
 
 
+def element_boundaries(lengths):
+    """The arc lengths (um) of the boundaries of consecutive elements of ``lengths`` (0 first, the
+    sum last), or None if the lengths are equal (to 1e-9): the ``stations`` entry of a filament
+    in ``BeamModel.from_polylines``."""
+    l = np.asarray(lengths, float)
+    if np.all(np.abs(l - l.mean()) <= 1e-9 * l.mean()):
+        return None
+    return np.concatenate([[0.0], np.cumsum(l)])
+
+
 def _resample_polyline(points, n_elements, boundaries=None):
     """Node positions along a polyline and the unit directions there: element boundaries at equal
     arc length, or at the arc lengths ``boundaries`` (n_elements + 1, 0 first, the length last),
@@ -161,15 +171,9 @@ class BeamModel:
         return m
 
     def stations(self):
-        """Per filament: None if its elements have equal lengths (to 1e-9), else the arc lengths
-        of its element boundaries (um, 0 first, the length last): ``from_polylines(...,
+        """Per filament ``element_boundaries`` of its elements: ``from_polylines(...,
         stations=...)`` rebuilds this discretization."""
-        out = []
-        for fil in self.filaments:
-            l = self.elements.l[fil.elements]
-            uniform = np.all(np.abs(l - l.mean()) <= 1e-9 * l.mean())
-            out.append(None if uniform else np.append(fil.s_start, fil.length))
-        return out
+        return [element_boundaries(self.elements.l[fil.elements]) for fil in self.filaments]
 
     def _number_dofs(self):
         per_node = np.where(self.node_boundary, 9, 3)

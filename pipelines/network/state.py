@@ -11,7 +11,7 @@ import numpy as np
 
 from beamfem.elements import _link_kernels as lk
 from beamfem.elements.linker import Crosslinks
-from beamfem.model import BeamModel
+from beamfem.model import BeamModel, element_boundaries
 from pipelines import checkpoint
 from pipelines.network import linkers as kin
 from pipelines.network.spots import Spots, make_spots
@@ -43,12 +43,7 @@ def stored_stations(element_filament, element_length):
     """``BeamModel.stations`` of a stored discretization (elements numbered along each filament,
     the ``from_polylines`` layout): None for a filament of equal elements."""
     ef, l = np.asarray(element_filament, np.int64), np.asarray(element_length, float)
-    out = []
-    for f in range(int(ef.max(initial=-1)) + 1):
-        lf = l[ef == f]
-        uniform = np.all(np.abs(lf - lf.mean()) <= 1e-9 * lf.mean())
-        out.append(None if uniform else np.concatenate([[0.0], np.cumsum(lf)]))
-    return out
+    return [element_boundaries(l[ef == f]) for f in range(int(ef.max(initial=-1)) + 1)]
 
 
 @dataclass
