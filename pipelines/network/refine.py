@@ -159,12 +159,13 @@ def _split_state(old, fo, new, fn):
                 new.node_t[node] = drdxi * 2.0 / l
 
 
-def crosslink_stations(net, min_gap):
+def crosslink_stations(net, min_gap, topo=None):
     """Per filament (``BeamModel.stations`` layout): its element boundaries with a boundary added
     at every crosslink attachment point farther than ``min_gap`` (um) from the boundaries kept so
-    far; the filament's own entry (None for equal elements) where none is added."""
+    far; the filament's own entry (None for equal elements) where none is added.  ``topo``:
+    ``net.crosslink_topology()`` if the caller has it."""
     m = net.model
-    topo = net.crosslink_topology()
+    topo = net.crosslink_topology() if topo is None else topo
     old = m.stations()
     out = []
     for f, fil in enumerate(m.filaments):
@@ -188,7 +189,8 @@ def with_crosslink_nodes(net, min_gap):
     (exact on the centreline, the triads to the old interpolation error: re-equilibrate before
     use); crosslinks and binding spots keep their arc lengths."""
     old = net.model
-    stations = crosslink_stations(net, min_gap)
+    topo = net.crosslink_topology()
+    stations = crosslink_stations(net, min_gap, topo)
     n_el = np.array([len(old.filaments[f].elements) if b is None else len(b) - 1 for f, b in enumerate(stations)])
     new = BeamModel.from_polylines([np.array(e) for e in net.endpoints], n_el, net.scene.stiffness, stations)
     for f, (fo, fn) in enumerate(zip(old.filaments, new.filaments)):
@@ -196,7 +198,6 @@ def with_crosslink_nodes(net, min_gap):
             _copy_state(old, fo, new, fn)
         else:
             _resampled_state(old, f, new, fn)
-    topo = net.crosslink_topology()
     return _rebuilt(net, new, n_el, lambda k, j: new.locate(int(topo["filament"][k, j]), float(topo["s"][k, j])))
 
 
