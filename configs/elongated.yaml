@@ -12,13 +12,12 @@ filaments: {count: 745, length: 4.0, elements: 4}
 central_filament: {length: 20.0, elements: 100, axis: [1, 0, 0]}
 linkers: {count: 9000, free_binding: sphere}  # as configs/paper.yaml (issue 3: the shell rule gives 57 % fewer crosslinks)
 assemble: {time: 1.5, dt: 0.01, checkpoint_every: 10}
-# the network is equilibrated (and pulled) with every element halved twice (0.25 um for the 4 um
-# filaments; the 0.55 um mean segment between crosslinks spans two elements): the assembly's 1 um
-# elements fold under load and give spurious limit points, and their low-force compliance is 23 %
-# low.  At paper scale (realization 0): u.f at 0.5 pN within 3.6 % of its element-converged limit
-# (8 elements: -15.5 %), and the -n1 pull 349 s without refinement rounds (8 elements: 2440 s with
-# one); the equilibration from the assembled state 322 CPU-s (docs/benchmarks_pull.md)
-equilibrate: {refine: 2}
+# the network is equilibrated (and pulled) with every element halved once and a node at every
+# crosslink attachment point, as configs/paper.yaml says why (docs/benchmarks.md section 24).
+# Realization 0 against every element halved twice without crosslink nodes: xi 1-2 % longer and
+# k_low 2-3 % lower; the damped equilibration 429 against 502 CPU-s, the two ramps 336 against
+# 477, the two quasi-static pulls 354 against 310.
+equilibrate: {refine: 1, crosslink_nodes: true}
 campaign: {realizations: 10}
 # tension decay: a tensile tangential force at an end of the central filament (filament 0): at
 # s = 20 um along +t, and at s = 0 along -t; two pulls per network, 20 from 10 networks (paper :792)

@@ -127,8 +127,7 @@ class Equilibrate(Section):
     time: Num = key(1.0, "damped dynamics time (method damped)", "s", ge=0)
     dt: Num = key(0.01, "time step (damped) or first pseudo-time step (static)", "s", gt=0)
     refine: Int = key(0, "halvings of every element before the relaxation; 0 keeps the assembly's elements (the "
-                      "quick and tiny scenes, fast); the paper scene sets 1 with crosslink_nodes, the elongated one 2, and they say "
-                      "why", ge=0)
+                      "quick and tiny scenes, fast); the paper scenes set 1 with crosslink_nodes and say why", ge=0)
     crosslink_nodes: Bool = key(False, "after the halvings, a node at every crosslink attachment point farther "
                                 "than 0.02 um from a node (pipelines/network/refine.py: with_crosslink_nodes)")
 
