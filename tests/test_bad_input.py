@@ -77,9 +77,20 @@ def check_refused_by_cli(text, key, value):
         if key is not None:
             assert key.split(".")[0] in lines[0], (key, lines[0])
         if value is not None and len(repr(value)) < 40 and not isinstance(value, (dict, list)):
-            assert repr(value) in lines[0] or str(value) in lines[0], (value, lines[0])
+            # a number is named as the schema reads it: an integer given for a float key as a float
+            numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
+            named = {repr(value), str(value)} | ({repr(float(value))} if numeric else set())
+            assert any(v in lines[0] for v in named), (value, lines[0])
         assert not out.exists()
         return lines[0]
+
+
+def test_an_integer_for_a_float_key_is_named_as_read():
+    """An integer too large for the filament length (hypothesis found 10**30): refused, the
+    message naming it as the schema reads it, a float (1e+30)."""
+    cfg = copy.deepcopy(BASE)
+    cfg["filaments"]["length"] = 10 ** 30
+    assert "1e+30" in check_refused_by_cli(yaml.safe_dump(cfg), "filaments.length", 10 ** 30)
 
 
 @SETTINGS
