@@ -17,10 +17,21 @@ that either converges or raises ``NewtonFailure``.
   (either limit None: none); when neither allows it, ``last_resort(trial, err)`` returns the
   iterations of another way to ``trial.value`` (the state then there, counted as a converged
   step) or raises, and without one ``StepsExhausted`` is raised;
-* after a converged step ``p <- p'``, and after ``grow_after`` converged steps in a row (since the
-  last failure or growth) a step below ``max_step`` grows, ``h <- min(grow h, max_step)``; with
+* after a converged step ``p <- p'``; ``done()``, if given, may end the advance there (it returns
+  the iterations of a last solve of its own, or None to go on); after a cut the step is held for
+  ``hold`` converged steps; then, after ``grow_after`` converged steps in a row (since the last
+  failure or growth) a step other than ``max_step`` grows, ``h <- min(grow h, max_step)`` (a first
+  step above ``max_step`` comes down to it); with
   ``align`` only when ``p - a`` is a multiple of the grown step ``grow dh`` (sub-steps that stay
-  on the grid of the halvings of the base step, to 1e-9).
+  on the grid of the halvings of the base step, to 1e-9);
+* a cut needs, besides ``max_cuts`` and ``min_step``, at most ``max_cuts_in_row`` failures in a
+  row; the advance returns after ``max_steps`` converged steps even short of ``until`` (the caller
+  reads ``Reached.value``).
+
+An open-ended advance (``b = inf``, ``snap = None``: a pseudo-time that runs until ``done`` says
+so) is resumable: ``on_point(reached)`` receives, after every attempt that does not end the
+advance, a ``Reached`` holding the step control's whole state, and ``advance(..., start=reached)``
+continues from it with the same attempts.
 
 ``h`` is the step before the clipping at ``b``: the cut, growth and limit rules see ``h``, the
 solve sees ``trial``.  The routine knows nothing of the problem: ``attempt`` sets the load or
@@ -28,7 +39,7 @@ time and solves; the hooks carry what a caller adds (a guess tried once, a fold 
 relaxation as the last resort, its own error messages).
 """
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from beamfem.newton import NewtonFailure
 
@@ -51,7 +62,8 @@ class Trial:
 @dataclass(frozen=True)
 class Steps:
     """The step policy of ``advance`` (module docstring): first step, cut factor and limits,
-    growth factor, its delay and cap, the trial rule (``snap``)."""
+    growth factor, its delay and cap, the trial rule (``snap``), the hold after a cut and the
+    limit of converged steps."""
     first: float
     cut: float = 0.5
     max_cuts: int | None = None
@@ -61,6 +73,9 @@ class Steps:
     max_step: float = math.inf
     align: bool = False
     snap: float | None = 1.0
+    max_cuts_in_row: int | None = None
+    hold: int = 0
+    max_steps: int | None = None
 
     def trial(self, p, h, b, cuts):
         """The trial from ``p`` with step ``h`` towards ``b``."""
@@ -70,13 +85,15 @@ class Steps:
         value = b if p + self.snap * h >= b else p + h
         return Trial(p, value, value - p, cuts)
 
-    def may_cut(self, h, cuts):
-        """Whether a step ``h`` that has just failed, the ``cuts``-th failure, may be cut."""
-        return (self.max_cuts is None or cuts <= self.max_cuts) and (self.min_step is None or h > self.min_step)
+    def may_cut(self, h, cuts, fails=1):
+        """Whether a step ``h`` that has just failed, the ``cuts``-th failure and the ``fails``-th
+        in a row, may be cut."""
+        return ((self.max_cuts is None or cuts <= self.max_cuts) and (self.min_step is None or h > self.min_step)
+                and (self.max_cuts_in_row is None or fails <= self.max_cuts_in_row))
 
     def grown(self, h, p, a, trial, in_row):
         """The step after ``in_row`` converged steps in a row, the last one ``trial``; None: as is."""
-        if in_row < self.grow_after or not h < self.max_step:
+        if in_row < self.grow_after or h == self.max_step:
             return None
         if self.align:
             n = (p - a) / (self.grow * trial.step)
@@ -94,17 +111,22 @@ def reraise(trial, err):
 @dataclass
 class Reached:
     """The result of ``advance``: the value reached, Newton iterations of the converged attempts
-    (and of the hooks' solves), converged steps, failures, the smallest converged increment."""
+    (and of the hooks' solves), converged steps, failures, the smallest converged increment; and
+    the step control's state there (``advance``'s ``start``): the step h, the converged steps in a
+    row since the last failure or growth, the failures in a row, the converged steps still held."""
     value: float
     iterations: int = 0
     steps: int = 0
     cuts: int = 0
     min_step: float = math.inf
-    step: float = math.nan  # the step h at the end and the converged steps in a row since the last
-    in_row: int = 0  # failure or growth: what a following advance continues with
+    step: float = math.nan
+    in_row: int = 0
+    fails: int = 0
+    hold: int = 0
 
 
-def advance(attempt, a, b, steps, state, set_state, until=None, on_failure=None, last_resort=None, in_row=0):
+def advance(attempt, a, b, steps, state, set_state, until=None, on_failure=None, last_resort=None, in_row=0,
+            done=None, start=None, on_point=None):
     """Advance the parameter from ``a`` to ``b`` under the policy ``steps`` (module docstring);
     returns ``Reached``.  ``in_row``: converged steps in a row already made with ``steps.first``
     (a previous advance's ``Reached.in_row``, to continue its growth count).
@@ -112,12 +134,14 @@ def advance(attempt, a, b, steps, state, set_state, until=None, on_failure=None,
     attempt(trial) -> iterations, raising ``NewtonFailure``; state() / set_state(s): a copy of the
     solver's state and its restoration; until: the value from which ``b`` counts as reached
     (default ``b``); on_failure(trial, err) -> None or iterations (``b`` reached); last_resort(trial,
-    err) -> iterations (``trial.value`` reached), both may raise.
+    err) -> iterations (``trial.value`` reached), both may raise; done(trial) -> None or
+    iterations (the advance ends at ``trial.value``); start: a ``Reached`` that ``on_point``
+    received, to continue from (``a`` and ``in_row`` are then its own).
     """
     until = b if until is None else until
-    out = Reached(a)
-    p, h = a, steps.first
-    while p < until:
+    out = Reached(a, step=steps.first, in_row=in_row) if start is None else replace(start)
+    while out.value < until and (steps.max_steps is None or out.steps < steps.max_steps):
+        p, h = out.value, out.step
         trial = steps.trial(p, h, b, out.cuts)
         saved = state()
         try:
@@ -125,25 +149,37 @@ def advance(attempt, a, b, steps, state, set_state, until=None, on_failure=None,
         except NewtonFailure as err:
             set_state(saved)
             out.cuts += 1
-            in_row = 0
+            out.fails += 1
+            out.in_row = 0
             if on_failure is not None:
-                done = on_failure(trial, err)
-                if done is not None:
-                    out.value, out.iterations = b, out.iterations + done
+                finished = on_failure(trial, err)
+                if finished is not None:
+                    out.value, out.iterations = b, out.iterations + finished
                     return out
-            if steps.may_cut(h, out.cuts):
-                h *= steps.cut
+            if steps.may_cut(h, out.cuts, out.fails):
+                out.step, out.hold = h * steps.cut, steps.hold
+                if on_point is not None:
+                    on_point(replace(out))
                 continue
             if last_resort is None:
                 raise StepsExhausted(f"no convergence from {p:.6g} towards {b:.6g} with step {h:.3g} "
                                      f"after {out.cuts - 1} step cuts: {err}") from None
             out.iterations += last_resort(trial, err)
-        p = trial.value
+        out.value, out.fails = trial.value, 0
         out.steps += 1
         out.min_step = min(out.min_step, trial.step)
-        in_row += 1
-        grown = steps.grown(h, p, a, trial, in_row)
-        if grown is not None:
-            h, in_row = grown, 0
-    out.value, out.step, out.in_row = p, h, in_row
+        if done is not None:
+            finished = done(trial)
+            if finished is not None:
+                out.iterations += finished
+                return out
+        out.in_row += 1
+        if out.hold > 0:
+            out.hold -= 1
+        else:
+            grown = steps.grown(h, out.value, a, trial, out.in_row)
+            if grown is not None:
+                out.step, out.in_row = grown, 0
+        if on_point is not None:
+            on_point(replace(out))
     return out

@@ -20,10 +20,12 @@ pseudo time ``h``:
 Convergence is always judged on ``R_static`` at the free DOFs (forces in pN, moments in pN um;
 2-norm), which is what is reported.
 """
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from beamfem import continuation
 from beamfem.assembly import Assembler
 from beamfem.brownian import DragCoefficients, ViscousDrag
 from beamfem.linsolve import make_solver
@@ -181,11 +183,13 @@ class Mechanics:
               start=None, on_resume_point=None):
         """Pseudo-time relaxation to static equilibrium (||R_static|| <= tol_res * scale).
 
-        Implicit Euler steps starting at dt0, multiplied by ``growth`` after every converged step
-        and halved (state restored) after a failed one (``max_halvings`` successive failures at
-        most; after a failure dt is kept for 3 converged steps before it grows again); once dt reaches ``h_newton`` a regularized
-        Newton solve is tried after each step.  Returns a dict of statistics; raises
-        ``NewtonFailure`` when ``max_steps`` or ``max_halvings`` are exhausted.
+        Implicit Euler steps in pseudo-time under ``continuation.advance`` (open-ended: it ends when
+        the static residual passes): dt starts at dt0, is multiplied by ``growth`` after every
+        converged step up to ``h_newton`` and halved (state restored) after a failed one
+        (``max_halvings`` successive failures at most; after a failure dt is kept for 3 converged
+        steps before it grows again); once dt reaches ``h_newton`` a regularized Newton solve is
+        tried after each step.  Returns a dict of statistics; raises ``NewtonFailure`` when
+        ``max_steps`` or ``max_halvings`` are exhausted.
 
         ``step_tol_res`` / ``step_max_iter`` (default ``tol_res`` / ``max_iter``): Newton tolerance
         and iteration cap of the pseudo-time steps.  Only the end state must be an equilibrium: a
@@ -215,53 +219,57 @@ class Mechanics:
                                {"steps": 0, "iterations": 0, "halvings": 0, "pseudo_time": 0.0, "newton_finish": False})
             if start.residual <= target:
                 return start.stats
-        stats = dict(start.stats)
-        dt, fails, hold, rn = start.dt, start.fails, start.hold, start.residual
+        rn = [start.residual]  # the static residual after the last converged step: the next step's scale
+        taken = [start.stats["steps"]]
+        ended = {"newton_finish": False, "converged": False}
 
-        def resume_point():
-            if on_resume_point is not None:
-                on_resume_point(RelaxState(dt, fails, hold, rn, dict(stats)))
-        while stats["steps"] < max_steps:
-            saved = self.model.state()
-            try:
-                if step_rtol is None:
-                    stats["iterations"] += self.step(dt, scale, step_tol, step_iter)
-                else:
-                    stats["iterations"] += self.step(dt, max(rn, 1e-300), step_rtol, step_iter, tol_inc=np.inf,
-                                                     redo_ordinary=False)
-            except NewtonFailure:
-                self.model.set_state(saved)
-                fails += 1
-                stats["halvings"] += 1
-                if fails > max_halvings:
-                    raise NewtonFailure(f"pseudo-time relaxation failed: {max_halvings} successive halvings, "
-                                        f"dt = {dt:.3g} s, residual {rn:.3e}")
-                dt *= 0.5
-                hold = 3  # after a failure, keep dt for 3 converged steps before growing again
-                resume_point()
-                continue
-            fails = 0
-            stats["steps"] += 1
-            stats["pseudo_time"] += dt
-            rn, _ = self.residual_norms()
+        def attempt(trial):
+            if step_rtol is None:
+                return self.step(trial.step, scale, step_tol, step_iter)
+            return self.step(trial.step, max(rn[0], 1e-300), step_rtol, step_iter, tol_inc=np.inf,
+                             redo_ordinary=False)
+
+        def done(trial):
+            rn[0], _ = self.residual_norms()
+            taken[0] += 1
             if on_step is not None:
-                on_step(stats["steps"], dt, rn)
-            if rn <= target:
-                return stats
-            if dt >= h_newton:
+                on_step(taken[0], trial.step, rn[0])
+            if rn[0] <= target:
+                ended["converged"] = True
+                return 0
+            if trial.step >= h_newton:
                 saved = self.model.state()
                 try:
-                    stats["iterations"] += self.newton_static(h_newton, scale, tol_res, max_iter)
-                    stats["newton_finish"] = True
-                    return stats
+                    iterations = self.newton_static(h_newton, scale, tol_res, max_iter)
+                    ended["converged"] = ended["newton_finish"] = True
+                    return iterations
                 except NewtonFailure:
                     self.model.set_state(saved)
-            if hold > 0:
-                hold -= 1
-            else:
-                dt = min(dt * growth, h_newton)
-            resume_point()
-        raise NewtonFailure(f"pseudo-time relaxation: residual {rn:.3e} above {target:.3e} after {max_steps} steps")
+            return None
+
+        def halvings_exhausted(trial, err):
+            raise NewtonFailure(f"pseudo-time relaxation failed: {max_halvings} successive halvings, "
+                                f"dt = {trial.step:.3g} s, residual {rn[0]:.3e}")
+
+        def stats(r):
+            return {"steps": r.steps, "iterations": r.iterations, "halvings": r.cuts, "pseudo_time": r.value,
+                    "newton_finish": ended["newton_finish"]}
+
+        def resume_point(r):
+            if on_resume_point is not None:
+                on_resume_point(RelaxState(r.step, r.fails, r.hold, rn[0], stats(r)))
+        # after a failure dt is halved and kept for 3 converged steps, then grows by ``growth`` after
+        # every converged step up to h_newton; at most max_halvings failures in a row
+        steps = continuation.Steps(start.dt, cut=0.5, max_cuts_in_row=max_halvings, grow=growth,
+                                   max_step=h_newton, snap=None, hold=3, max_steps=max_steps)
+        s = start.stats
+        resumed = continuation.Reached(s["pseudo_time"], s["iterations"], s["steps"], s["halvings"], step=start.dt,
+                                       fails=start.fails, hold=start.hold)
+        r = continuation.advance(attempt, 0.0, math.inf, steps, self.model.state, self.model.set_state, done=done,
+                                 last_resort=halvings_exhausted, start=resumed, on_point=resume_point)
+        if not ended["converged"]:
+            raise NewtonFailure(f"pseudo-time relaxation: residual {rn[0]:.3e} above {target:.3e} after {max_steps} steps")
+        return stats(r)
 
     def solve_static(self, scale, tol_res, h=1.0e4, max_iter=25, **relax_options):
         """Static equilibrium at the current external force: regularized Newton, then (if that

@@ -176,3 +176,65 @@ def test_a_second_advance_continues_the_first_ones_step_and_growth_count():
     assert (first.step, first.in_row) == (0.25, 4)  # one converged step short of the next growth
     second = run(split, Steps(first.step, **policy), a=1.0, b=2.0, in_row=first.in_row)
     assert [t[:2] for t in split.trials] == [t[:2] for t in whole.trials] and second.value == 2.0
+
+
+class Pseudo(Fake):
+    """An open-ended advance (a pseudo-time): ``done`` ends it once ``value`` passes ``end``."""
+
+    def __init__(self, max_step, end):
+        super().__init__(max_step)
+        self.end = end
+
+    def done(self, trial):
+        return 5 if self.value >= self.end else None
+
+
+def open_ended(fake, steps, **hooks):
+    return advance(fake.attempt, 0.0, float("inf"), steps, fake.state, fake.set_state, done=fake.done, **hooks)
+
+
+def test_hold_after_a_cut_delays_growth():
+    fake = Pseudo(1.0, 20.0)
+    r = open_ended(fake, Steps(2.0, grow=4.0, hold=2, snap=None))
+    # 2 fails; 1 is held for 2 converged steps, then grows to 4 after the third, which fails: 2
+    # fails too, and 1 is held again
+    assert [t[1] - t[0] for t in fake.trials][:10] == [2.0, 1.0, 1.0, 1.0, 4.0, 2.0, 1.0, 1.0, 1.0, 4.0]
+    assert r.iterations == 2 * r.steps + 5  # the done hook's iterations count
+    assert fake.value >= 20.0 and r.value == fake.value
+
+
+def test_failures_in_a_row_limit_the_cuts():
+    fake = Fake(0.1)
+    seen = []
+    with pytest.raises(NewtonFailure, match="in a row"):
+        run(fake, Steps(1.0, max_cuts_in_row=2),
+            last_resort=lambda t, e: seen.append(t.step) or (_ for _ in ()).throw(NewtonFailure("in a row")))
+    assert seen == [0.25]  # 1 and 0.5 failed and were cut, the third failure in a row is the last
+
+
+def test_max_steps_returns_short_of_the_end():
+    fake = Pseudo(1.0, 100.0)
+    r = open_ended(fake, Steps(1.0, grow=1.0, snap=None, max_steps=3))
+    assert (r.value, r.steps) == (3.0, 3)
+
+
+def test_a_first_step_above_the_cap_comes_down_to_it():
+    fake = Fake(10.0)
+    run(fake, Steps(0.5, max_step=0.25), b=1.0)
+    assert [t[1] for t in fake.trials] == [0.5, 0.75, 1.0]
+
+
+def test_resume_from_any_point_repeats_the_same_trials():
+    """``on_point`` gives the whole step-control state: continuing from any of them gives the
+    trials and the result of the uninterrupted advance (the solver state restored with it)."""
+    policy = Steps(0.5, grow=3.0, hold=2, max_step=6.0, snap=None, max_cuts_in_row=4)
+    fake = Pseudo(2.0, 30.0)
+    points = []
+    whole = open_ended(fake, policy, on_point=lambda r: points.append((r, fake.value)))
+    assert len(points) > 8 and any(p.hold for p, _ in points) and any(p.fails for p, _ in points)
+    for k, (point, value) in enumerate(points):
+        again = Pseudo(2.0, 30.0)
+        again.value = value
+        r = open_ended(again, policy, start=point)
+        assert again.trials == fake.trials[-len(again.trials):], k
+        assert r == whole, k
