@@ -14,7 +14,8 @@ that either converges or raises ``NewtonFailure``.
   the failure counted (``cuts``); ``on_failure(trial, err)``, if given, may end the advance (it
   returns the iterations of a solve that reached ``b`` otherwise, the state then at ``b``) or
   raise; then the step is cut, ``h <- cut h``, while ``cuts <= max_cuts`` and ``h > min_step``
-  (either limit None: none); when neither allows it, ``last_resort(trial, err)`` returns the
+  (either limit None: none), again while the cut step's trial value is the failed one (the snap
+  rule: the same solve would fail again); when neither allows it, ``last_resort(trial, err)`` returns the
   iterations of another way to ``trial.value`` (the state then there, counted as a converged
   step) or raises, and without one ``StepsExhausted`` is raised;
 * after a converged step ``p <- p'``; ``done()``, if given, may end the advance there (it returns
@@ -125,6 +126,17 @@ class Reached:
     hold: int = 0
 
 
+def _cut(steps, p, h, b, failed, out):
+    """The step after ``failed`` (from ``p`` with step ``h``), cut as often as needed for another
+    trial value (the snap rule can map a cut step onto the trial that has just failed, which would
+    fail again: the solve depends on its start and its value alone); None: no cut left."""
+    while steps.may_cut(h, out.cuts, out.fails):
+        h *= steps.cut
+        if steps.trial(p, h, b, out.cuts).value != failed.value:
+            return h
+    return None
+
+
 def advance(attempt, a, b, steps, state, set_state, until=None, on_failure=None, last_resort=None, in_row=0,
             done=None, start=None, on_point=None):
     """Advance the parameter from ``a`` to ``b`` under the policy ``steps`` (module docstring);
@@ -156,8 +168,9 @@ def advance(attempt, a, b, steps, state, set_state, until=None, on_failure=None,
                 if finished is not None:
                     out.value, out.iterations = b, out.iterations + finished
                     return out
-            if steps.may_cut(h, out.cuts, out.fails):
-                out.step, out.hold = h * steps.cut, steps.hold
+            cut = _cut(steps, p, h, b, trial, out)
+            if cut is not None:
+                out.step, out.hold = cut, steps.hold
                 if on_point is not None:
                     on_point(replace(out))
                 continue

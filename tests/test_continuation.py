@@ -238,3 +238,44 @@ def test_resume_from_any_point_repeats_the_same_trials():
         r = open_ended(again, policy, start=point)
         assert again.trials == fake.trials[-len(again.trials):], k
         assert r == whole, k
+
+
+def test_a_cut_onto_the_failed_trial_is_cut_again():
+    """With snap 1.5, from 0 to 1 a step of 2 tries 1 and fails; the cut step 1 would try 1 again
+    (0 + 1.5 >= 1), the same solve, which would fail the same way: it is skipped and the step cut
+    once more, to 0.5."""
+    fake = Fake(0.4)
+    run(fake, Steps(2.0, max_step=2.0, snap=1.5))
+    values = [(t[0], t[1]) for t in fake.trials]
+    assert values[:3] == [(0.0, 1.0), (0.0, 0.5), (0.0, 0.25)]
+    assert len(values) == len(set(values))  # no trial repeated
+
+
+class Fold(Fake):
+    """A 'solver' with no solution beyond ``limit`` (a limit point), whatever the step."""
+
+    def __init__(self, limit):
+        super().__init__(float("inf"))
+        self.limit = limit
+
+    def attempt(self, trial):
+        if trial.value > self.limit:
+            self.trials.append((trial.start, trial.value, trial.cuts))
+            self.value = float("nan")
+            raise NewtonFailure("past the limit point")
+        return super().attempt(trial)
+
+
+def test_no_cut_off_the_failed_trial_goes_to_the_last_resort():
+    """The pull's case: after a converged half step the step grows back to the whole and fails
+    past a limit point; its cut, the minimum step, snaps onto the same trial: no trial is left,
+    so the last resort comes at once instead of the same solve again."""
+    seen = []
+    fake = Fold(0.7)
+
+    def last_resort(trial, err):
+        seen.append(trial.value)
+        fake.value = trial.value
+        return 7
+    r = run(fake, Steps(0.5, min_step=0.5, max_step=1.0, snap=1.5), last_resort=last_resort)
+    assert [t[1] for t in fake.trials] == [0.5, 1.0] and seen == [1.0] and r.iterations == 2 + 7
