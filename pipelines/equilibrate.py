@@ -201,8 +201,7 @@ def nearest_equilibrium(net, solver=None):
     except NewtonFailure:
         net.model.set_state(saved)
     st = mech.relax(1.0, e["tol"], dt0=e["dt"], growth=e["growth"], h_newton=e["regularization_time"],
-                    max_steps=e["max_steps"], max_halvings=e["max_halvings"], max_iter=e["max_iter"],
-                    descent=e["relax_step"] == "descent")
+                    max_steps=e["max_steps"], max_halvings=e["max_halvings"], max_iter=e["max_iter"])
     st["iterations"] = mech.counters["iterations"] - before  # the failed Newton attempt counts too
     return net, mech, {**st, "newton": False}
 
@@ -220,7 +219,6 @@ def _static(mech, e, progress, ck=None):
         st = mech.relax(1.0, e["tol"], dt0=e["dt"], growth=e["growth"], h_newton=e["regularization_time"],
                         max_steps=e["max_steps"], max_halvings=e["max_halvings"], max_iter=e["max_iter"],
                         on_step=show, step_max_iter=e["step_max_iter"], start=start,
-                        descent=e["relax_step"] == "descent",
                         on_resume_point=None if ck is None else lambda state: ck.save(_relax_attrs(state)))
     if bar.enabled:
         print(file=sys.stderr)

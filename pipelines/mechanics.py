@@ -21,12 +21,12 @@ Convergence is always judged on ``R_static`` at the free DOFs (forces in pN, mom
 2-norm), which is what is reported.
 """
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from beamfem import continuation
-from beamfem.assembly import Assembler, apply_dirichlet_scaled
+from beamfem.assembly import Assembler
 from beamfem.brownian import DragCoefficients, ViscousDrag
 from beamfem.linsolve import make_solver
 from beamfem.mixed import MixedStresses
@@ -53,11 +53,6 @@ class RelaxState:
     residual: float
     stats: dict
 
-
-# the energy-descent relaxation (``Mechanics.descent_step``): dt grows by DESCENT_GROWTH after a
-# kept step and is cut by DESCENT_CUT after a rejected one, no hold; a change of the potential
-# within DESCENT_ROUNDOFF of its value is round-off (its sum over ~1e4 elements)
-DESCENT_GROWTH, DESCENT_CUT, DESCENT_ROUNDOFF = 2.0, 0.25, 1e-12
 
 # a pseudo-time step of ``Mechanics.relax`` is converged once the residual of its implicit Euler
 # equation is below this fraction of the static residual at its start
@@ -183,52 +178,9 @@ class Mechanics:
         return self._newton(lambda tangent=True: self._evaluate(previous, dt, tangent, anchored=True),
                             scale, tol_res, max_iter, redo_ordinary=redo_ordinary, tol_inc=tol_inc)
 
-    def kept_elastic_energy(self):
-        """Elastic energy of the elements and crosslinks kept in the residual, aJ (``elastic_energy``
-        when nothing is left out)."""
-        e = self.model.element_energies().sum(axis=1)
-        u = float(e.sum() if self.element_kept is None else e @ self.element_kept)
-        if self.links.n:
-            w = self.links.forces()[0]
-            u += float(w.sum() if self.link_kept is None else w @ self.link_kept)
-        return u
-
-    def descent_step(self, dt):
-        """One energy-descent step of the pseudo-time relaxation; 1 (its tangent) or NewtonFailure.
-
-        ``du`` solves ``(K + C/dt) du = -R_static``: the implicit Euler step of the damped dynamics
-        linearized at the current state (a Levenberg-Marquardt step in the drag metric C).  The
-        step is kept when the total potential of the dead load does not rise, ``dPi = dU -
-        f_ext . du <= 0`` (U: ``kept_elastic_energy``; the load acts on the additive position and
-        tangent DOFs, in which the load point is linear, so its work is exact); a change within
-        round-off (``DESCENT_ROUNDOFF U``) counts when the static residual falls.  Else it raises
-        (the caller restores the state and cuts dt)."""
-        self.stresses.reset()
-        u0, r0 = self.kept_elastic_energy(), self.residual_norms()[0]
-        R, K = self._evaluate(None, dt, True, anchored=False)
-        R[self.fixed] = 0.0
-        apply_dirichlet_scaled(K, R.copy(), self.masks)
-        if hasattr(self.solver, "start_solve"):
-            self.solver.start_solve()
-        self.counters["tangents"] = self.counters.get("tangents", 0) + 1
-        try:
-            self.solver.factorize(K)
-            du = self.solver.solve(-R)
-        except np.linalg.LinAlgError as err:
-            raise NewtonFailure(f"descent step: linear solve failed: {err}") from None
-        if not np.all(np.isfinite(du)):
-            raise NewtonFailure("descent step: non-finite increment")
-        du = self._limit(du)
-        self._apply(du)
-        self.counters["iterations"] = self.counters.get("iterations", 0) + 1
-        d_pi = self.kept_elastic_energy() - u0 - float(self.external @ du)
-        if d_pi < 0 or (abs(d_pi) <= DESCENT_ROUNDOFF * abs(u0) and self.residual_norms()[0] < r0):
-            return 1
-        raise NewtonFailure(f"descent step: the potential rose by {d_pi:.3e} aJ (dt = {dt:.3g} s)")
-
     def relax(self, scale, tol_res, dt0=0.01, growth=4.0, h_newton=1.0e4, max_steps=400, max_halvings=12,
               max_iter=25, on_step=None, step_tol_res=None, step_max_iter=None, step_rtol=STEP_RTOL,
-              start=None, on_resume_point=None, descent=False):
+              start=None, on_resume_point=None):
         """Pseudo-time relaxation to static equilibrium (||R_static|| <= tol_res * scale).
 
         Implicit Euler steps in pseudo-time under ``continuation.advance`` (open-ended: it ends when
@@ -272,8 +224,6 @@ class Mechanics:
         ended = {"newton_finish": False, "converged": False}
 
         def attempt(trial):
-            if descent:
-                return self.descent_step(trial.step)
             if step_rtol is None:
                 return self.step(trial.step, scale, step_tol, step_iter)
             return self.step(trial.step, max(rn[0], 1e-300), step_rtol, step_iter, tol_inc=np.inf,
@@ -312,8 +262,6 @@ class Mechanics:
         # every converged step up to h_newton; at most max_halvings failures in a row
         steps = continuation.Steps(start.dt, cut=0.5, max_cuts_in_row=max_halvings, grow=growth,
                                    max_step=h_newton, snap=None, hold=3, max_steps=max_steps)
-        if descent:
-            steps = replace(steps, cut=DESCENT_CUT, grow=DESCENT_GROWTH, hold=0)
         s = start.stats
         resumed = continuation.Reached(s["pseudo_time"], s["iterations"], s["steps"], s["halvings"], step=start.dt,
                                        fails=start.fails, hold=start.hold)

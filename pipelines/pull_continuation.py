@@ -133,7 +133,6 @@ class _LevelHooks:
             return mech.relax(trial.value, p["tol_res"], dt0=p["dt"], h_newton=p["regularization_time"],
                               max_iter=p["max_iter"], max_steps=p["relax_steps"],
                               step_max_iter=p["relax_step_max_iter"], step_rtol=p["relax_step_rtol"],
-                              descent=p["relax_step"] == "descent",
                               on_step=None if p["relax_step_rtol"] is None else _fold_check(mech))["iterations"]
         except NewtonFailure as err2:
             raise PullError(f"{self.label}force level {self.F:g} pN: no equilibrium at {trial.value:.6g} pN "

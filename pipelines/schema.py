@@ -162,11 +162,6 @@ class Campaign(Section):
     jobs: Optional[Int] = key(None, "local worker processes; null: all cores", ge=1)
 
 
-RELAX_STEP = Literal["implicit", "descent"]
-RELAX_STEP_DOC = ("a pseudo-time step of the relaxation: implicit (the implicit Euler step solved by Newton) or "
-                  "descent (its linearization, one tangent, kept when the potential energy falls)")
-
-
 class NumericsAssemble(Section):
     max_halvings: Int = key(10, "halvings of a failed Brownian step", ge=0)
     restore_after: Int = key(4, "converged steps before a halved step is doubled again", ge=1)
@@ -190,7 +185,6 @@ class NumericsEquilibrate(Section):
     refine_at: Literal["start", "end"] = key("start", "refine the assembled state (start) or each equilibrium "
                                              "(end); both reach the same equilibrium")
     step_max_iter: Optional[Int] = key(8, "Newton iterations of one pseudo-time step; null: max_iter", ge=1)
-    relax_step: RELAX_STEP = key("implicit", RELAX_STEP_DOC)
     newton: NEWTON = key("mixed", NEWTON_DOC)
 
 
@@ -211,7 +205,6 @@ class NumericsPull(Section):
     redo_ordinary: Literal["always", "first", "never"] = key(
         "first", "a failed mixed solve is redone with ordinary Newton before the step is cut: always, first "
         "(a level's first attempt only) or never")
-    relax_step: RELAX_STEP = key("implicit", RELAX_STEP_DOC)
     relax_step_max_iter: Optional[Int] = key(8, "Newton iterations of one relaxation step; null: max_iter", ge=1)
     relax_step_rtol: Optional[Num] = key(
         0.1, "a hard level's relaxation step is converged at this fraction of the static residual at its "
