@@ -10,6 +10,9 @@ each variant (``name={pull keys}``, YAML) reaches ``--at`` pN, one after the oth
 (one thread).  Printed per variant: Newton iterations and tangents of all attempts (failed ones
 too: ``Mechanics.counters``), CPU seconds, the final static residual, and the largest node distance
 to the first variant's end state (the same equilibrium: round-off; another: visibly more).
+``--trace``: also every attempt of the variants' level as it ends (the continuation's trial
+force, the relaxation's pseudo-time steps dt and its regularized Newton finish: Newton
+iterations, converged or not).
 """
 import argparse
 import os
@@ -40,6 +43,7 @@ def main(argv=None):
     ap.add_argument("--at", type=float, required=True)
     ap.add_argument("--set", type=yaml.safe_load, default={})
     ap.add_argument("--variants", type=variant, nargs="+", default=[("base", {})])
+    ap.add_argument("--trace", action="store_true", help="print every attempt of the level")
     a = ap.parse_args(argv)
 
     from beamfem import runtime
@@ -61,6 +65,8 @@ def main(argv=None):
         prev = F
     start = setup.model.state()
     base_p = dict(setup.p)
+    if a.trace:
+        trace_attempts()
     print(f"{a.equilibrated} {a.direction}: {setup.model.elements.n} elements, from {prev:g} to {a.at:g} pN; "
           f"machine {os.popen('lscpu').read().split('Model name:')[1].split(chr(10))[0].strip()}", flush=True)
     print(f"{'variant':12s} {'iterations':>10s} {'tangents':>8s} {'CPU s':>7s} {'residual':>9s} {'max |dr| um':>11s}")
@@ -85,6 +91,31 @@ def main(argv=None):
         rn, _ = mech.residual_norms()
         print(f"{name:12s} {mech.counters.get('iterations', 0):10d} {mech.counters.get('tangents', 0):8d} "
               f"{cpu:7.1f} {rn:9.2e} {np.abs(r - ref).max():11.2e}", flush=True)
+
+
+def trace_attempts():
+    """Print each continuation attempt, relaxation step and Newton finish as it ends."""
+    from pipelines import mechanics as M
+    from pipelines import pull_continuation as PC
+
+    def wrap(cls, name, label, value):
+        inner = getattr(cls, name)
+
+        def traced(self, *args, **kw):
+            mech = getattr(self, "mech", self)
+            before, ok = mech.counters.get("iterations", 0), False
+            try:
+                out = inner(self, *args, **kw)
+                ok = True
+                return out
+            finally:
+                print(f"  {label} {value(args):.4g}: {mech.counters.get('iterations', 0) - before} iterations, "
+                      f"{'converged' if ok else 'failed'}", flush=True)
+        setattr(cls, name, traced)
+    wrap(PC._LevelHooks, "attempt", "attempt at F =", lambda args: args[0].value)
+    wrap(PC._LevelHooks, "relax", "relaxation at F =", lambda args: args[0].value)
+    wrap(M.Mechanics, "step", "  pseudo-time step dt =", lambda args: args[0])
+    wrap(M.Mechanics, "newton_static", "  regularized Newton, h =", lambda args: args[0])
 
 
 if __name__ == "__main__":
