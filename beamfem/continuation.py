@@ -146,7 +146,7 @@ def advance(attempt, a, b, steps, state, set_state, until=None, on_failure=None,
     attempt(trial) -> iterations, raising ``NewtonFailure``; state() / set_state(s): a copy of the
     solver's state and its restoration; until: the value from which ``b`` counts as reached
     (default ``b``); on_failure(trial, err) -> None or iterations (``b`` reached); last_resort(trial,
-    err) -> iterations (``trial.value`` reached), both may raise; done(trial) -> None or
+    err) -> iterations (``trial.value`` reached), both may raise; done(trial, reached) -> None or
     iterations (the advance ends at ``trial.value``); start: a ``Reached`` that ``on_point``
     received, to continue from (``a`` and ``in_row`` are then its own).
     """
@@ -182,7 +182,7 @@ def advance(attempt, a, b, steps, state, set_state, until=None, on_failure=None,
         out.steps += 1
         out.min_step = min(out.min_step, trial.step)
         if done is not None:
-            finished = done(trial)
+            finished = done(trial, out)
             if finished is not None:
                 out.iterations += finished
                 return out

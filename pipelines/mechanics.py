@@ -220,7 +220,6 @@ class Mechanics:
             if start.residual <= target:
                 return start.stats
         rn = [start.residual]  # the static residual after the last converged step: the next step's scale
-        taken = [start.stats["steps"]]
         ended = {"newton_finish": False, "converged": False}
 
         def attempt(trial):
@@ -229,11 +228,10 @@ class Mechanics:
             return self.step(trial.step, max(rn[0], 1e-300), step_rtol, step_iter, tol_inc=np.inf,
                              redo_ordinary=False)
 
-        def done(trial):
+        def done(trial, reached):
             rn[0], _ = self.residual_norms()
-            taken[0] += 1
             if on_step is not None:
-                on_step(taken[0], trial.step, rn[0])
+                on_step(reached.steps, trial.step, rn[0])
             if rn[0] <= target:
                 ended["converged"] = True
                 return 0

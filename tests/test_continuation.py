@@ -185,7 +185,7 @@ class Pseudo(Fake):
         super().__init__(max_step)
         self.end = end
 
-    def done(self, trial):
+    def done(self, trial, reached):
         return 5 if self.value >= self.end else None
 
 
