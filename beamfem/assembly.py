@@ -314,21 +314,68 @@ class Assembler:
         if not fixed.any():  # (a free problem, e.g. the periodic assembly: no pass over the entries)
             return DirichletMasks((np.zeros(self.nnz, bool), self.diag_pos[:0], np.zeros(0, np.int64)), self.diag_pos)
         zero = fixed[self.row_of_entry] | fixed[self.indices]
-        return DirichletMasks((zero, self.diag_pos[fixed], np.nonzero(fixed)[0]), self.diag_pos)
+        free = FreeDofs(self.indptr, self.indices, self.row_of_entry, fixed, zero)
+        return DirichletMasks((zero, self.diag_pos[fixed], np.nonzero(fixed)[0]), self.diag_pos, free)
 
 
 class DirichletMasks(tuple):
     """``Assembler.dirichlet_masks``: the tuple (entries to zero, diagonal positions of the fixed
-    DOFs, fixed DOF ids), and ``diagonal``, the data positions of every diagonal entry of the
-    assembler's pattern (the scale of ``apply_dirichlet_scaled`` without a pass over all entries)."""
+    DOFs, fixed DOF ids), ``diagonal``, the data positions of every diagonal entry of the
+    assembler's pattern (the scale of ``apply_dirichlet_scaled`` without a pass over all entries),
+    and ``free``: the ``FreeDofs`` of the pattern (None without fixed DOFs)."""
 
-    def __new__(cls, parts, diagonal):
+    def __new__(cls, parts, diagonal, free=None):
         out = super().__new__(cls, parts)
         out.diagonal = diagonal
+        out.free = free
         return out
 
     def __reduce__(self):
-        return DirichletMasks, (tuple(self), self.diagonal)
+        return DirichletMasks, (tuple(self), self.diagonal, self.free)
+
+
+class FreeDofs:
+    """The free rows and columns of a fixed-pattern system: ``K_ff`` by one gather of K's data
+    into a pattern built once, and the maps of vectors to and from the free DOFs.
+
+    Solving ``K_ff du_f = -R_f`` with ``du = 0`` at the fixed DOFs is the Dirichlet system of
+    ``apply_dirichlet`` without its fixed rows.  Kept in the system, those rows' structural
+    couplings (stored zeros) enter the fill-reducing ordering and the symbolic factorization: at
+    paper scale (155598 DOFs, 9186 fixed) the pull's factorization needs 12.2 GFlop with them and
+    8.9 without (docs/benchmarks.md, section 26).  The reduced pattern's columns stay sorted (the
+    renumbering keeps their order).
+    """
+
+    def __init__(self, indptr, indices, row_of_entry, fixed, zero):
+        fixed = np.asarray(fixed, bool)
+        self.ndof = fixed.size
+        self.index = np.nonzero(~fixed)[0]  # the free DOFs, increasing
+        self.n = self.index.size
+        ptype = np.int32 if indices.size < 2 ** 31 - 1 else np.int64
+        self.positions = np.nonzero(~zero)[0].astype(ptype)  # entries of free rows and free columns
+        renumber = np.full(self.ndof, -1, np.int32)
+        renumber[self.index] = np.arange(self.n, dtype=np.int32)
+        counts = np.bincount(row_of_entry[self.positions], minlength=self.ndof)[self.index]
+        self.indptr = np.zeros(self.n + 1, np.int32)
+        np.cumsum(counts, out=self.indptr[1:])
+        self.indices = renumber[indices[self.positions]]
+
+    def matrix(self, K):
+        """``K[free][:, free]`` (CSR, sorted columns) of a matrix with the assembler's pattern."""
+        data = _sk.gather(np.ascontiguousarray(K.data, np.float64), self.positions)
+        M = sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n), copy=False)
+        M.has_canonical_format = True
+        return M
+
+    def restrict(self, v):
+        """The free entries of an (ndof,) vector."""
+        return v[self.index]
+
+    def expand(self, v_free):
+        """The (ndof,) vector with ``v_free`` at the free DOFs and zeros at the fixed ones."""
+        out = np.zeros(self.ndof)
+        out[self.index] = v_free
+        return out
 
 
 def apply_dirichlet(A, rhs, masks, scale=1.0):

@@ -205,6 +205,8 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
     if hasattr(solver, "start_solve"):
         solver.start_solve()
     fixed = masks[2]
+    # the system of the free DOFs alone (``assembly.FreeDofs``), if the masks have it
+    free = getattr(masks, "free", None) if fixed.size else None
     scale = max(float(problem.scale), 1e-300)
     target = settings.tol_res * scale
     R, _ = evaluate(False)
@@ -220,7 +222,8 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
                 raise NewtonFailure(f"non-finite residual at iteration {it}")
             if rn <= target and (it == 0 or inc <= settings.tol_inc):
                 break
-            if rn <= target and settings.estimate_increment and tangents > 0 and _estimate_small(solver, R, settings.tol_inc):
+            if rn <= target and settings.estimate_increment and tangents > 0 and _estimate_small(solver, R, free,
+                                                                                                 settings.tol_inc):
                 break
             if inc <= settings.tol_stall * problem.length and rn <= settings.stall_factor * target:
                 break
@@ -232,13 +235,13 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
                                     f"tolerance {target:.3e}, last increment {inc:.3e})")
             _, K = evaluate(True)  # a tangent at the current iterate (its residual is the same R)
             tangents += 1
-            if fixed.size:  # (the diagonal's scale costs a pass over K: only when needed)
+            if fixed.size and (free is None or sweep is not None):  # (a pass over K: only when needed)
                 apply_dirichlet_scaled(K, R.copy(), masks)
             if settings.reuse_factorization and tangents > 1 and rn <= settings.reuse_below * r_last:
-                solver.factorize(K, reuse=True)
+                _factorize(solver, K, free, reuse=True)
             else:
-                solver.factorize(K)
-            du = solver.solve(-R)
+                _factorize(solver, K, free)
+            du = _solve(solver, -R, free)
             r_last = rn
             if not np.all(np.isfinite(du)):
                 raise NewtonFailure(f"linear solve gave non-finite increment at iteration {it}")
@@ -272,11 +275,35 @@ def limit_rotation(du, rotation_dofs, cap):
 ESTIMATE_RTOL = 1e-2
 
 
-def _estimate_small(solver, R, tol_inc):
+def _estimate_small(solver, R, free, tol_inc):
     """True if the quasi-Newton increment ``K_last^-1 (-R)`` is finite and within ``tol_inc``
     (solved to ``ESTIMATE_RTOL`` where the solver takes a tolerance)."""
     try:
-        d = solver.solve(-R, rtol=ESTIMATE_RTOL) if isinstance(solver, CheckedSolver) else solver.solve(-R)
+        d = _solve(solver, -R, free, ESTIMATE_RTOL)
     except np.linalg.LinAlgError:
         return False
     return bool(np.all(np.isfinite(d)) and np.abs(d).max(initial=0.0) <= tol_inc)
+
+
+def _factorize(solver, K, free, reuse=False):
+    """Factor K, or its free part ``free.matrix(K)`` (``assembly.FreeDofs``; None: K itself, its
+    fixed rows made identity by ``apply_dirichlet_scaled``)."""
+    if free is not None and free.n == 0:
+        return
+    A = K if free is None else free.matrix(K)
+    if reuse:
+        solver.factorize(A, reuse=True)
+    else:
+        solver.factorize(A)
+
+
+def _solve(solver, b, free, rtol=None):
+    """The solution of the last factored system for the (ndof,) right-hand side b: zero at the fixed
+    DOFs when ``free`` reduces the system; ``rtol`` for a solver that takes one (``CheckedSolver``)."""
+    if free is not None:
+        if free.n == 0:
+            return np.zeros_like(b)
+        return free.expand(_solve(solver, free.restrict(b), None, rtol))
+    if rtol is not None and isinstance(solver, CheckedSolver):
+        return solver.solve(b, rtol=rtol)
+    return solver.solve(b)

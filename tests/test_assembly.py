@@ -193,3 +193,29 @@ def test_threaded_pattern_build_equals_serial(chunks):
     # and it is the pattern: sorted unique columns of every row, symmetric
     A = sp.csr_matrix((np.ones(serial.size), serial, ptrs[0]), shape=(ndof, ndof))
     assert A.has_sorted_indices and (A != A.T).nnz == 0
+
+
+def test_free_dofs_matrix_is_the_free_block_and_vectors_map_back():
+    """``FreeDofs.matrix`` is K[free][:, free] entry for entry (sorted columns, the stored zeros of
+    the fixed couplings gone), restrict/expand map vectors to and from the free DOFs; without
+    fixed DOFs the masks carry no reduction."""
+    rng = np.random.default_rng(11)
+    ndof = 40
+    maps = _maps(rng, ndof, [(25, 6), (8, 4)])
+    asm = Assembler(ndof, maps)
+    fixed = np.zeros(ndof, bool)
+    fixed[[0, 3, 17, 18, 39]] = True
+    masks = asm.dirichlet_masks(fixed)
+    K = asm.matrix([rng.normal(size=(25, 6, 6)), rng.normal(size=(8, 4, 4))])
+    Kf = masks.free.matrix(K)
+    ref = K[~fixed][:, ~fixed].tocsr()
+    ref.sort_indices()
+    assert Kf.shape == (ndof - 5, ndof - 5)
+    np.testing.assert_array_equal(Kf.indptr, ref.indptr)
+    np.testing.assert_array_equal(Kf.indices, ref.indices)
+    np.testing.assert_array_equal(Kf.data, ref.data)
+    v = rng.normal(size=ndof)
+    w = masks.free.expand(masks.free.restrict(v))
+    np.testing.assert_array_equal(w[~fixed], v[~fixed])
+    assert np.all(w[fixed] == 0.0)
+    assert asm.dirichlet_masks(np.zeros(ndof, bool)).free is None

@@ -49,3 +49,56 @@ def test_limit_rotation_scales_the_whole_increment_to_the_cap():
     out = limit_rotation(du, np.array([1, 3]), 0.3)  # largest rotation 0.9 > 0.3: scaled by 1/3
     np.testing.assert_allclose(out, du / 3.0)
     assert limit_rotation(du, np.array([3]), 0.3) is du  # within the cap: unchanged
+
+
+def test_the_free_dof_system_gives_the_dirichlet_systems_solution():
+    """Newton on a nonlinear system with fixed DOFs, solving the free DOFs alone (the masks'
+    ``FreeDofs``) and the whole system with identity rows (the same masks as a plain tuple): the
+    same iterates to round-off, and the fixed DOFs never move."""
+    from beamfem.assembly import Assembler
+    rng = np.random.default_rng(3)
+    ndof = 24
+    maps = np.stack([np.arange(k, k + 6) for k in range(0, ndof - 5, 3)])  # overlapping 6-DOF blocks
+    asm = Assembler(ndof, [maps])
+    blocks = rng.normal(size=(maps.shape[0], 6, 6))
+    blocks = np.einsum("eij,ekj->eik", blocks, blocks) + 6 * np.eye(6)  # SPD blocks
+    fixed = np.zeros(ndof, bool)
+    fixed[[0, 1, 2, 23]] = True
+    b = rng.normal(size=ndof)
+
+    def run(masks):
+        u = np.zeros(ndof)
+
+        def evaluate(tangent):  # R = K u + u^3 - b
+            K = asm.matrix([blocks])
+            R = K @ u + u ** 3 - b
+            # the tangent on the assembler's pattern (its diagonal is in it), as a stage gives it
+            return R, (_on_pattern(asm, K + sp.diags(3 * u ** 2, format="csr")) if tangent else None)
+
+        def apply(du):
+            u[:] += du
+        system = System(evaluate, apply, u.copy, lambda s: u.__setitem__(slice(None), s), masks,
+                        make_solver("auto"), 10.0)
+        its = newton(system, NewtonSettings(tol_res=1e-13, tol_inc=1e-13))
+        return u, its
+
+    masks = asm.dirichlet_masks(fixed)
+    assert masks.free is not None
+    u_free, its_free = run(masks)
+    u_full, its_full = run(tuple(masks))
+    assert np.all(u_free[fixed] == 0.0) and np.all(u_full[fixed] == 0.0)
+    np.testing.assert_allclose(u_free, u_full, rtol=0, atol=1e-12)
+    assert its_free == its_full
+
+
+def _on_pattern(asm, K):
+    """K (CSR, a subset of ``asm``'s pattern) with the pattern's indices: the values scattered to
+    their positions, zeros elsewhere."""
+    K = K.tocsr()
+    K.sort_indices()
+    out = sp.csr_matrix((np.zeros(asm.nnz), asm.indices, asm.indptr), shape=K.shape)
+    rows = np.repeat(np.arange(K.shape[0]), np.diff(K.indptr))
+    lookup = {(r, c): k for k, (r, c) in enumerate(zip(asm.row_of_entry, asm.indices))}
+    for r, c, v in zip(rows, K.indices, K.data):
+        out.data[lookup[(r, c)]] = v
+    return out
