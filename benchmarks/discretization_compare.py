@@ -66,8 +66,8 @@ def main(argv=None):
     for lab in (la, lb):
         ax = [x for d, x in k[lab].items() if d.endswith("t")]
         tr = [x for d, x in k[lab].items() if not d.endswith("t")]
-        print(f"{lab}: k_low mean {np.mean(list(k[lab].values())):.2f}, axial {np.mean(ax):.2f}, transverse "
-              f"{np.mean(tr):.2f}, axial / transverse {np.mean(ax) / np.mean(tr):.2f} pN/um")
+        print(f"{lab}: k_low mean {np.mean(list(k[lab].values())):.2f} pN/um (axial {np.mean(ax):.2f}, transverse "
+              f"{np.mean(tr):.2f}); axial / transverse {np.mean(ax) / np.mean(tr):.2f}")
 
 
 if __name__ == "__main__":
