@@ -6,6 +6,8 @@ the assembled state; each must stop the stage with a one-line message naming the
 values, leave no finished file, and keep a pull's earlier levels in its partial checkpoint.  A
 normal pull of the small network passes every check.
 """
+import re
+
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -85,7 +87,10 @@ def test_force_balance_violation(fresh, monkeypatch):
         return R
     monkeypatch.setattr(Mechanics, "static_residual", wrong)
     msg = _refused(fresh, "finish check 'force balance' failed")
-    assert "|sum of reactions + F v| = 1.000e-06 pN > tolerance" in msg
+    # the injected 1e-6 pN on top of the converged state's own imbalance, which is within the tolerance
+    got = re.search(r"\|sum of reactions \+ F v\| = ([0-9.e+-]+) pN > tolerance ([0-9.e+-]+) pN", msg)
+    assert got, msg
+    assert abs(float(got.group(1)) - 1e-6) <= float(got.group(2))
 
 
 def test_residual_violation(fresh, monkeypatch):
