@@ -1,5 +1,6 @@
 """The pulls of one network at two discretizations, per pull: how far each got, its run time, the
-load-point displacement along the force at the first levels and k_low (docs/validation.md, "The
+load-point displacement along the force at the first three recorded levels (0.5, 1 and 2 pN of a
+static pull, 1, 2 and 3 pN of the ramp) and k_low (docs/validation.md, "The
 paper's discretization").
 
     python benchmarks/discretization_compare.py RUN_A RUN_B [--labels A B]
@@ -47,7 +48,7 @@ def main(argv=None):
     ap.add_argument("--labels", nargs=2, default=("A", "B"))
     a = ap.parse_args(argv)
     la, lb = a.labels
-    print(f"| pull | last level, pN ({la} / {lb}) | wall s to it | Newton its to it | u.f at 0.5, 1, 2 pN, um ({la}) | ({lb}) | k_low, pN/um ({la} / {lb}) |")
+    print(f"| pull | last level, pN ({la} / {lb}) | wall s to it | Newton its to it | u.f at the first three levels, um ({la}) | ({lb}) | k_low, pN/um ({la} / {lb}) |")
     print("|---|---|---|---|---|---|---|")
     k = {la: {}, lb: {}}
     for d in DIRECTIONS:
