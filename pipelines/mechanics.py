@@ -112,8 +112,9 @@ class Mechanics:
     def _links(self, tangent):
         xv, xb = self.links.evaluate(tangent, self.stresses.of(1) if tangent else None)
         if self.link_kept is not None and self.links.n:
-            xv = [xv[0] * self.link_kept[:, None]]
-            xb = [xb[0] * self.link_kept[:, None, None]] if tangent else xb
+            kept = self.links.grouped(self.link_kept)
+            xv = [v * k[:, None] for v, k in zip(xv, kept)]
+            xb = [b * k[:, None, None] for b, k in zip(xb, kept)] if tangent else xb
         return xv, xb
 
     # --- residuals ---------------------------------------------------------------------------

@@ -47,7 +47,7 @@ def test_born_stress_free_with_the_current_spot_distance():
     m = two_filaments()
     cl = link(m)
     assert cl.L0[0] == pytest.approx(0.1, rel=1e-12)  # spots (1.3, 0, 0) and (1.3, 0.1, 0): mid of filament 1
-    (res,), _ = cl.evaluate(False)
+    (res, _), _ = cl.evaluate(False)  # the general group (its spot is inside an element)
     U, F = cl.forces()
     # round-off of EA * (|d|/L0 - 1) with EA_l = 6.2e3 pN: 1e-12 pN
     assert np.abs(res).max() < 1e-10 and abs(U[0]) < 1e-20 and np.abs(F).max() < 1e-10
@@ -106,8 +106,43 @@ def test_periodic_image_shift_gives_identical_forces():
     m2.reference = (m2.node_r.copy(), m2.node_t.copy(), m2.node_q.copy())
     cl2 = link(m2, shift=-np.array([1, -2, 1]) * box)
     m2.apply_increment(du)
-    (r1,), _ = cl1.evaluate(False)
-    (r2,), _ = cl2.evaluate(False)
+    (r1, _), _ = cl1.evaluate(False)
+    (r2, _), _ = cl2.evaluate(False)
     np.testing.assert_allclose(r2, r1, atol=1e-9 * np.abs(r1).max())
     # and a filament shifted by a box vector keeps its elastic energy
     np.testing.assert_allclose(m2.element_energies(), m1.element_energies(), rtol=1e-9, atol=1e-18)
+
+
+@pytest.mark.parametrize("xi_a, xi_b", [(1.0, -1.0), (-1.0, 1.0), (1.0 - 1e-14, 1.0)])
+def test_a_crosslink_between_element_ends_is_assembled_on_its_two_nodes(xi_a, xi_b):
+    """Both spots at element ends (within END_TOL): the crosslink's vector and tangent live on the
+    12 DOFs of those two nodes (position, rotation), and assembled there they equal the assembly of
+    the whole 42-DOF kernel output to round-off, in a deformed state; a crosslink with a spot
+    inside an element stays in the general group."""
+    from beamfem.assembly import Assembler
+    rng = np.random.default_rng(4)
+    m = two_filaments()
+    cl = Crosslinks(m, default_stiffness())
+    cl.add((1, xi_a), (5, xi_b))  # at nodes
+    cl.add(m.locate(0, 2.6), m.locate(1, 1.1))  # inside elements
+    m.apply_increment(0.01 * rng.normal(size=m.ndof))
+    general, at_nodes, local = cl.groups()
+    assert general.tolist() == [1] and at_nodes.tolist() == [0] and local.shape == (1, 12)
+    maps = cl.dofmaps
+    assert [d.shape for d in maps] == [(1, 42), (1, 12)]
+    vecs, blocks = cl.evaluate(True)
+    got = Assembler(m.ndof, maps)
+    K = got.matrix(blocks).toarray()
+    R = got.vector(vecs)
+    res, kt = lk.evaluate_links(*cl._args(), True)  # the whole 42-DOF outputs of both
+    d = m.elements.dofs
+    full = [np.hstack([d[cl.elem[:, 0]], d[cl.elem[:, 1]]])]
+    ref = Assembler(m.ndof, full)
+    K_ref = ref.matrix([kt]).toarray()
+    R_ref = ref.vector([res])
+    assert np.abs(K_ref).max() > 1.0 and np.abs(R_ref).max() > 1e-3  # the deformation loads them
+    np.testing.assert_allclose(K, K_ref, rtol=0, atol=1e-11 * np.abs(K_ref).max())
+    np.testing.assert_allclose(R, R_ref, rtol=0, atol=1e-11 * np.abs(R_ref).max())
+    # the at-nodes crosslink alone touches only the 12 DOFs of its two nodes
+    only = Assembler(m.ndof, [maps[1]]).matrix([blocks[1]])
+    assert set(np.unique(only.nonzero()[0])) <= set(maps[1][0].tolist())

@@ -29,8 +29,8 @@ def test_mixed_tangents_at_the_strains_own_stresses_are_the_ordinary_tangents():
     r1, k1 = m.evaluate(True, m.stresses(m.strains()))
     assert np.array_equal(r0, r1)  # the residual never uses the given stresses
     assert np.abs(k1 - k0).max() <= 1e-13 * np.abs(k0).max()
-    (v0,), (b0,) = cl.evaluate(True)
-    (v1,), (b1,) = cl.evaluate(True, cl.stresses(cl.strains()))
+    (v0, _), (b0, _) = cl.evaluate(True)  # the general group: the spots are inside elements
+    (v1, _), (b1, _) = cl.evaluate(True, cl.stresses(cl.strains()))
     assert np.array_equal(v0, v1)
     assert np.abs(b1 - b0).max() <= 1e-13 * np.abs(b0).max()
 
@@ -42,8 +42,8 @@ def test_mixed_tangents_depend_on_the_given_stresses():
     _, k1 = m.evaluate(True, (sF + 1.0, sM))
     assert np.abs(k1 - k0).max() > 1e-3  # 1 pN more axial/shear force changes the geometric part
     lF, lM = cl.stresses(cl.strains())
-    _, (b0,) = cl.evaluate(True, (lF, lM))
-    _, (b1,) = cl.evaluate(True, (lF, lM + 0.1))
+    _, (b0, _) = cl.evaluate(True, (lF, lM))
+    _, (b1, _) = cl.evaluate(True, (lF, lM + 0.1))
     assert np.abs(b1 - b0).max() > 1e-3
 
 

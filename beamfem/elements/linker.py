@@ -1,6 +1,12 @@
 """Rigid-jointed linker beams (crosslinks) between binding spots inside HSR elements.
 
-A crosslink couples the 21 DOFs of element A and the 21 of element B (42 in all; ``dofs``).  It is
+A crosslink couples the 21 DOFs of element A and the 21 of element B (42 in all; ``dofs``).  A
+crosslink whose two spots sit at element ends (a node at the attachment point: ``|xi| = 1`` up to
+``END_TOL``) depends only on the position and rotation of those two nodes (the Hermite centreline
+at an end is the end node's position, the triad its triad), 12 DOFs: its vector and tangent are
+gathered onto them (``dofmaps`` and ``evaluate`` give two groups, the general crosslinks and those
+at nodes).  The other 30 columns hold zeros up to round-off, which kept in the pattern double its
+stored entries and enter the factorization (docs/benchmarks.md section 27).  It is
 created stress-free from the current geometry (reference length = current spot distance, end
 triads = a triad with g1 along the linker, frozen relative to the spot triads: rigid joints), so
 it transmits forces and moments.  Kernels: ``_link_kernels``.  Linker material (E, A, I, Ip) is not
@@ -21,6 +27,12 @@ NDOF = 42
 # (field, element node) in local DOF order: element A's nodes (left, right, middle) are 0-2,
 # element B's 3-5, each in the HSR element's order (``dofmaps`` stacks their DOFs the same way)
 LAYOUT = hsr.LAYOUT + tuple((f, n + 3) for f, n in hsr.LAYOUT)
+# a spot within END_TOL of an element end (in xi) counts as at the end node: the dropped columns
+# then carry the other nodes' shape-function values at xi, ~END_TOL relative
+END_TOL = 1e-12
+# local DOFs (position, rotation) of the left (xi = -1) and the right (xi = +1) node among an
+# element's 21 (``hsr.LAYOUT``)
+_END_DOFS = {-1: np.arange(0, 6), 1: np.arange(9, 15)}
 LINKER_DEFAULT = dict(E=1.3e9, nu=0.3, A=4.75e-6, I=4.49e-11, Ip=8.98e-11)  # 4C decks, pN um units
 
 
@@ -45,10 +57,32 @@ class Crosslinks:
     def n(self):
         return len(self.L0)
 
+    def groups(self):
+        """(general, at_nodes, local): the indices of the crosslinks with a spot inside an element
+        and of those with both spots at element ends, and for the latter their 12 local DOFs
+        (n_at_nodes, 12) among the 42 (the end nodes' position and rotation)."""
+        end = np.abs(np.abs(self.xi) - 1.0) <= END_TOL
+        both = end.all(axis=1) if self.n else np.zeros(0, bool)
+        at_nodes = np.nonzero(both)[0]
+        side = np.sign(self.xi[at_nodes]).astype(np.int64)  # (k, 2): -1 left node, +1 right node
+        local = np.empty((at_nodes.size, 12), np.int64)
+        for s in (-1, 1):
+            local[side[:, 0] == s, :6] = _END_DOFS[s]
+            local[side[:, 1] == s, 6:] = _END_DOFS[s] + 21
+        return np.nonzero(~both)[0], at_nodes, local
+
+    def grouped(self, per_link):
+        """A per-crosslink array (n, ...) split into the order of ``groups``: [general, at nodes]."""
+        general, at_nodes, _ = self.groups()
+        return [per_link[general], per_link[at_nodes]]
+
     @property
     def dofmaps(self):
+        """[(n_general, 42), (n_at_nodes, 12)] global DOFs of the two groups (``groups``)."""
         d = self.model.elements.dofs
-        return [np.hstack([d[self.elem[:, 0]], d[self.elem[:, 1]]]) if self.n else np.zeros((0, NDOF), np.int64)]
+        full = np.hstack([d[self.elem[:, 0]], d[self.elem[:, 1]]]) if self.n else np.zeros((0, NDOF), np.int64)
+        general, at_nodes, local = self.groups()
+        return [full[general], np.take_along_axis(full[at_nodes], local, axis=1)]
 
     def spot(self, element, xi):
         """Current position and triad quaternion of a spot."""
@@ -83,13 +117,20 @@ class Crosslinks:
                 self.shift, self.L0, self.stiffness.cf, self.stiffness.cm)
 
     def evaluate(self, tangent=True, stresses=None):
-        """Element vectors (n, 42) and tangents (n, 42, 42) for ``dofmaps`` (BrownianProblem extra);
+        """Vectors and tangents of the two groups of ``dofmaps``: (n_general, 42) and
+        (n_general, 42, 42), (n_at_nodes, 12) and (n_at_nodes, 12, 12) (BrownianProblem extra);
         with ``stresses`` (``stresses()``'s layout) the tangents use them (``beamfem.mixed``)."""
         if tangent and stresses is not None:
             res, kt = lk.evaluate_links_mixed(*self._args(), *stresses)
         else:
             res, kt = lk.evaluate_links(*self._args(), tangent)
-        return [res], ([kt] if tangent else None)
+        general, at_nodes, local = self.groups()
+        vecs = [res[general], np.take_along_axis(res[at_nodes], local, axis=1)]
+        if not tangent:
+            return vecs, None
+        k = kt[at_nodes]
+        rows = np.arange(at_nodes.size)[:, None, None]
+        return vecs, [kt[general], np.ascontiguousarray(k[rows, local[:, :, None], local[:, None, :]])]
 
     def strains(self):
         """(R(Psi/2)^T rho = Gamma + E1 (n, 3), K = Psi / L0 (n, 3)) at each linker's midpoint."""
