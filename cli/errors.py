@@ -12,8 +12,13 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, raised where the process is (as SIGINT raises KeyboardInterrupt)."""
 
 
-def _raise_terminated(signum, frame):
-    raise Terminated()
+def _raise_interrupt(signum, frame):
+    """SIGINT -> KeyboardInterrupt, SIGTERM -> Terminated, recorded as pending until reported
+    (``pipelines.checkpoint.pending_interrupt``: Python drops one raised inside a finalizer)."""
+    from pipelines import checkpoint
+    cls = Terminated if signum == signal.SIGTERM else KeyboardInterrupt
+    checkpoint.pending_interrupt = cls
+    raise cls()
 
 
 def _interrupt_of(err):
@@ -47,8 +52,8 @@ def user_errors():
     from beamfem.static import ConvergenceError
     from pipelines import checkpoint
     from pipelines.config import ConfigError
-    checkpoint.last_written = checkpoint.resumed_from = None
-    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    checkpoint.last_written = checkpoint.resumed_from = checkpoint.pending_interrupt = None
+    previous = {sig: signal.signal(sig, _raise_interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     except ConfigError as err:
@@ -68,7 +73,9 @@ def user_errors():
         print(f"error: {_os_error_line(err)}", file=sys.stderr)
         raise typer.Exit(code=1)
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        checkpoint.pending_interrupt = None
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _os_error_line(err):

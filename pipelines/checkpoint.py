@@ -60,6 +60,19 @@ last_written = None
 resumed_from = None
 
 
+# the interrupt class (KeyboardInterrupt, or cli.errors.Terminated for SIGTERM) that the CLI's
+# signal handler raised last, until the CLI has reported it; Python prints and drops an exception
+# raised while it runs a finalizer (h5py's object registry cleans up inside ``write``), so
+# ``write`` raises a pending one again once its file is in place
+pending_interrupt = None
+
+
+def raise_pending():
+    """Raise the pending interrupt, if a signal handler raised one that was dropped."""
+    if pending_interrupt is not None:
+        raise pending_interrupt()
+
+
 def note_resumed(path, stage):
     """Record that this run continues from the partial ``path`` (kept until it is replaced)."""
     global resumed_from
@@ -89,6 +102,7 @@ def write(path, stage, groups, attrs=None, config=None):
             err.filename = str(tmp)
         raise
     last_written = (path, stage)
+    raise_pending()
     return path
 
 

@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pipelines import checkpoint
@@ -78,3 +79,36 @@ def test_a_resumed_run_interrupted_before_its_first_write_names_the_partial(monk
     assert f"the partial it resumed from is kept: {tmp_path / 'equilibrating.h5'} (equilibrate-partial)" in line
     monkeypatch.setattr(checkpoint, "last_written", (tmp_path / "equilibrating.h5", "equilibrate-partial"))
     assert "last checkpoint written" in _interrupted_line(KeyboardInterrupt())[1]
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the dropped raise, on purpose
+def test_an_interrupt_dropped_inside_a_finalizer_is_raised_once_the_checkpoint_is_written(tmp_path):
+    """Python prints and drops an exception raised in a finalizer (h5py's object registry cleans
+    up inside a checkpoint write): the CLI's handler records the interrupt, and ``write`` raises
+    it again once its file is in place, so the stage stops with the written file named; the
+    CLI's context clears it."""
+    import gc
+    import weakref
+
+    from cli import errors
+
+    class Held:
+        pass
+    held = Held()
+    # the handler's raise lands inside a finalizer, as a signal can: Python drops it
+    weakref.finalize(held, lambda: errors._raise_interrupt(signal.SIGINT, None))
+    del held
+    gc.collect()
+    assert checkpoint.pending_interrupt is KeyboardInterrupt
+    path = tmp_path / "x.h5"
+    with pytest.raises(KeyboardInterrupt):
+        checkpoint.write(path, "test", {"g": {"a": (np.zeros(2), "1")}})
+    assert path.exists() and checkpoint.last_written == (path, "test")  # the file is in place
+    import typer
+    checkpoint.pending_interrupt = KeyboardInterrupt
+    with pytest.raises(typer.Exit) as out:  # in the CLI's context: reported, exit 130, cleared
+        with errors.user_errors():
+            checkpoint.pending_interrupt = KeyboardInterrupt  # (user_errors starts a clean run)
+            checkpoint.raise_pending()
+    assert out.value.exit_code == 130
+    assert checkpoint.pending_interrupt is None
