@@ -12,7 +12,8 @@ callables):
 * ``evaluate(tangent) -> (R (ndof,), K CSR or None)`` at the current state (pN, pN um; pN/um ...);
 * ``apply_increment(du)``: ``u <- u + du`` (triads rotated by the rotation-vector part);
 * ``state()`` / ``set_state(s)``: a copy of the state / restore it (the mixed attempt's restart);
-* ``masks``: Dirichlet masks of the fixed DOFs (``Assembler.dirichlet_masks``);
+* ``masks``: Dirichlet masks of the fixed DOFs (``Assembler.dirichlet_masks``); with their ``free``
+  (``assembly.FreeDofs``) each Newton system is that of the free DOFs alone, the fixed increments zero;
 * ``solver``: a linear solver (``factorize(K[, reuse])``, ``solve(b)``);
 * ``scale``: a force norm (pN) of the problem, the residual test's unit; ``length`` (um): a length
   scale of the round-off test;
