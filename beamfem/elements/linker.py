@@ -128,9 +128,9 @@ class Crosslinks:
         vecs = [res[general], np.take_along_axis(res[at_nodes], local, axis=1)]
         if not tangent:
             return vecs, None
-        k = kt[at_nodes]
-        rows = np.arange(at_nodes.size)[:, None, None]
-        return vecs, [kt[general], np.ascontiguousarray(k[rows, local[:, :, None], local[:, None, :]])]
+        # one gather of the 12 x 12 blocks (no copy of the whole 42 x 42 ones first)
+        blocks = kt[at_nodes[:, None, None], local[:, :, None], local[:, None, :]]
+        return vecs, [kt[general], blocks]
 
     def strains(self):
         """(R(Psi/2)^T rho = Gamma + E1 (n, 3), K = Psi / L0 (n, 3)) at each linker's midpoint."""
