@@ -137,7 +137,7 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
         net, _ = refined(net, range(len(net.model.filaments)))
     if e["crosslink_nodes"]:
         net = with_crosslink_nodes(net, CROSSLINK_NODE_GAP)
-    mech = Mechanics(net, solver=solver, mixed=net.scene.equilibrate["newton"] == "mixed")
+    mech = equilibration_mechanics(net, solver)
     e0 = mech.elastic_energy()
     t0 = _time.perf_counter()
     attempted = 0  # Newton iterations of the Mechanics replaced by a refinement
@@ -167,6 +167,15 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
     return out
 
 
+def equilibration_mechanics(net, solver=None):
+    """The ``Mechanics`` of the equilibration: the pull's solver settings (float32 factors refined
+    in double, factors reused by converging iterates, the increment test by an estimate with the
+    last factors; docs/benchmarks.md section 28) and ``numerics.equilibrate.tol_inc``."""
+    e = net.scene.equilibrate
+    return Mechanics(net, solver=solver, mixed=e["newton"] == "mixed", single=True, reuse_factors=True,
+                     estimate_increment=True, tol_inc=e["tol_inc"])
+
+
 # a crosslink closer than this to a node stays inside its element (um): no elements shorter than
 # the linker's diameter scale
 CROSSLINK_NODE_GAP = 0.02
@@ -191,7 +200,7 @@ def nearest_equilibrium(net, solver=None):
     """``net`` brought from a state near equilibrium (a refinement of one) to the static equilibrium
     nearest to it: Newton first, the relaxation if Newton fails (see ``refined_equilibrium``)."""
     e = net.scene.equilibrate
-    mech = Mechanics(net, solver=solver, mixed=net.scene.equilibrate["newton"] == "mixed")
+    mech = equilibration_mechanics(net, solver)
     saved = net.model.state()
     before = mech.counters.get("iterations", 0)
     try:
@@ -338,6 +347,7 @@ def _damped_step(mech, e, k, level, in_row, max_iter):
         raise NewtonFailure(f"damped step {k + 1} at t = {k * dt + trial.start:.6g} s: no convergence with sub-step "
                             f"{dt / 2 ** e['max_halvings']:.3g} s ({e['max_halvings']} halvings of {dt:g} s): {err}")
 
-    return continuation.advance(lambda trial: mech.step(trial.step, 1.0, e["tol"], max_iter, redo_ordinary=False),
+    return continuation.advance(lambda trial: mech.step(trial.step, 1.0, e["damped_tol"], max_iter, tol_inc=e["tol_inc"],
+                                                        redo_ordinary=False),
                                 0.0, dt, steps, mech.model.state, mech.model.set_state, until=dt * (1 - 1e-12),
                                 last_resort=exhausted, in_row=in_row)

@@ -63,7 +63,7 @@ class Mechanics:
     """Filaments + crosslinks + drag of a ``Network``, fixed DOFs, and a dead external force vector."""
 
     def __init__(self, net, fixed=None, solver=None, max_rotation=0.3, element_kept=None, link_kept=None,
-                 mixed=True, reuse_factors=False, single=False, estimate_increment=False):
+                 mixed=True, reuse_factors=False, single=False, estimate_increment=False, tol_inc=1e-9):
         s = net.scene
         self.net = net
         self.model = m = net.model
@@ -84,6 +84,8 @@ class Mechanics:
         # a converging Newton iterate's tangent solved with the last factors, refined against it
         # (NewtonSettings.reuse_factorization, gated by REUSE_BELOW)
         self.reuse_factors = bool(reuse_factors)
+        # the increment test of the static solves (um / rad; newton_static)
+        self.tol_inc = float(tol_inc)
         self.external = np.zeros(m.ndof)
         self.rotation_dofs = self.drag.dofmaps[1].ravel()
         self.max_rotation = max_rotation
@@ -149,10 +151,11 @@ class Mechanics:
             if a.max() > self.worst_rotation.max(initial=0.0):
                 self.worst_rotation = a
 
-    def _newton(self, evaluate, scale, tol_res, max_iter, redo_ordinary=True, tol_inc=1e-9):
+    def _newton(self, evaluate, scale, tol_res, max_iter, redo_ordinary=True, tol_inc=None):
         """``beamfem.newton.newton`` on ``evaluate`` with this network's masks, solver, limit and
         (if ``mixed``) mixed stresses; iterations or NewtonFailure."""
-        settings = NewtonSettings(tol_res=tol_res, tol_inc=tol_inc, max_iter=max_iter,
+        settings = NewtonSettings(tol_res=tol_res, tol_inc=self.tol_inc if tol_inc is None else tol_inc,
+                                  max_iter=max_iter,
                                   reuse_factorization=self.reuse_factors, reuse_below=REUSE_BELOW,
                                   estimate_increment=self.estimate_increment)
         m = self.model

@@ -171,7 +171,7 @@ def _ramp_interval(setup, mech, f_unit, ramp, t, t_next, label):
     def attempt(trial):
         Fs = Fmax * trial.value / T
         mech.external = Fs * f_unit
-        return mech.step(trial.step, max(Fs, 0.5), max(p["tol_res"], 1e-9), p["max_iter"])
+        return mech.step(trial.step, max(Fs, 0.5), max(p["tol_res"], 1e-9), p["max_iter"], tol_inc=p["tol_inc"])
 
     def give_up(trial, err):
         raise PullError(f"{label}dynamic ramp: step at t = {trial.start:.6g} s failed after {p['max_cuts']} "

@@ -159,7 +159,7 @@ class PullSetup:
         # (docs/benchmarks.md, section 14)
         return Mechanics(self.net, self.fixed, solver=self.solver, element_kept=kept[0], link_kept=kept[1],
                          mixed=self.p["newton"] == "mixed", reuse_factors=self.p["reuse_factors"],
-                         single=True, estimate_increment=True)
+                         single=True, estimate_increment=True, tol_inc=self.p["tol_inc"])
 
     def carry(self):
         """Move the load-free parts rigidly with their attachments (a no-op without pruning)."""

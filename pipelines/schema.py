@@ -177,6 +177,11 @@ class NumericsAssemble(Section):
 
 class NumericsEquilibrate(Section):
     tol: Num = key(1.0e-8, "static residual 2-norm at equilibrium", "pN", gt=0)
+    damped_tol: Num = key(1.0e-6, "a damped time step is converged when the 2-norm of its implicit Euler residual "
+                          "is below damped_tol (and its Newton increment below tol_inc)", "pN", gt=0)
+    tol_inc: Num = key(1.0e-6, "the Newton increment, or the increment estimated with the last factors, below "
+                       "which a solve whose residual passes is converged (the damped steps, the static method's "
+                       "Newton finish; docs/benchmarks.md section 28)", "um, rad", gt=0)
     growth: Num = key(4.0, "pseudo-time step growth after a converged step", ge=1)
     max_steps: Int = key(400, "pseudo-time steps at most", ge=1)
     max_halvings: Int = key(12, "halvings of a failed step", ge=0)
@@ -189,9 +194,12 @@ class NumericsEquilibrate(Section):
 
 
 class NumericsPull(Section):
-    tol_res: Num = key(1.0e-8, "a level is converged when ||R|| < tol_res F (and its Newton increment is below "
-                       "1e-9 um / rad); 1e-8 F is above the residual's round-off floor of a paper-scale network "
-                       "(~4e-9 pN) from 0.5 pN on", gt=0)
+    tol_res: Num = key(1.0e-6, "a level (a ramp step: of its implicit Euler equation) is converged when ||R|| < "
+                       "tol_res F (and its Newton increment is below tol_inc); above the residual's round-off floor "
+                       "of a paper-scale network (~4e-9 pN) from 0.5 pN on", gt=0)
+    tol_inc: Num = key(1.0e-6, "... and the last Newton increment, or the increment estimated with the last "
+                       "factors, is below tol_inc: the state's remaining error, 4 orders below the discretization's "
+                       "(docs/benchmarks.md section 28)", "um, rad", gt=0)
     max_iter: Int = key(25, "Newton iterations per load step", ge=1)
     max_cuts: Int = key(12, "halvings of a failed load increment", ge=0)
     relax_steps: Int = key(2000, "pseudo-time steps of a hard level's relaxation", ge=1)

@@ -26,8 +26,9 @@ class FakeMech:
     def __init__(self, h_ok):
         self.model, self.h_ok, self.trials = FakeModel(), h_ok, []
 
-    def step(self, h, scale, tol, max_iter, redo_ordinary=True):
+    def step(self, h, scale, tol, max_iter, tol_inc=1e-9, redo_ordinary=True):
         assert not redo_ordinary  # a failed sub-step is halved at once
+        assert (tol, tol_inc) == (E["damped_tol"], E["tol_inc"])  # the damped steps' own tolerances
         self.trials.append(h)
         if h > self.h_ok(self.model.t) * (1 + 1e-12):
             raise NewtonFailure(f"sub-step {h:g} too long")
@@ -38,7 +39,7 @@ class FakeMech:
         return 1.0, 1.0
 
 
-E = {"dt": 0.01, "tol": 1e-8, "max_iter": 25, "step_max_iter": 8, "max_halvings": 6}
+E = {"dt": 0.01, "tol": 1e-8, "damped_tol": 1e-7, "tol_inc": 1e-6, "max_iter": 25, "step_max_iter": 8, "max_halvings": 6}
 
 
 def run(mech, n, first=0, stats=None):

@@ -89,6 +89,24 @@ def test_damped_relaxation_is_the_paper_protocol_and_stores_its_residual(run, tm
     assert not attrs["converged"] and attrs["residual_norm"] > attrs["tolerance"]
 
 
+def test_the_damped_steps_are_solved_to_their_own_tolerances(run, tmp_path):
+    """``numerics.equilibrate.damped_tol`` and ``tol_inc`` decide when a damped time step's Newton
+    solve stops: looser ones take fewer iterations, and the end states differ by about what each
+    step's accepted error allows (the damped flow contracts, so step errors do not grow)."""
+    its, r = {}, {}
+    for tol in (1e-10, 1e-3):
+        d = tmp_path / f"tol_{tol:g}"
+        d.mkdir()
+        shutil.copy(run / "assembled.h5", d / "assembled.h5")
+        cfg = {"equilibrate": {"time": 0.05}, "numerics": {"equilibrate": {"damped_tol": tol, "tol_inc": tol}}}
+        p = equilibrate(d, cfg, method="damped", progress=False)
+        attrs, _ = checkpoint.read(p, "equilibrate")
+        net, _, _ = load_network(p, "equilibrate")
+        its[tol], r[tol] = attrs["iterations"], net.model.node_r[net.model.node_boundary]
+    assert its[1e-3] < its[1e-10], its
+    assert 0 < np.abs(r[1e-3] - r[1e-10]).max() < 1e-2
+
+
 # --- pull: balances --------------------------------------------------------------------------------
 
 def test_global_force_balance_every_level(pulls):
@@ -97,7 +115,10 @@ def test_global_force_balance_every_level(pulls):
         F, v = L["force_pN"], attrs["force_direction"]
         np.testing.assert_allclose(F, [0.5, 5.0, 50.0])
         err = np.abs(L["reaction_sum"] + F[:, None] * v).max(axis=1) / F
-        assert err.max() < 1e-8, (d, err)
+        # the imbalance is minus the sum of the free residual's position components, and Newton
+        # stops at ||R|| <= tol_res F (the sum of n components may exceed the norm by sqrt(n) at
+        # most; the residual's signs cancel, so it stays within the norm itself)
+        assert err.max() <= attrs["tol_res"], (d, err)
 
 
 def test_small_force_moves_the_load_point_along_the_force(pulls):
@@ -131,7 +152,7 @@ def test_pull_residual_is_the_unregularized_static_one(pulls, run):
     R, _ = sp.evaluate(tangent=False)
     R[setup.fixed] = 0.0
     assert np.linalg.norm(R) == pytest.approx(g["levels"]["residual_norm"][-1], rel=1e-5, abs=1e-13)
-    assert np.linalg.norm(R) < 1e-10 * 50.0 * 1e2
+    assert np.linalg.norm(R) <= attrs["tol_res"] * 50.0  # Newton's own acceptance at 50 pN
     reac = sp.reactions()[setup.pinned_r].reshape(-1, 3).sum(axis=0)
     np.testing.assert_allclose(reac, g["levels"]["reaction_sum"][-1], rtol=1e-9, atol=1e-12)
 
@@ -206,6 +227,25 @@ def test_disconnected_parts_are_carried_over(run, tmp_path):
     disp = g["levels"]["node_displacement"][0, n0]
     assert np.all(np.nan_to_num(disp) == 0.0)
     assert np.abs(np.nan_to_num(g["levels"]["node_displacement"][0])).max() > 1e-4
+
+
+@pytest.mark.parametrize("mode", ["static", "dynamic"])
+def test_the_increment_tolerance_is_the_pulls_own_key(run, mode):
+    """``numerics.pull.tol_inc`` decides when a level's (or a ramp step's) Newton solve stops once
+    its residual passes: a looser one takes fewer iterations and lands within it of the tight
+    one's state (each accepted state is within its tol_inc of the solution, by the estimated
+    increment)."""
+    its, uf = {}, {}
+    for tol_inc in (1e-12, 1e-3):
+        over = {"pull": {"levels": [0.5, 5.0], "mode": mode, "ramp_time": 0.02, "dt": 0.01},
+                "numerics": {"pull": {"tol_res": 1e-4, "tol_inc": tol_inc}}}
+        net, _, _ = load_network(run / "equilibrated.h5", "equilibrate", over)
+        setup = PullSetup(net)
+        assert setup.mechanics().tol_inc == tol_inc
+        attrs, L = levels(run_pull(setup, "+n1", run / f"tol_inc_{mode}_{tol_inc:g}.h5", progress=False))
+        its[tol_inc], uf[tol_inc] = L["iterations"].sum(), L["load_point_displacement"] @ attrs["force_direction"]
+    assert its[1e-3] < its[1e-12], its
+    np.testing.assert_allclose(uf[1e-3], uf[1e-12], rtol=0, atol=2e-3)
 
 
 def test_dynamic_ramp_option(run):

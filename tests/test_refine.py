@@ -116,7 +116,8 @@ def test_refinement_rerun_gives_the_refined_networks_equilibria(run, monkeypatch
     import shutil
     shutil.copy(run / "equilibrated.h5", tmp_path / "equilibrated.h5")
     levels = [0.5, 2.0, 5.0, 10.0]
-    net, _, _ = load_network(tmp_path / "equilibrated.h5", "equilibrate", {"pull": {"levels": levels}})
+    net, _, _ = load_network(tmp_path / "equilibrated.h5", "equilibrate",
+                             {"pull": {"levels": levels}, "numerics": {"pull": {"tol_res": 1e-10, "tol_inc": 1e-10}}})
     setup = PS.PullSetup(net)
     real_record, calls = PRec.Recorder.record, []
 
@@ -141,7 +142,7 @@ def test_refinement_rerun_gives_the_refined_networks_equilibria(run, monkeypatch
     np.testing.assert_allclose(W["load_point_displacement"], C["load_point_displacement"], atol=1e-7)
     np.testing.assert_allclose(W["node_displacement"], C["node_displacement"], atol=1e-7)
     F = np.asarray(attrs["force_direction"])[None] * W["force_pN"][:, None]
-    assert np.all(np.linalg.norm(W["reaction_sum"] + F, axis=1) <= 1e-8 * W["force_pN"])
+    assert np.all(np.linalg.norm(W["reaction_sum"] + F, axis=1) <= attrs["tol_res"] * W["force_pN"])
 
 
 def test_mapped_coarse_solution_is_tried_when_the_direct_step_fails(run, monkeypatch):
@@ -309,7 +310,8 @@ def test_equilibrate_with_crosslink_nodes_pulls_and_analyses(run, tmp_path):
     pa, pg = checkpoint.read(path, "pull")
     L = pg["levels"]
     F = np.asarray(pa["force_direction"])[None] * L["force_pN"][:, None]
-    assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= 1e-8 * L["force_pN"])
+    # the imbalance is the sum of the free residual's position components: within tol_res F
+    assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= pa["tol_res"] * L["force_pN"])
     pull_ = read_pull(path, tmp_path.name, "assembly")
     S = pull_.summing_matrix()
     assert np.all(S.sum(axis=0) == 1)

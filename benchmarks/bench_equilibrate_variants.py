@@ -1,0 +1,96 @@
+"""Equilibration variants side by side, run time against answer, through the CLI.
+
+    python benchmarks/bench_equilibrate_variants.py OUT ASSEMBLED_RUN_DIR
+        --variants 'base=base.yaml' 'new=new.yaml' [--code base=/path/to/other/checkout] [--jobs 2]
+
+Each variant ``name=FILE`` runs ``netforce equilibrate OUT/<name>/<network> -q -c FILE`` on the
+network's ``assembled.h5`` (linked), in its own process with one numba / MKL thread, ``--jobs``
+at a time; ``--code name=PATH`` runs that variant with the checkout at PATH (a baseline commit in
+a git worktree), the others with this one.  A variant whose ``equilibrated.h5`` exists is not run
+again.  Printed per variant, the first the reference: the process's CPU seconds, Newton
+iterations (attempted), time steps and halvings as the file records them, the elastic energy and
+its relative difference to the reference, and the largest distance of a node position from the
+reference's (um; the same discretization), with the machine and this checkout's commit.
+"""
+import argparse
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def pair(text):
+    name, _, value = text.partition("=")
+    return name, value
+
+
+def run(out, network, name, config, code):
+    d = out / name / network.name
+    d.mkdir(parents=True, exist_ok=True)
+    link = d / "assembled.h5"
+    if not link.exists():
+        link.symlink_to((network / "assembled.h5").resolve())
+    if (d / "equilibrated.h5").exists():
+        return None
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "cli.main", "equilibrate", str(d), "-q", "-c", str(Path(config).resolve())]
+    with open(d / "equilibrate.log", "w") as log:
+        p = subprocess.Popen(cmd, cwd=code, env=env, stdout=log, stderr=subprocess.STDOUT)
+        _, status, usage = os.wait4(p.pid, 0)
+    cpu = usage.ru_utime + usage.ru_stime
+    (d / "cpu_s.txt").write_text(f"{cpu:.2f}\n")
+    return status
+
+
+def read(path):
+    import h5py
+    with h5py.File(path, "r") as h:
+        a = h.attrs
+        r = h["filaments/node_position"][:]  # NaN at the middle nodes
+        return {"its": int(a.get("iterations_attempted", a["iterations"])), "steps": int(a["steps"]),
+                "halvings": int(a["halvings"]), "E": float(a["elastic_energy_aJ"]), "r": r}
+
+
+def machine():
+    out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+    return next((l.split(":", 1)[1].strip() for l in out.splitlines() if l.startswith("Model name")), "?")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("out", type=Path)
+    ap.add_argument("network", type=Path)
+    ap.add_argument("--variants", type=pair, nargs="+", required=True)
+    ap.add_argument("--code", type=pair, nargs="*", default=[])
+    ap.add_argument("--jobs", type=int, default=2)
+    a = ap.parse_args(argv)
+    code = dict(a.code)
+    with ThreadPoolExecutor(a.jobs) as pool:
+        list(pool.map(lambda v: run(a.out, a.network, v[0], v[1], code.get(v[0], str(ROOT))), a.variants))
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    print(f"\n{a.network}; {machine()}; commit {commit}; one thread per variant, {a.jobs} at a time\n")
+    print("| variant | code | CPU s | Newton its (attempted) | steps | halvings | energy, aJ | rel. diff | max node distance, um |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    ref = None
+    for name, _ in a.variants:
+        d = a.out / name / a.network.name
+        f = d / "equilibrated.h5"
+        if not f.exists():
+            print(f"| {name} | failed: {d / 'equilibrate.log'} | | | | | | | |")
+            continue
+        r = read(f)
+        ref = ref or r
+        cpu = (d / "cpu_s.txt").read_text().strip() if (d / "cpu_s.txt").exists() else "?"
+        dist = (np.nanmax(np.linalg.norm(r["r"] - ref["r"], axis=-1))
+                if r["r"] is not None and ref["r"] is not None and r["r"].shape == ref["r"].shape else float("nan"))
+        print(f"| {name} | {code.get(name, 'this')} | {cpu} | {r['its']} | {r['steps']} | {r['halvings']} | {r['E']:.6f} | "
+              f"{abs(r['E'] - ref['E']) / abs(ref['E']):.1e} | {dist:.1e} |")
+
+
+if __name__ == "__main__":
+    main()
