@@ -9,7 +9,8 @@ For every variant (``name={numerics.pull keys}``, YAML), network (``RUN_DIR/equi
 direction: ``netforce pull OUT/<variant>/<network> --direction=D -q -c <override>`` in its own
 process with one numba / MKL thread, ``--jobs`` at a time, the variants of one pull started one
 after the other so that they run side by side.  The override holds ``--set`` and the variant's
-keys.  A pull that already has its file in OUT is not run again; a network's cached refinement
+keys; ``--code name=PATH`` runs that variant with the checkout at PATH (a baseline commit in a git
+worktree), the others with this one.  A pull that already has its file in OUT is not run again; a network's cached refinement
 near the load (``RUN_DIR/refined_near*.h5``) is copied, so that no variant pays for it.
 
 Printed per variant, the first variant the reference: the pulls' CPU seconds as their files record
@@ -67,7 +68,7 @@ def prepare(out, runs, variants, common):
                     shutil.copy(cache, d / run.name / cache.name)
 
 
-def pull(out, name, run, direction):
+def pull(out, name, run, direction, code=ROOT):
     d = out / name
     if (d / run.name / f"pull_{direction}.h5").exists():
         return
@@ -75,7 +76,8 @@ def pull(out, name, run, direction):
     log = d / run.name / f"pull_{direction}.log"
     with open(log, "w") as f:
         subprocess.run([sys.executable, "-m", "cli.main", "pull", str(d / run.name), f"--direction={direction}", "-q",
-                        "-c", str(d / "override.yaml")], cwd=ROOT, env=env, stdout=f, stderr=subprocess.STDOUT)
+                        "-c", str((d / "override.yaml").resolve())], cwd=code, env=env, stdout=f,
+                       stderr=subprocess.STDOUT)
 
 
 def read(path):
@@ -125,12 +127,14 @@ def main(argv=None):
                              ("loose", {"tol_res": 1.0e-6, "tol_inc": 1.0e-6})])
     ap.add_argument("--set", type=yaml.safe_load, default={}, help="override keys common to the variants (YAML)")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--code", nargs="*", default=[], help="name=PATH: run that variant with the checkout at PATH")
     a = ap.parse_args(argv)
+    code = dict(c.split("=", 1) for c in a.code)
     directions = a.directions.split(",")
     prepare(a.out, a.runs, a.variants, a.set)
     tasks = [(name, run, d) for run in a.runs for d in directions for name, _ in a.variants]
     with ThreadPoolExecutor(a.jobs) as pool:
-        list(pool.map(lambda t: pull(a.out, *t), tasks))
+        list(pool.map(lambda t: pull(a.out.resolve(), *t, code.get(t[0], ROOT)), tasks))
     table(a.out, a.runs, a.variants, directions)
 
 
