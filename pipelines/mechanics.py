@@ -82,12 +82,10 @@ class Mechanics:
         # its remaining error below the increment tolerance (NewtonSettings.estimate_increment)
         self.estimate_increment = bool(estimate_increment)
         # a converging Newton iterate's tangent solved with the last factors, refined against it
-        # (NewtonSettings.reuse_factorization, gated by REUSE_BELOW), and every solve's first
-        # tangent with the last solve's factors (reuse_first: docs/benchmarks.md section 29)
+        # (NewtonSettings.reuse_factorization, gated by REUSE_BELOW)
         self.reuse_factors = bool(reuse_factors)
         # the increment test of the static solves (um / rad; newton_static)
         self.tol_inc = float(tol_inc)
-
         self.external = np.zeros(m.ndof)
         self.rotation_dofs = self.drag.dofmaps[1].ravel()
         self.max_rotation = max_rotation
@@ -159,7 +157,7 @@ class Mechanics:
         settings = NewtonSettings(tol_res=tol_res, tol_inc=self.tol_inc if tol_inc is None else tol_inc,
                                   max_iter=max_iter,
                                   reuse_factorization=self.reuse_factors, reuse_below=REUSE_BELOW,
-                                  estimate_increment=self.estimate_increment, reuse_first=self.reuse_factors)
+                                  estimate_increment=self.estimate_increment)
         m = self.model
         system = System(evaluate, self._apply, m.state, m.set_state, self.masks, self.solver, scale,
                         self.length, self._limit, self.stresses)

@@ -209,8 +209,7 @@ class NumericsPull(Section):
     refine_psi: Num = key(1.0, "filaments with |Psi| above this are refined", "rad", gt=0)
     relax_after_cuts: Int = key(1, "cuts of a load increment before the pseudo-time relaxation", ge=0)
     newton: NEWTON = key("mixed", NEWTON_DOC)
-    reuse_factors: Bool = key(True, REUSE_DOC + "; also each solve's first tangent (a level's, a ramp step's), "
-                              "with the last solve's factors (NewtonSettings.reuse_first)")
+    reuse_factors: Bool = key(True, REUSE_DOC)
     redo_ordinary: Literal["always", "first", "never"] = key(
         "first", "a failed mixed solve is redone with ordinary Newton before the step is cut: always, first "
         "(a level's first attempt only) or never")
