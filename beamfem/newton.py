@@ -45,6 +45,14 @@ quasi-Newton estimate of its remaining error, a solve costing ~1/10 of a factori
 scale, done only to a relative residual of ``ESTIMATE_RTOL``); it is accepted if ``||d||_inf <= tol_inc``, and ``d`` is not applied.  Otherwise the
 iteration goes on as usual (the solve is lost).
 
+Reused factors (``reuse_factorization``): a tangent goes to ``solver.factorize(K, reuse=True)``,
+which keeps the factors at hand and refines against K with them, factoring K only when that
+refinement stalls; offered for the tangents of a converging iterate (``reuse_below``) and, with
+``reuse_first``, for a solve's first tangent, whose state is the last solve's converged one (a
+time step later): the factors at hand are then those of the last solve.  A solve's answer then
+depends on the factors it finds, so a stage that resumes from checkpoints passes ``reuse_first``
+only to solves that no resume can start (``pipelines/checkpoint.py``, ``resume_point``).
+
 Round-off floor: the residual cannot drop below about ``eps * EA`` (the force terms cancel
 ``Lambda^T r' - Gamma_0``), which for stiff sections can exceed ``tol_res * scale``.  An iterate
 whose increment is at round-off level (``||du||_inf <= tol_stall * length``) with a residual within
@@ -106,6 +114,10 @@ class NewtonSettings:
     # accept an iterate whose residual passes when one solve with the last factors estimates its
     # remaining error below tol_inc (module docstring)
     estimate_increment: bool = False
+    # with reuse_factorization, the solve's first tangent too goes to factorize(K, reuse=True):
+    # the factors at hand are those of the last solve (the previous time step), whose last
+    # iterate is the state this solve starts from
+    reuse_first: bool = False
 
 
 @dataclass
@@ -238,7 +250,8 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
             tangents += 1
             if fixed.size and (free is None or sweep is not None):  # (a pass over K: only when needed)
                 apply_dirichlet_scaled(K, R.copy(), masks)
-            if settings.reuse_factorization and tangents > 1 and rn <= settings.reuse_below * r_last:
+            if settings.reuse_factorization and ((tangents > 1 and rn <= settings.reuse_below * r_last)
+                                                 or (tangents == 1 and settings.reuse_first)):
                 _factorize(solver, K, free, reuse=True)
             else:
                 _factorize(solver, K, free)

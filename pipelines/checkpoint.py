@@ -54,6 +54,15 @@ def interval_s():
     return float(os.environ.get(INTERVAL_ENV, INTERVAL_S))
 
 
+def resume_point(done, every):
+    """True if a stage that has finished ``done`` steps (or levels) may resume there: ``done`` a
+    multiple of its ``checkpoint_every``.  Its partial checkpoints hold only such points, and the
+    solve after one factors its tangent afresh, as a resumed run must (it has no factors): the other
+    solves start on the factors of the solve before (``NewtonSettings.reuse_first``), and a
+    resumed run still equals the uninterrupted one bit for bit."""
+    return done % every == 0
+
+
 # (path, stage) of the last checkpoint this process renamed into place, and of the partial it
 # resumed from (the interrupt message)
 last_written = None

@@ -59,9 +59,11 @@ Resume: both methods write ``equilibrating.h5`` (stage ``equilibrate-partial``,
 what its relaxation carries to the next attempt, ``mechanics.RelaxState``, as ``relax_dt``,
 ``relax_fails``, ``relax_hold``, ``relax_residual``) at most every ``checkpoint.interval_s()``
 seconds of wall time (60 s; a paper-scale partial is written in tens of milliseconds,
-``docs/robustness.md``); a killed run redoes the deterministic start (load, refinement) and
-continues after that step, with the same result as an uninterrupted run (each step starts from
-the state alone).  A partial of another start (another assembled state or ``equilibrate``
+``docs/robustness.md``), the damped method only after a multiple of ``equilibrate.checkpoint_every``
+steps; a killed run redoes the deterministic start (load, refinement) and continues after that
+step, with the same result as an uninterrupted run (each step starts from the state alone; a damped
+step starts on the last step's factors, except the steps a resume may start, which factor afresh:
+``checkpoint.resume_point``).  A partial of another start (another assembled state or ``equilibrate``
 section, the method included: ``source_digest``) is ignored.  A finished equilibration removes it.
 With ``refine_at: end`` only the relaxation at the assembly's discretization is checkpointed.
 """
@@ -284,8 +286,10 @@ class PartialCheckpoint:
             print(f"resuming {self.path.name}: {attrs['steps']} step(s) done", file=sys.stderr)
         return {k: v.item() if isinstance(v, np.generic) else v for k, v in attrs.items()}
 
-    def save(self, attrs, final=False):
-        if final or _time.perf_counter() - self.last < checkpoint.interval_s():
+    def save(self, attrs, final=False, resume_point=True):
+        """Write the partial at a ``resume_point`` once the interval has passed (``final``: never,
+        the stage's own file comes next)."""
+        if final or not resume_point or _time.perf_counter() - self.last < checkpoint.interval_s():
             return
         r, t, q = self.mech.model.state()
         groups = {"filaments": {"node_position": (r, "um"), "node_tangent": (t, "1"), "node_quaternion": (q, "1")}}
@@ -320,7 +324,9 @@ def _damped_steps(mech, e, bar, ck, stats, first, n):
     dt, max_iter = e["dt"], e["max_iter"] if e["step_max_iter"] is None else e["step_max_iter"]
     level, in_row = int(stats["substep_level"]), int(stats["substeps_in_row"])
     for k in range(first, n):
-        r = _damped_step(mech, e, k, level, in_row, max_iter)
+        # the factors of step k - 1 serve step k's first tangent unless a resume may start at k
+        reuse = not checkpoint.resume_point(k, e["checkpoint_every"])
+        r = _damped_step(mech, e, k, level, in_row, max_iter, reuse)
         stats["iterations"] += r.iterations
         stats["halvings"] += r.cuts
         level, in_row = int(round(math.log2(dt / r.step))), r.in_row
@@ -330,15 +336,16 @@ def _damped_steps(mech, e, bar, ck, stats, first, n):
         bar.update(k + 1, first, residual=f"{mech.residual_norms()[0]:.2e}", substep=f"{dt / 2 ** level:.3g}s",
                    newton=bar.iterations)
         if ck is not None:
-            ck.save(stats, final=k + 1 == n)
+            ck.save(stats, final=k + 1 == n, resume_point=checkpoint.resume_point(k + 1, e["checkpoint_every"]))
 
 
-def _damped_step(mech, e, k, level, in_row, max_iter):
+def _damped_step(mech, e, k, level, in_row, max_iter, reuse_first=False):
     """Grid step k (of length dt) by ``continuation.advance`` in time: sub-steps dt / 2^level, a
     failed one halved down to dt / 2^max_halvings (then NewtonFailure), doubled after
     ``DAMPED_RESTORE_AFTER`` converged ones in a row (``in_row`` of them already made) that end on
-    the doubled sub-step's grid.  Returns ``continuation.Reached`` (its ``step``, ``in_row``: what
-    grid step k + 1 starts with)."""
+    the doubled sub-step's grid; ``reuse_first``: each sub-step's first tangent on the last solve's
+    factors.  Returns ``continuation.Reached`` (its ``step``, ``in_row``: what grid step k + 1
+    starts with)."""
     dt = e["dt"]
     steps = continuation.Steps(dt / 2 ** level, min_step=dt / 2 ** e["max_halvings"], grow_after=DAMPED_RESTORE_AFTER,
                                max_step=dt, align=True, snap=None)
@@ -348,6 +355,6 @@ def _damped_step(mech, e, k, level, in_row, max_iter):
                             f"{dt / 2 ** e['max_halvings']:.3g} s ({e['max_halvings']} halvings of {dt:g} s): {err}")
 
     return continuation.advance(lambda trial: mech.step(trial.step, 1.0, e["damped_tol"], max_iter, tol_inc=e["tol_inc"],
-                                                        redo_ordinary=False),
+                                                        redo_ordinary=False, reuse_first=reuse_first),
                                 0.0, dt, steps, mech.model.state, mech.model.set_state, until=dt * (1 - 1e-12),
                                 last_resort=exhausted, in_row=in_row)

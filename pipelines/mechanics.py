@@ -151,13 +151,15 @@ class Mechanics:
             if a.max() > self.worst_rotation.max(initial=0.0):
                 self.worst_rotation = a
 
-    def _newton(self, evaluate, scale, tol_res, max_iter, redo_ordinary=True, tol_inc=None):
+    def _newton(self, evaluate, scale, tol_res, max_iter, redo_ordinary=True, tol_inc=None, reuse_first=False):
         """``beamfem.newton.newton`` on ``evaluate`` with this network's masks, solver, limit and
-        (if ``mixed``) mixed stresses; iterations or NewtonFailure."""
+        (if ``mixed``) mixed stresses; iterations or NewtonFailure.  ``reuse_first`` (with
+        ``reuse_factors``): the solve's first tangent on the last solve's factors."""
         settings = NewtonSettings(tol_res=tol_res, tol_inc=self.tol_inc if tol_inc is None else tol_inc,
                                   max_iter=max_iter,
                                   reuse_factorization=self.reuse_factors, reuse_below=REUSE_BELOW,
-                                  estimate_increment=self.estimate_increment)
+                                  estimate_increment=self.estimate_increment,
+                                  reuse_first=self.reuse_factors and reuse_first)
         m = self.model
         system = System(evaluate, self._apply, m.state, m.set_state, self.masks, self.solver, scale,
                         self.length, self._limit, self.stresses)
@@ -173,14 +175,16 @@ class Mechanics:
         return self._newton(lambda tangent=True: self._evaluate(None, h, tangent, anchored=False),
                             scale, tol_res, max_iter, redo_ordinary)
 
-    def step(self, dt, scale, tol_res, max_iter=25, tol_inc=1e-9, redo_ordinary=True):
+    def step(self, dt, scale, tol_res, max_iter=25, tol_inc=1e-9, redo_ordinary=True, reuse_first=False):
         """One implicit Euler step of the damped dynamics (no noise); iterations or NewtonFailure.
 
         Converged when ||R|| <= tol_res * scale and the last increment is below ``tol_inc`` (um /
-        rad; inf: the residual test alone)."""
+        rad; inf: the residual test alone).  ``reuse_first``: the step's first tangent on the last
+        solve's factors (``NewtonSettings.reuse_first``; only for a step that no resume starts)."""
         previous = self.model.state()
         return self._newton(lambda tangent=True: self._evaluate(previous, dt, tangent, anchored=True),
-                            scale, tol_res, max_iter, redo_ordinary=redo_ordinary, tol_inc=tol_inc)
+                            scale, tol_res, max_iter, redo_ordinary=redo_ordinary, tol_inc=tol_inc,
+                            reuse_first=reuse_first)
 
     def relax(self, scale, tol_res, dt0=0.01, growth=4.0, h_newton=1.0e4, max_steps=400, max_halvings=12,
               max_iter=25, on_step=None, step_tol_res=None, step_max_iter=None, step_rtol=STEP_RTOL,

@@ -10,6 +10,7 @@ from beamfem import continuation
 from beamfem.newton import NewtonFailure
 from beamfem.static import ConvergenceError  # the CLI maps it to exit code 1
 from pipelines import finish_checks, pull_record
+from pipelines.checkpoint import resume_point
 from pipelines.assemble import Progress
 from pipelines.pull_record import Recorder
 from pipelines.pull_setup import frame
@@ -147,31 +148,37 @@ def _dynamic_levels(setup, mech, f_unit, rec, bar, label="", start=0):
     t_levels = levels / Fmax * T
     grid = np.union1d(np.arange(1, int(np.ceil(T / p["dt"] - 1e-9)) + 1) * p["dt"], t_levels)
     grid = grid[grid <= T * (1 + 1e-12)]
+    # a level time and a step time apart by round-off are one point (else a step of ~1e-17 s)
+    grid = grid[np.concatenate([[True], np.diff(grid) > 1e-12 * T])]
     t, k, iters = 0.0, start, 0
     if start:  # the first grid time at which level start - 1 was recorded
         t = float(grid[np.nonzero(np.abs(t_levels[start - 1] - grid) <= 1e-12 * T)[0][0]])
         grid = grid[grid > t]
+    fresh = True  # the next step factors afresh: the ramp may resume here (pull_record.LevelCheckpoint)
     for t_next in grid:
-        iters += _ramp_interval(setup, mech, f_unit, (Fmax, T), t, t_next, label)
-        t = t_next
+        iters += _ramp_interval(setup, mech, f_unit, (Fmax, T), t, t_next, label, reuse_first=not fresh)
+        t, fresh = t_next, False
         while k < len(levels) and abs(t_levels[k] - t) <= 1e-12 * T:
             rec.record(float(levels[k]), iters)
             bar.update(k + 1, 0, F=f"{levels[k]:g}pN", newton=iters)
             iters = 0
             k += 1
+            fresh = fresh or resume_point(k, p["checkpoint_every"])
 
 
-def _ramp_interval(setup, mech, f_unit, ramp, t, t_next, label):
+def _ramp_interval(setup, mech, f_unit, ramp, t, t_next, label, reuse_first=False):
     """Implicit Euler from t to t_next (s) at the ramp force F(t) = F_max t / T, the step halved on
     failure up to ``max_cuts`` times in all (``continuation.advance``); Newton iterations.
-    ``ramp``: (F_max (pN), T (s))."""
+    ``ramp``: (F_max (pN), T (s)); ``reuse_first``: each step's first tangent on the last solve's
+    factors."""
     p = setup.p
     Fmax, T = ramp
 
     def attempt(trial):
         Fs = Fmax * trial.value / T
         mech.external = Fs * f_unit
-        return mech.step(trial.step, max(Fs, 0.5), max(p["tol_res"], 1e-9), p["max_iter"], tol_inc=p["tol_inc"])
+        return mech.step(trial.step, max(Fs, 0.5), max(p["tol_res"], 1e-9), p["max_iter"], tol_inc=p["tol_inc"],
+                         reuse_first=reuse_first)
 
     def give_up(trial, err):
         raise PullError(f"{label}dynamic ramp: step at t = {trial.start:.6g} s failed after {p['max_cuts']} "

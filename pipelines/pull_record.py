@@ -79,20 +79,25 @@ class LevelCheckpoint:
     ``checkpoint.interval_s()`` of wall time has passed since the last write (or the start), and
     holds the level otherwise: a partial holds every level so far, so writing it at every one of
     the dynamic ramp's 100 levels costs time growing with the square of their number.  ``flush``
-    writes what is held (a failing level, a failed or interrupted pull: nothing reached is lost)."""
+    writes what is held (a failing level, a failed or interrupted pull: nothing reached is lost).
+    Both write only resume points, a multiple of ``every`` levels (``checkpoint.resume_point``: the
+    ramp's steps start on the last step's factors except after such a point, so a resumed ramp
+    equals the uninterrupted one; a static pull resumes at every level, ``every`` = 1)."""
 
-    def __init__(self, path, source_digest, token, rounds, warm, config):
+    def __init__(self, path, source_digest, token, rounds, warm, config, every=1):
         self.path, self.digest, self.token = Path(path), source_digest, token
         self.rounds, self.warm, self.config = [list(r) for r in rounds], list(warm), config
+        self.every = int(every)
         self.last, self.written = _time.perf_counter(), 0  # time of the last write, its levels
 
     def __call__(self, rec):
-        if _time.perf_counter() - self.last >= checkpoint.interval_s():
-            self.write(rec, len(rec.states))
+        n = len(rec.states)
+        if checkpoint.resume_point(n, self.every) and _time.perf_counter() - self.last >= checkpoint.interval_s():
+            self.write(rec, n)
 
-    def flush(self, rec, levels=None):
-        """Write the first ``levels`` (default: all) recorded levels if the partial lacks some."""
-        n = len(rec.states) if levels is None else levels
+    def flush(self, rec):
+        """Write the recorded levels up to the last resume point if the partial lacks some."""
+        n = len(rec.states) // self.every * self.every
         if n > self.written:
             self.write(rec, n)
 

@@ -45,7 +45,8 @@ def run_adaptive(setup, direction, out_path, realization=0, progress=True):
             rounds.append(bad)
         warm = point.warm
     for k in range(len(rounds), p["refine_rounds"] + 1):
-        ck = pull_record.LevelCheckpoint(partial, source, direction, rounds, warm, setup.net.scene.raw)
+        ck = pull_record.LevelCheckpoint(partial, source, direction, rounds, warm, setup.net.scene.raw,
+                                         p["checkpoint_every"] if p["mode"] == "dynamic" else 1)
         try:
             path = run_pull(setup, direction, out_path, realization, progress,
                             refinement={"rounds": k, "filaments": sorted(refined_filaments), "t0": t0, "c0": c0}, warm=warm,

@@ -130,6 +130,10 @@ class Equilibrate(Section):
                       "quick and tiny scenes, fast); the paper scenes set 1 with crosslink_nodes and say why", ge=0)
     crosslink_nodes: Bool = key(False, "after the halvings, a node at every crosslink attachment point farther "
                                 "than 0.02 um from a node (pipelines/network/refine.py: with_crosslink_nodes)")
+    checkpoint_every: Int = key(10, "damped steps between the points a killed run resumes from (equilibrating.h5, "
+                                "written at the first such point after the checkpoint interval); the step after "
+                                "one factors its tangent afresh, the others start on the last step's factors "
+                                "(method damped)", ge=1)
 
 
 class Pull(Section):
@@ -152,6 +156,10 @@ class Pull(Section):
     ramp_time: Num = key(1.0, "ramp time to the last level (mode dynamic)", "s", gt=0)
     dt: Num = key(0.01, "time step of the ramp (mode dynamic)", "s", gt=0)
     prerefine: Int = key(0, "halvings of every element before the pulls", ge=0)
+    checkpoint_every: Int = key(10, "ramp levels between the points a killed pull resumes from (pull_DIR.partial.h5, "
+                                "written at the first such point after the checkpoint interval); the step after "
+                                "one factors its tangent afresh, the others start on the last step's factors "
+                                "(mode dynamic; a static pull may resume at every level)", ge=1)
     refine_near: list[Annotated[Num, Field(gt=0)]] = key(
         [], "radii around the load point: a filament within r_k of it is halved once per such radius "
         "before the pulls (the rest keeps the equilibrated discretization); []: none", "um")

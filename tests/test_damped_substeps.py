@@ -24,12 +24,13 @@ class FakeMech:
     """Sub-steps longer than ``h_ok(t)`` fail; the 'state' is the time reached."""
 
     def __init__(self, h_ok):
-        self.model, self.h_ok, self.trials = FakeModel(), h_ok, []
+        self.model, self.h_ok, self.trials, self.reuse = FakeModel(), h_ok, [], []
 
-    def step(self, h, scale, tol, max_iter, tol_inc=1e-9, redo_ordinary=True):
+    def step(self, h, scale, tol, max_iter, tol_inc=1e-9, redo_ordinary=True, reuse_first=False):
         assert not redo_ordinary  # a failed sub-step is halved at once
         assert (tol, tol_inc) == (E["damped_tol"], E["tol_inc"])  # the damped steps' own tolerances
         self.trials.append(h)
+        self.reuse.append((round(self.model.t / E["dt"], 9), reuse_first))
         if h > self.h_ok(self.model.t) * (1 + 1e-12):
             raise NewtonFailure(f"sub-step {h:g} too long")
         self.model.t += h
@@ -39,13 +40,36 @@ class FakeMech:
         return 1.0, 1.0
 
 
-E = {"dt": 0.01, "tol": 1e-8, "damped_tol": 1e-7, "tol_inc": 1e-6, "max_iter": 25, "step_max_iter": 8, "max_halvings": 6}
+E = {"dt": 0.01, "tol": 1e-8, "damped_tol": 1e-7, "tol_inc": 1e-6, "max_iter": 25, "step_max_iter": 8, "max_halvings": 6,
+     "checkpoint_every": 3}
 
 
-def run(mech, n, first=0, stats=None):
+def run(mech, n, first=0, stats=None, ck=None):
     stats = stats or {k: 0 for k in eq.STATS + eq.DAMPED_CARRY}
-    eq._damped_steps(mech, E, Progress(n, "test", False), None, stats, first, n)
+    eq._damped_steps(mech, E, Progress(n, "test", False), ck, stats, first, n)
     return stats
+
+
+class FakeCheckpoint:
+    def __init__(self):
+        self.calls = []
+
+    def save(self, stats, final=False, resume_point=True):
+        self.calls.append((stats["steps"], final, resume_point))
+
+
+def test_steps_reuse_factors_except_where_a_resume_may_start():
+    """Every sub-step of grid step k starts on the last solve's factors, except in the steps a
+    resume may start (k a multiple of checkpoint_every, 3 here); the partial is offered for writing
+    after every step but marked a resume point only after those."""
+    mech, ck = FakeMech(lambda t: 0.01 / 2 if 0.0349 < t < 0.0451 else 1.0), FakeCheckpoint()
+    run(mech, 7, ck=ck)
+    starts = {}
+    for k, reuse in mech.reuse:
+        starts.setdefault(int(k), set()).add(reuse)
+    assert starts == {k: {k % 3 != 0} for k in range(7)}
+    assert len(mech.reuse) > 8  # step 4 (t = 0.04 s) was halved: its trials all count as step 4's
+    assert ck.calls == [(k + 1, k + 1 == 7, (k + 1) % 3 == 0) for k in range(7)]
 
 
 def test_substep_is_kept_across_grid_steps_and_restored():

@@ -26,11 +26,14 @@ import numpy as np
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+# the damped equilibration: 7 steps, resume points after steps 3 and 6 (checkpoint_every), where
+# the step after factors afresh; a partial written after any other step would resume on a step that
+# the uninterrupted run started on its last step's factors, and differ from it
 SCENE = {"name": "kill-test", "seed": 7, "box": [3.0, 3.0, 3.0],
          "filaments": {"count": 23, "length": 4.0, "elements": 4},
          "linkers": {"count": 270, "free_binding": "sphere"},
          "assemble": {"time": 0.2, "dt": 0.01, "checkpoint_every": 2},
-         "equilibrate": {"method": "damped", "time": 0.05, "dt": 0.01},
+         "equilibrate": {"method": "damped", "time": 0.07, "dt": 0.01, "checkpoint_every": 3},
          "pull": {"levels": [1.0, 2.0, 4.0, 8.0], "directions": ["+t"]}}
 STATIC_SCENE = {**SCENE, "assemble": {**SCENE["assemble"], "checkpoint_every": 20},
                 "equilibrate": {"method": "static"}, "numerics": {"equilibrate": {"step_max_iter": 2}}}
