@@ -105,3 +105,44 @@ def test_estimated_increment_refuses_an_iterate_whose_estimate_is_too_large():
     assert solver.n_solves > itse + 1  # at least one estimate was made and refused before the accepted one
     assert np.abs(ue - exact).max() <= 1e-6
 
+
+def _two_loads(settings):
+    """Two solves in a row on one solver, at b and at 1.02 b (a load step), the second from the
+    first's solution; returns (u after each, factorize calls of the second solve, solver)."""
+    A, b, c = _problem()
+    u = np.zeros(N)
+    solver = make_solver("auto", symmetric="refine")
+    calls, orig = [], solver.factorize
+
+    def factorize(K, reuse=False):
+        calls.append(reuse)
+        return orig(K, reuse=reuse)
+    solver.factorize = factorize
+    load = [b]
+
+    def evaluate(tangent):
+        R = A @ u + c * u ** 3 - load[0]
+        return R, (A + sp.diags(3.0 * c * u ** 2)).tocsr() if tangent else None
+
+    def apply(du):
+        u[:] += du
+    none = np.zeros(0, np.int64)
+    out = []
+    for f in (1.0, 1.02):
+        load[0] = f * b
+        del calls[:]
+        newton(System(evaluate, apply, None, None, (none, none, none), solver, float(np.linalg.norm(b))), settings)
+        out.append(u.copy())
+    return out, list(calls), solver
+
+
+def test_reuse_first_offers_a_solves_first_tangent_to_the_last_solves_factors():
+    """With ``reuse_first`` the second solve's first tangent (at the first solve's solution) goes to
+    the factors the first solve left, and the converged state is the same as without it."""
+    kw = dict(tol_res=1e-10, tol_inc=1e-12, max_iter=40, reuse_factorization=True, reuse_below=0.0)
+    (a0, b0), calls0, s0 = _two_loads(NewtonSettings(**kw))
+    (a1, b1), calls1, s1 = _two_loads(NewtonSettings(**kw, reuse_first=True))
+    assert not calls0[0] and calls1[0]  # the first tangent: factored, or offered to the old factors
+    assert s1.reuses > s1.stale_failures  # ... which served it (a 2 % load step)
+    assert np.abs(b1 - b0).max() <= 1e-8 * np.abs(b0).max()
+    assert np.abs(a1 - a0).max() == 0.0  # the first solve had no factors to reuse
