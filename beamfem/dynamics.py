@@ -12,7 +12,7 @@ Adaptive step (``advance``): on Newton failure the sub-step is halved and retrie
 ``restore_after`` consecutive converged sub-steps at a level the sub-step is doubled again (when
 that stays aligned with the base step); below ``dt_min`` a ``StepError`` names the time.
 """
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -103,11 +103,9 @@ class BrownianProblem:
             self.noise_force = _scatter(self.model.ndof, self.noise.dofmap, f)
         self.noise_force[self.fixed] = 0.0
 
-    def step(self, dt, reuse_first=False):
+    def step(self, dt):
         """One implicit Euler step of size dt from the current state (NewtonFailure on failure);
-        returns the Newton iterations, those of a mixed attempt redone ordinary included.
-        ``reuse_first``: the step's first tangent on the last solve's factors
-        (``NewtonSettings.reuse_first``, with the settings' ``reuse_factorization``)."""
+        returns the Newton iterations, those of a mixed attempt redone ordinary included."""
         m = self.model
         previous = m.state()
         scale = max(float(np.linalg.norm(self.noise_force)), float(np.linalg.norm(self.external)),
@@ -117,10 +115,7 @@ class BrownianProblem:
                         m.state, m.set_state, self.masks, self.solver, scale, length, self._limit, self.mixed)
         spent = {}
         try:
-            settings = self.settings.newton
-            if reuse_first != settings.reuse_first:
-                settings = replace(settings, reuse_first=reuse_first)
-            newton(system, settings, spent, mixed=self.settings.mixed)
+            newton(system, self.settings.newton, spent, mixed=self.settings.mixed)
         finally:
             self.mixed_restarts += spent.get("mixed_restarts", 0)
         return spent["iterations"]
@@ -129,9 +124,8 @@ class BrownianProblem:
         """Scale an increment whose largest rotation exceeds ``max_rotation`` (free spin modes)."""
         return limit_rotation(du, self.rotation_dofs, self.settings.max_rotation)
 
-    def advance(self, dt, normals=None, time=0.0, reuse_first=False):
-        """Advance by dt with halving on failure; noise from ``normals`` kept over all sub-steps;
-        ``reuse_first``: each sub-step's first tangent on the last solve's factors (``step``).
+    def advance(self, dt, normals=None, time=0.0):
+        """Advance by dt with halving on failure; noise from ``normals`` kept over all sub-steps.
 
         ``continuation.advance`` in time from 0 to dt: a failed sub-step is halved, down to
         ``dt / 2^max_halvings``; after ``restore_after`` converged sub-steps in a row it doubles
@@ -146,7 +140,7 @@ class BrownianProblem:
                             f"{dt / 2 ** s.max_halvings:.3g} s ({s.max_halvings} halvings of {dt:g} s): {err}") from None
         steps = continuation.Steps(dt, min_step=dt / 2 ** s.max_halvings, grow_after=s.restore_after, max_step=dt,
                                    align=True, snap=None)
-        r = continuation.advance(lambda trial: self.step(trial.step, reuse_first), 0.0, dt, steps, self.model.state,
+        r = continuation.advance(lambda trial: self.step(trial.step), 0.0, dt, steps, self.model.state,
                                  self.model.set_state, until=dt * (1 - 1e-12), last_resort=give_up)
         return {"iterations": r.iterations, "substeps": r.steps, "min_dt": min(dt, r.min_step)}
 

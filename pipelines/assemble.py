@@ -9,9 +9,7 @@ at T = 0, no linker search at k_on = 0, no unbinding pass at k_off = 0.
 Randomness: one generator per (seed, realization, stage, step, purpose) from
 ``numpy.random.SeedSequence`` -- results depend on none of worker count, resume point or order.
 Checkpoints: ``assembling.h5`` every ``checkpoint_every`` steps (atomic), ``assembled.h5`` at the
-end; a killed run resumes from the last partial checkpoint with identical results (a step's first
-tangent goes on the last step's factors, except in the steps a resume may start, which factor
-afresh: ``checkpoint.resume_point``).
+end; a killed run resumes from the last partial checkpoint with identical results.
 """
 import contextlib
 import sys
@@ -172,9 +170,7 @@ def assemble(config, run_dir, realization=0, progress=True, solver=None):
     while net.step < n_steps:
         k = net.step
         normals = problem.noise.draw(stage_rng(seed, realization, "assemble", k, 0)) if problem.noise else None
-        # the last step's factors serve this step's first tangent, except where a resume may start
-        reuse = not checkpoint.resume_point(k, a["checkpoint_every"])
-        info = problem.advance(dt, normals, time=net.time, reuse_first=reuse)
+        info = problem.advance(dt, normals, time=net.time)
         for key in ("iterations", "substeps"):
             stats[key] += info[key]
         stats["min_dt"] = min(stats["min_dt"], info["min_dt"])

@@ -117,8 +117,7 @@ class Linkers(Section):
 class Assemble(Section):
     time: Num = key(1.5, "Brownian dynamics time with linker kinetics", "s", ge=0)
     dt: Num = key(0.01, "time step", "s", gt=0)
-    checkpoint_every: Int = key(10, "steps between resume checkpoints (assembling.h5); the step after one factors "
-                                "its tangent afresh, the others start on the last step's factors", ge=1)
+    checkpoint_every: Int = key(10, "steps between resume checkpoints (assembling.h5)", ge=1)
 
 
 class Equilibrate(Section):

@@ -138,16 +138,3 @@ def test_bad_input_exits_2_naming_the_key_and_keeps_the_checkpoint(tmp_path):
     r = runner.invoke(app, ["assemble", str(bad), "-o", str(tmp_path / "run"), "-q"])
     assert r.exit_code == 2 and "assemble.tol_inc" in r.output and "-0.0001" in r.output
     assert (tmp_path / "run" / "assembled.h5").read_bytes() == before
-
-
-def test_steps_reuse_factors_except_where_a_resume_may_start(tmp_path, monkeypatch):
-    """Each step's first tangent goes on the last step's factors, except in the steps a resume
-    from ``assembling.h5`` may start (every ``checkpoint_every``-th, 2 here), which factor afresh."""
-    flags, real = [], A.BrownianProblem.advance
-
-    def advance(self, dt, normals=None, time=0.0, reuse_first=False):
-        flags.append(reuse_first)
-        return real(self, dt, normals, time, reuse_first)
-    monkeypatch.setattr(A.BrownianProblem, "advance", advance)
-    A.assemble(loads_yaml(TINY), tmp_path / "run", 0, progress=False)
-    assert flags == [k % 2 != 0 for k in range(6)]

@@ -1,0 +1,97 @@
+"""Assembly variants side by side, run time against network, through the CLI.
+
+    python benchmarks/bench_assemble_variants.py OUT --variants base=configs/paper.yaml new=configs/paper.yaml
+        [--code base=/path/to/other/checkout] [--realization 0] [--jobs 2]
+
+Each variant ``name=SCENE`` runs ``netforce assemble SCENE -o OUT/<name>/r<K> --realization K -q``
+in its own process with one numba / MKL thread, ``--jobs`` at a time; ``--code name=PATH`` runs that variant with the checkout at PATH (a
+baseline commit in a git worktree), the others with this one.  A variant whose ``assembled.h5``
+exists is not run again.  Printed per variant, the first the reference: the process's CPU
+seconds and their ratio to the reference, Newton iterations and sub-steps as the file records
+them, the crosslinks and the mean segment between crosslinks (``network_stats.segment_lengths``), and
+whether the crosslinks are the reference's (the same filament pairs), with the machine and this
+checkout's commit.
+"""
+import argparse
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def pair(text):
+    name, _, value = text.partition("=")
+    return name, value
+
+
+def run(out, realization, name, scene, code):
+    d = out / name / f"r{realization:03d}"
+    d.parent.mkdir(parents=True, exist_ok=True)
+    if (d / "assembled.h5").exists():
+        return None
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "cli.main", "assemble", str(Path(scene).resolve()), "-o", str(d.resolve()),
+           "--realization", str(realization), "-q"]
+    d.mkdir(exist_ok=True)
+    with open(d / "assemble.log", "w") as log:
+        p = subprocess.Popen(cmd, cwd=code, env=env, stdout=log, stderr=subprocess.STDOUT)
+        _, status, usage = os.wait4(p.pid, 0)
+    (d / "cpu_s.txt").write_text(f"{usage.ru_utime + usage.ru_stime:.2f}\n")
+    return status
+
+
+def read(path):
+    import h5py
+    from pipelines.analysis.network_stats import segment_lengths
+    with h5py.File(path, "r") as h:
+        a = h.attrs
+        net = {"crosslinks": {k: h["crosslinks"][k][:] for k in ("filament", "s")},
+               "filaments": {"endpoints": h["filaments/endpoints"][:]}}
+        pairs = np.sort(net["crosslinks"]["filament"], axis=1)
+        return {"its": int(a["newton_iterations"]), "substeps": int(a["substeps"]),
+                "n": len(pairs), "pairs": pairs, "segment": float(segment_lengths(net).mean())}
+
+
+def machine():
+    out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+    return next((l.split(":", 1)[1].strip() for l in out.splitlines() if l.startswith("Model name")), "?")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--variants", type=pair, nargs="+", required=True)
+    ap.add_argument("--code", type=pair, nargs="*", default=[])
+    ap.add_argument("--realization", type=int, default=0)
+    ap.add_argument("--jobs", type=int, default=2)
+    a = ap.parse_args(argv)
+    code = dict(a.code)
+    with ThreadPoolExecutor(a.jobs) as pool:
+        list(pool.map(lambda v: run(a.out, a.realization, v[0], v[1], code.get(v[0], str(ROOT))), a.variants))
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    print(f"\nrealization {a.realization}; {machine()}; commit {commit}; one thread per variant, {a.jobs} at a time\n")
+    print("| variant | scene | code | CPU s | ratio | Newton its | sub-steps | crosslinks | mean segment, um | same crosslinks |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    ref = ref_cpu = None
+    for name, scene in a.variants:
+        d = a.out / name / f"r{a.realization:03d}"
+        f = d / "assembled.h5"
+        if not f.exists():
+            print(f"| {name} | {scene} | failed: {d / 'assemble.log'} | | | | | | | |")
+            continue
+        r = read(f)
+        cpu = float((d / "cpu_s.txt").read_text()) if (d / "cpu_s.txt").exists() else float("nan")
+        ref, ref_cpu = (ref, ref_cpu) if ref is not None else (r, cpu)
+        same = r["pairs"].shape == ref["pairs"].shape and bool(np.array_equal(r["pairs"], ref["pairs"]))
+        print(f"| {name} | {scene} | {code.get(name, 'this')} | {cpu:.1f} | {cpu / ref_cpu:.2f} | {r['its']} | {r['substeps']} | "
+              f"{r['n']} | {r['segment']:.3f} | {'yes' if same else 'no'} |")
+
+
+if __name__ == "__main__":
+    main()
