@@ -13,36 +13,25 @@ whether the crosslinks are the reference's (the same filament pairs), with the m
 checkout's commit.
 """
 import argparse
-import os
-import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+from _side_by_side import ROOT, commit, machine, pair, run_cli
+
 sys.path.insert(0, str(ROOT))
-
-
-def pair(text):
-    name, _, value = text.partition("=")
-    return name, value
 
 
 def run(out, realization, name, scene, code):
     d = out / name / f"r{realization:03d}"
-    d.parent.mkdir(parents=True, exist_ok=True)
     if (d / "assembled.h5").exists():
         return None
-    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
-    cmd = [sys.executable, "-m", "cli.main", "assemble", str(Path(scene).resolve()), "-o", str(d.resolve()),
-           "--realization", str(realization), "-q"]
-    d.mkdir(exist_ok=True)
-    with open(d / "assemble.log", "w") as log:
-        p = subprocess.Popen(cmd, cwd=code, env=env, stdout=log, stderr=subprocess.STDOUT)
-        _, status, usage = os.wait4(p.pid, 0)
-    (d / "cpu_s.txt").write_text(f"{usage.ru_utime + usage.ru_stime:.2f}\n")
+    d.mkdir(parents=True, exist_ok=True)
+    status, cpu = run_cli(["assemble", Path(scene).resolve(), "-o", d.resolve(), "--realization", realization, "-q"],
+                          code, d / "assemble.log")
+    (d / "cpu_s.txt").write_text(f"{cpu:.2f}\n")
     return status
 
 
@@ -58,11 +47,6 @@ def read(path):
                 "n": len(pairs), "pairs": pairs, "segment": float(segment_lengths(net).mean())}
 
 
-def machine():
-    out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-    return next((l.split(":", 1)[1].strip() for l in out.splitlines() if l.startswith("Model name")), "?")
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", type=Path)
@@ -74,8 +58,7 @@ def main(argv=None):
     code = dict(a.code)
     with ThreadPoolExecutor(a.jobs) as pool:
         list(pool.map(lambda v: run(a.out, a.realization, v[0], v[1], code.get(v[0], str(ROOT))), a.variants))
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    print(f"\nrealization {a.realization}; {machine()}; commit {commit}; one thread per variant, {a.jobs} at a time\n")
+    print(f"\nrealization {a.realization}; {machine()}; commit {commit()}; one thread per variant, {a.jobs} at a time\n")
     print("| variant | scene | code | CPU s | ratio | Newton its | sub-steps | crosslinks | mean segment, um | same crosslinks |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     ref = ref_cpu = None

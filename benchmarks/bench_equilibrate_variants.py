@@ -13,20 +13,12 @@ its relative difference to the reference, and the largest distance of a node pos
 reference's (um; the same discretization), with the machine and this checkout's commit.
 """
 import argparse
-import os
-import subprocess
-import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def pair(text):
-    name, _, value = text.partition("=")
-    return name, value
+from _side_by_side import ROOT, commit, machine, pair, run_cli
 
 
 def run(out, network, name, config, code):
@@ -37,12 +29,7 @@ def run(out, network, name, config, code):
         link.symlink_to((network / "assembled.h5").resolve())
     if (d / "equilibrated.h5").exists():
         return None
-    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
-    cmd = [sys.executable, "-m", "cli.main", "equilibrate", str(d), "-q", "-c", str(Path(config).resolve())]
-    with open(d / "equilibrate.log", "w") as log:
-        p = subprocess.Popen(cmd, cwd=code, env=env, stdout=log, stderr=subprocess.STDOUT)
-        _, status, usage = os.wait4(p.pid, 0)
-    cpu = usage.ru_utime + usage.ru_stime
+    status, cpu = run_cli(["equilibrate", d.resolve(), "-q", "-c", Path(config).resolve()], code, d / "equilibrate.log")
     (d / "cpu_s.txt").write_text(f"{cpu:.2f}\n")
     return status
 
@@ -56,11 +43,6 @@ def read(path):
                 "halvings": int(a["halvings"]), "E": float(a["elastic_energy_aJ"]), "r": r}
 
 
-def machine():
-    out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-    return next((l.split(":", 1)[1].strip() for l in out.splitlines() if l.startswith("Model name")), "?")
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", type=Path)
@@ -72,8 +54,7 @@ def main(argv=None):
     code = dict(a.code)
     with ThreadPoolExecutor(a.jobs) as pool:
         list(pool.map(lambda v: run(a.out, a.network, v[0], v[1], code.get(v[0], str(ROOT))), a.variants))
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    print(f"\n{a.network}; {machine()}; commit {commit}; one thread per variant, {a.jobs} at a time\n")
+    print(f"\n{a.network}; {machine()}; commit {commit()}; one thread per variant, {a.jobs} at a time\n")
     print("| variant | code | CPU s | Newton its (attempted) | steps | halvings | energy, aJ | rel. diff | max node distance, um |")
     print("|---|---|---|---|---|---|---|---|---|")
     ref = None

@@ -22,32 +22,21 @@ difference of an element's energy at the last level, aJ; the largest force imbal
 |sum of reactions + F v| / F over the levels.
 """
 import argparse
-import os
 import shutil
-import subprocess
-import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-ROOT = Path(__file__).resolve().parents[1]
+from _side_by_side import ROOT, commit, machine, pair, run_cli
+
 DIRECTIONS = "+t,-t,+n1,-n1,+n2,-n2"
 
 
 def variant(text):
     name, _, body = text.partition("=")
     return name, (yaml.safe_load(body) or {})
-
-
-def machine():
-    out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-    return next((l.split(":", 1)[1].strip() for l in out.splitlines() if l.startswith("Model name")), "?")
-
-
-def commit():
-    return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
 
 
 def prepare(out, runs, variants, common):
@@ -72,12 +61,8 @@ def pull(out, name, run, direction, code=ROOT):
     d = out / name
     if (d / run.name / f"pull_{direction}.h5").exists():
         return
-    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
-    log = d / run.name / f"pull_{direction}.log"
-    with open(log, "w") as f:
-        subprocess.run([sys.executable, "-m", "cli.main", "pull", str(d / run.name), f"--direction={direction}", "-q",
-                        "-c", str((d / "override.yaml").resolve())], cwd=code, env=env, stdout=f,
-                       stderr=subprocess.STDOUT)
+    run_cli(["pull", (d / run.name).resolve(), f"--direction={direction}", "-q", "-c", (d / "override.yaml").resolve()],
+            code, d / run.name / f"pull_{direction}.log")
 
 
 def read(path):
@@ -129,7 +114,7 @@ def main(argv=None):
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--code", nargs="*", default=[], help="name=PATH: run that variant with the checkout at PATH")
     a = ap.parse_args(argv)
-    code = dict(c.split("=", 1) for c in a.code)
+    code = dict(pair(c) for c in a.code)
     directions = a.directions.split(",")
     prepare(a.out, a.runs, a.variants, a.set)
     tasks = [(name, run, d) for run in a.runs for d in directions for name, _ in a.variants]

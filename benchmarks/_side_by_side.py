@@ -1,0 +1,36 @@
+"""Helpers of the side-by-side variant benchmarks (``bench_*_variants.py``, ``bench_pull_tolerance.py``):
+the ``name=value`` argument, the machine and commit lines, and one CLI command in its own process
+with one numba / MKL thread and its CPU seconds."""
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ONE_THREAD = {"NUMBA_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+
+
+def pair(text):
+    """``name=value`` -> (name, value)."""
+    name, _, value = text.partition("=")
+    return name, value
+
+
+def machine():
+    """``lscpu``'s model name."""
+    out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+    return next((l.split(":", 1)[1].strip() for l in out.splitlines() if l.startswith("Model name")), "?")
+
+
+def commit(tree=ROOT):
+    return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=tree, capture_output=True, text=True).stdout.strip()
+
+
+def run_cli(args, code, log):
+    """``python -m cli.main ARGS`` with the checkout at ``code`` (cwd, so its packages come first), one
+    thread, output to ``log``; returns (exit status, CPU seconds of the process)."""
+    with open(log, "w") as f:
+        p = subprocess.Popen([sys.executable, "-m", "cli.main", *map(str, args)], cwd=code,
+                             env={**os.environ, **ONE_THREAD}, stdout=f, stderr=subprocess.STDOUT)
+        _, status, usage = os.wait4(p.pid, 0)
+    return status, usage.ru_utime + usage.ru_stime
