@@ -34,3 +34,20 @@ def run_cli(args, code, log):
                              env={**os.environ, **ONE_THREAD}, stdout=f, stderr=subprocess.STDOUT)
         _, status, usage = os.wait4(p.pid, 0)
     return status, usage.ru_utime + usage.ru_stime
+
+
+def add_variant_args(ap):
+    """``--variants name=VALUE ...``, ``--code name=PATH ...`` and ``--jobs`` on an argparse parser."""
+    ap.add_argument("--variants", type=pair, nargs="+", required=True)
+    ap.add_argument("--code", type=pair, nargs="*", default=[], help="name=PATH: run that variant with the checkout at PATH")
+    ap.add_argument("--jobs", type=int, default=2)
+
+
+def run_variants(args, one):
+    """``one(name, value, code)`` for every variant of parsed ``args``, ``args.jobs`` at a time, with
+    the variant's checkout (``--code``) or this one."""
+    from concurrent.futures import ThreadPoolExecutor
+    code = dict(args.code)
+    with ThreadPoolExecutor(args.jobs) as pool:
+        list(pool.map(lambda v: one(v[0], v[1], code.get(v[0], str(ROOT))), args.variants))
+    return code

@@ -14,12 +14,11 @@ checkout's commit.
 """
 import argparse
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from _side_by_side import ROOT, commit, machine, pair, run_cli
+from _side_by_side import ROOT, add_variant_args, commit, machine, run_cli, run_variants
 
 sys.path.insert(0, str(ROOT))
 
@@ -50,14 +49,10 @@ def read(path):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", type=Path)
-    ap.add_argument("--variants", type=pair, nargs="+", required=True)
-    ap.add_argument("--code", type=pair, nargs="*", default=[])
     ap.add_argument("--realization", type=int, default=0)
-    ap.add_argument("--jobs", type=int, default=2)
+    add_variant_args(ap)
     a = ap.parse_args(argv)
-    code = dict(a.code)
-    with ThreadPoolExecutor(a.jobs) as pool:
-        list(pool.map(lambda v: run(a.out, a.realization, v[0], v[1], code.get(v[0], str(ROOT))), a.variants))
+    code = run_variants(a, lambda name, scene, tree: run(a.out, a.realization, name, scene, tree))
     print(f"\nrealization {a.realization}; {machine()}; commit {commit()}; one thread per variant, {a.jobs} at a time\n")
     print("| variant | scene | code | CPU s | ratio | Newton its | sub-steps | crosslinks | mean segment, um | same crosslinks |")
     print("|---|---|---|---|---|---|---|---|---|---|")

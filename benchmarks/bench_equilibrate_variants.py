@@ -13,12 +13,11 @@ its relative difference to the reference, and the largest distance of a node pos
 reference's (um; the same discretization), with the machine and this checkout's commit.
 """
 import argparse
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from _side_by_side import ROOT, commit, machine, pair, run_cli
+from _side_by_side import add_variant_args, commit, machine, run_cli, run_variants
 
 
 def run(out, network, name, config, code):
@@ -47,13 +46,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", type=Path)
     ap.add_argument("network", type=Path)
-    ap.add_argument("--variants", type=pair, nargs="+", required=True)
-    ap.add_argument("--code", type=pair, nargs="*", default=[])
-    ap.add_argument("--jobs", type=int, default=2)
+    add_variant_args(ap)
     a = ap.parse_args(argv)
-    code = dict(a.code)
-    with ThreadPoolExecutor(a.jobs) as pool:
-        list(pool.map(lambda v: run(a.out, a.network, v[0], v[1], code.get(v[0], str(ROOT))), a.variants))
+    code = run_variants(a, lambda name, config, tree: run(a.out, a.network, name, config, tree))
     print(f"\n{a.network}; {machine()}; commit {commit()}; one thread per variant, {a.jobs} at a time\n")
     print("| variant | code | CPU s | Newton its (attempted) | steps | halvings | energy, aJ | rel. diff | max node distance, um |")
     print("|---|---|---|---|---|---|---|---|---|")
