@@ -1,18 +1,28 @@
-"""Wall times of a campaign from its ``campaign_log.jsonl`` and its files (markdown tables).
+"""Times of a campaign, per realization and per stage, from its ``campaign_log.jsonl`` and its files
+(markdown tables).
 
-    python benchmarks/campaign_times.py runs/paper_campaign
+    python benchmarks/campaign_times.py runs/paper_paper_campaign
 
-Per realization: the prepare task (assemble + equilibrate; its wall time as logged, and the
-assembly's own ``wall_time_s``, summed over resumes) and the pulls (each pull file's
-``wall_time_total_s``, refinement restarts included); then the sums, and the wall time of each
-logged run.  A run that was killed logs no ``run`` line: its time is not in the sum of runs.
+Per realization: the wall seconds of its assemble and equilibrate tasks as logged (one thread
+each; a task resumed after a kill is logged once per finished attempt, and its times are summed),
+the crosslinks, and each pull's wall seconds as logged; the commits of the assembly and the
+pulls.  Then per stage: tasks, sum, median and largest, and the slowest pull by name with its
+CPU seconds (``cpu_time_total_s`` of its file) and Newton iterations; and the logged runs of the
+campaign (a run that was killed logs no ``run`` line).
 """
 import argparse
 import json
+import sys
+from collections import defaultdict
 from pathlib import Path
 
 import h5py
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from pipelines.pull import output_name  # noqa: E402
+
+STAGES = ("assemble", "equilibrate", "pull")
 
 
 def attr(path, key):
@@ -23,45 +33,59 @@ def attr(path, key):
         return None
 
 
+def task_times(log):
+    """{stage: {(realization, experiment or None): summed wall s}} from the log's task lines; task
+    names are ``<stage>-<hash>/rNNN[/experiment]``."""
+    out = {s: defaultdict(float) for s in STAGES}
+    for r in log:
+        if r.get("kind") in out:
+            parts = r["task"].split("/")
+            out[r["kind"]][(parts[1], parts[2] if len(parts) > 2 else None)] += r["wall_s"]
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("campaign", type=Path)
     a = ap.parse_args(argv)
     log = [json.loads(x) for x in (a.campaign / "campaign_log.jsonl").read_text().splitlines() if x.strip()]
-    prep = {r["task"]: r for r in log if r.get("kind") == "prepare"}
-    print("| realization | prepare wall s (logged) | assembly wall_time_s | crosslinks | pulls done | "
-          "pull wall s each (total) | commits (assembly / pulls) |")
-    print("|---|---|---|---|---|---|---|")
-    tot_prep, tot_pull, n_pull = 0.0, 0.0, 0
+    t = task_times(log)
+    print("| realization | assemble wall s | equilibrate wall s | crosslinks | pulls, wall s each (total) | "
+          "commits (assembly / pulls) |")
+    print("|---|---|---|---|---|---|")
     for rd in sorted(a.campaign.glob("r[0-9][0-9][0-9]")):
-        k = int(rd.name[1:])
         asm = rd / "assembled.h5"
-        w_asm = attr(asm, "wall_time_s")
-        pulls = sorted(rd.glob("pull_*.h5"))
-        walls = [float(attr(p, "wall_time_total_s") or np.nan) for p in pulls]
-        commits = sorted({str(attr(p, "git_commit"))[:7] for p in pulls})
-        with h5py.File(asm, "r") if asm.is_file() else _null() as f:
-            nx = len(f["crosslinks"]["s"]) if f is not None else "-"
-        p = prep.get(k)
-        tot_prep += p["wall_s"] if p else 0.0
-        tot_pull += float(np.nansum(walls))
-        n_pull += len(pulls)
-        print(f"| r{k:03d} | {p['wall_s']:.0f} | " if p else f"| r{k:03d} | - | ", end="")
-        print(f"{float(w_asm):.0f} | " if w_asm is not None else "- | ", end="")
-        print(f"{nx} | {len(pulls)} | {', '.join(f'{w:.0f}' for w in walls)} ({np.nansum(walls):.0f}) | "
+        nx = "-"
+        if asm.is_file():
+            with h5py.File(asm, "r") as f:
+                nx = len(f["crosslinks"]["s"])
+        pulls = {e: w for (r, e), w in t["pull"].items() if r == rd.name}
+        commits = sorted({str(attr(p, "git_commit"))[:7] for p in rd.glob("pull_*.h5")})
+        ta, te = t["assemble"].get((rd.name, None)), t["equilibrate"].get((rd.name, None))
+        print(f"| {rd.name} | {ta or 0:.0f} | {te or 0:.0f} | {nx} | "
+              f"{', '.join(f'{e} {w:.0f}' for e, w in sorted(pulls.items()))} ({sum(pulls.values()):.0f}) | "
               f"{str(attr(asm, 'git_commit'))[:7]} / {', '.join(commits) or '-'} |")
+    print("\n| stage | tasks | wall s, sum | median | largest |")
+    print("|---|---|---|---|---|")
+    total = 0.0
+    for s in STAGES:
+        w = np.array(list(t[s].values()))
+        total += w.sum()
+        if w.size:
+            print(f"| {s} | {w.size} | {w.sum():.0f} | {np.median(w):.1f} | {w.max():.1f} |")
+    print(f"| all | {sum(len(v) for v in t.values())} | {total:.0f} ({total / 3600:.2f} h; on two cores at least "
+          f"{total / 7200:.2f} h) | | |")
+    if t["pull"]:
+        (r, e), w = max(t["pull"].items(), key=lambda kv: kv[1])
+        f = a.campaign / r / output_name(e)
+        its = None
+        if f.is_file():
+            with h5py.File(f, "r") as h:
+                its = int(h["levels"]["iterations_attempted"][:].sum())
+        print(f"\nslowest pull: {r} {e}, {w:.0f} wall s, {attr(f, 'cpu_time_total_s') or float('nan'):.0f} CPU s, "
+              f"{its} Newton iterations (attempted)")
     runs = [r for r in log if r.get("kind") == "run"]
-    print(f"\nprepare tasks logged: {len(prep)}, {tot_prep / 3600:.2f} h of task wall time; pulls: {n_pull}, "
-          f"{tot_pull / 3600:.2f} h; on two cores at least {(tot_prep + tot_pull) / 7200:.2f} h")
     print(f"runs logged (finished): {len(runs)}, {sum(r.get('wall_s', 0.0) for r in runs) / 3600:.2f} h")
-
-
-class _null:
-    def __enter__(self):
-        return None
-
-    def __exit__(self, *exc):
-        return False
 
 
 if __name__ == "__main__":
