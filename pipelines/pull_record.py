@@ -95,9 +95,10 @@ class LevelCheckpoint:
         if checkpoint.resume_point(n, self.every) and _time.perf_counter() - self.last >= checkpoint.interval_s():
             self.write(rec, n)
 
-    def flush(self, rec):
-        """Write the recorded levels up to the last resume point if the partial lacks some."""
-        n = len(rec.states) // self.every * self.every
+    def flush(self, rec, levels=None):
+        """Write the first ``levels`` (default: all) recorded levels, down to the last resume point
+        among them, if the partial lacks some."""
+        n = (len(rec.states) if levels is None else levels) // self.every * self.every
         if n > self.written:
             self.write(rec, n)
 
