@@ -79,6 +79,10 @@ def paper_network(n_links, seed):
     return m, cl
 
 
+# the stand-ins of the mixed path's stresses (never read) that the serial linker loop takes
+NO_STRESSES = (np.zeros((1, 3)), np.zeros((1, 3)), False)
+
+
 @njit(cache=True)
 def _loop_residual(node_r, node_t, node_q, nodes, l, jf, jm, g0, k0, cf, cm):
     s = 0.0
@@ -104,6 +108,19 @@ def _loop_tangent_cs(node_r, node_t, node_q, nodes, l, jf, jm, g0, k0, cf, cm):
         x, q1, q2, q3 = hk.gather(node_r, node_t, node_q, nodes[e])
         s += oracles.tangent_complex_step(x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])[0, 0]
     return s
+
+
+@njit(cache=True)
+def _loop_energy_arrays(node_r, node_t, node_q, nodes, l, jf, jm, g0, k0, cf, cm):
+    s = 0.0
+    for e in range(nodes.shape[0]):
+        x, q1, q2, q3 = hk.gather(node_r, node_t, node_q, nodes[e])
+        s += oracles.energy_parts(x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])[0]
+    return s
+
+
+def _energies(el, node_r, node_t, node_q):
+    return el.energies(node_r, node_t, node_q)[0, 0]
 
 
 @njit(cache=True, parallel=True)
@@ -177,7 +194,8 @@ def kernel_tables(m, cl, eargs, largs, R, seed):
     el = m.elements
     ne, nl = el.n, cl.n
     # --- per element, 1 thread; the three loops interleaved so that load changes hit all alike --
-    loops = {"res": _loop_residual, "cs": _loop_tangent_cs, "fast": _loop_tangent}
+    loops = {"res": _loop_residual, "cs": _loop_tangent_cs, "fast": _loop_tangent, "en_old": _loop_energy_arrays,
+             "en": lambda r, t, q, *_: _energies(el, r, t, q)}
     ts = {k: [] for k in loops}
     for f in loops.values():
         f(*eargs)
@@ -199,9 +217,9 @@ def kernel_tables(m, cl, eargs, largs, R, seed):
 
     # --- per linker, 1 thread -----------------------------------------------------------------
     tl_res_old = median_time(lambda: oracles.evaluate_links_reference(*largs, False), R) / nl
-    tl_res = median_time(lambda: lk._evaluate_links_loop.serial(*largs, False), R) / nl
+    tl_res = median_time(lambda: lk._evaluate_links_loop.serial(*largs, False, *NO_STRESSES), R) / nl
     tl_old = median_time(lambda: oracles.evaluate_links_reference(*largs, True), max(3, R // 2)) / nl
-    tl_new = median_time(lambda: lk._evaluate_links_loop.serial(*largs, True), R) / nl
+    tl_new = median_time(lambda: lk._evaluate_links_loop.serial(*largs, True, *NO_STRESSES), R) / nl
     r_new, k_new = lk.evaluate_links(*largs, True)
     r_old, k_old = oracles.evaluate_links_reference(*largs, True)
     errl = max(col_rel(k_new[k], k_old[k]) for k in range(0, nl, 5))
@@ -211,7 +229,9 @@ def kernel_tables(m, cl, eargs, largs, R, seed):
           f"{R} runs, 1 numba thread\n")
     print("| per element | median us | min us | / residual (medians) | / residual (minima) |")
     print("|---|---|---|---|---|")
-    for k, name in (("res", "residual"), ("cs", "tangent, complex step (old)"), ("fast", "tangent, analytic (new)")):
+    for k, name in (("res", "residual"), ("cs", "tangent, complex step (old)"), ("fast", "tangent, analytic (new)"),
+                    ("en_old", "energy parts, small arrays (oracles.energy_parts)"),
+                    ("en", "energy parts, `HSRElements.energies` (strains kernel + numpy)")):
         print(f"| {name} | {1e6 * med[k]:.2f} | {1e6 * mn[k]:.2f} | {med[k] / t_res:.1f} | {mn[k] / mn['res']:.1f} |")
     print(f"\nspeed-up of the element tangent: {t_cs / t_fast:.1f}x; max per-column relative difference "
           f"new vs complex step: {err_net:.1e} (network state), {err_strong:.1e} (200 states with "

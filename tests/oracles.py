@@ -8,7 +8,9 @@ and is used only to check it: none runs in the pipeline.
   ``q <- quat(exp(i h e_k)) q``; exact to round-off, no step-size error), the reference of the
   analytic ``_hsr_kernels.tangent``;
 * ``residual_arrays``: the HSR residual written with small numpy arrays and explicit matrices, an
-  independent implementation of the tuple kernel ``_hsr_kernels.residual``;
+  independent implementation of the tuple kernel ``_hsr_kernels.residual``; ``energy_parts``:
+  its element energy (axial, shear, torsion, bending) the same way, the reference of
+  ``HSRElements.energies``;
 * ``link_gradient``, ``link_stiffness_complex_step``, ``evaluate_links_reference``: the linker's
   spot loads, their complex-step stiffness and the element vectors and tangents assembled from
   them with explicit interpolation matrices, the reference of ``_link_kernels.evaluate_links``;
@@ -34,6 +36,31 @@ CS = 1e-30  # complex step of the linker oracles (no subtraction: any tiny step 
 
 
 # --- HSR element --------------------------------------------------------------------------------
+
+@njit(cache=True)
+def energy_parts(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
+    """Elastic energy split (axial, shear, torsion, bending), pN um, with the residual's quadrature,
+    in small numpy arrays and explicit matrices: the reference of ``HSRElements.energies``."""
+    out = np.zeros(4)
+    lam3 = rotmat_from_quat(q3)
+    psi1 = relative_rotvec(q3, q1)
+    psi2 = relative_rotvec(q3, q2)
+    for g in range(3):
+        J = jf[g]
+        rp = centreline(x, l, hermite_d(XF[g]) / J)
+        L1, L2, _, _ = lagrange3(XF[g])
+        gam = mtv3(rotmat_from_rotvec(L1 * psi1 + L2 * psi2), mtv3(lam3, rp)) - g0[g]
+        out[0] += 0.5 * WF[g] * J * cf[0] * gam[0] ** 2
+        out[1] += 0.5 * WF[g] * J * (cf[1] * gam[1] ** 2 + cf[2] * gam[2] ** 2)
+    for g in range(3):
+        J = jm[g]
+        L1, L2, dL1, dL2 = lagrange3(XM[g])
+        psi = L1 * psi1 + L2 * psi2
+        kap = mtv3(tmat(psi), (dL1 * psi1 + dL2 * psi2) / J) - k0[g]
+        out[2] += 0.5 * WM[g] * J * cm[0] * kap[0] ** 2
+        out[3] += 0.5 * WM[g] * J * (cm[1] * kap[1] ** 2 + cm[2] * kap[2] ** 2)
+    return out
+
 
 @njit(cache=True)
 def residual_arrays(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):

@@ -77,6 +77,26 @@ def test_hsr_residual_equals_the_array_implementation(angles, seed):
     np.testing.assert_allclose(r, oracles.residual_arrays(*args), rtol=0, atol=1e-12 * np.abs(r).max())
 
 
+@pytest.mark.parametrize("angles", ANGLES, ids=[f"{a:g}-{b:g}" for a, b in ANGLES])
+def test_hsr_energies_equal_the_array_implementation(angles):
+    """``HSRElements.energies`` (the quadrature over the tuple kernel's strains, vectorized over
+    elements) equals ``oracles.energy_parts`` per part, element by element: 8 random elements in
+    one set, round-off (1e-12 of the largest part; a wrong weight, Jacobian or stiffness component
+    would be O(1))."""
+    from beamfem.elements.hsr import HSRElements
+    rng = np.random.default_rng(7 + int(10 * angles[0]))
+    states = [random_element_state(rng, *angles) for _ in range(8)]
+    node_r = np.concatenate([np.stack([x[0:3], x[6:9], np.zeros(3)]) for x, *_ in states])
+    node_t = np.concatenate([np.stack([x[3:6], x[9:12], np.zeros(3)]) for x, *_ in states])
+    node_q = np.concatenate([np.stack([q1, q2, q3]) for _, q1, q2, q3, *_ in states])
+    nodes = np.arange(3 * len(states)).reshape(-1, 3)
+    col = [np.array([a[k] for a in states]) for k in range(4, 11)]
+    el = HSRElements(nodes, np.zeros((len(states), 21), np.int64), *col)
+    got = el.energies(node_r, node_t, node_q)
+    want = np.array([oracles.energy_parts(*a) for a in states])
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
+
+
 def deformed_model(rng, geometry, stiffness, n_el=2, amp=0.3, rot_amp=2.5):
     m = BeamModel.from_polylines([geometry], n_el, stiffness)
     L = m.filaments[0].length

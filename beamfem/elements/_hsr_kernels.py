@@ -182,30 +182,6 @@ def _residual(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm, with_moments):
     return res
 
 
-@njit(cache=True)
-def energy_parts(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):
-    """Elastic energy split (axial, shear, torsion, bending), pN um, with the residual's quadrature."""
-    out = np.zeros(4)
-    lam3 = rotmat_from_quat(q3)
-    psi1 = relative_rotvec(q3, q1)
-    psi2 = relative_rotvec(q3, q2)
-    for g in range(3):
-        J = jf[g]
-        rp = centreline(x, l, hermite_d(XF[g]) / J)
-        L1, L2, _, _ = lagrange3(XF[g])
-        gam = mtv3(rotmat_from_rotvec(L1 * psi1 + L2 * psi2), mtv3(lam3, rp)) - g0[g]
-        out[0] += 0.5 * WF[g] * J * cf[0] * gam[0] ** 2
-        out[1] += 0.5 * WF[g] * J * (cf[1] * gam[1] ** 2 + cf[2] * gam[2] ** 2)
-    for g in range(3):
-        J = jm[g]
-        L1, L2, dL1, dL2 = lagrange3(XM[g])
-        psi = L1 * psi1 + L2 * psi2
-        kap = mtv3(tmat(psi), (dL1 * psi1 + dL2 * psi2) / J) - k0[g]
-        out[2] += 0.5 * WM[g] * J * cm[0] * kap[0] ** 2
-        out[3] += 0.5 * WM[g] * J * (cm[1] * kap[1] ** 2 + cm[2] * kap[2] ** 2)
-    return out
-
-
 # --- analytic consistent tangent -----------------------------------------------------------------
 # The 21 DOFs in 3-blocks: positions/tangents r1, t1, r2, t2 -> blocks 0, 2, 3, 5; theta_1,
 # theta_2 -> 1, 4; theta_3 -> 6.  In the flat variables z = (y_0..y_3, Psi_1, Psi_2) (y_a =
@@ -585,17 +561,6 @@ def _strains_loop(node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp):
     for e in prange(elem_nodes.shape[0]):
         # int64 index: one signature of _strains_one for both forms (a parallel prange gives uint64)
         _strains_one(np.int64(e), node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp)
-
-
-@njit(cache=True)
-def energies_all(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm):
-    """Energy parts (ne, 4): axial, shear, torsion, bending (pN um)."""
-    ne = elem_nodes.shape[0]
-    out = np.empty((ne, 4))
-    for e in range(ne):
-        x, q1, q2, q3 = gather(node_r, node_t, node_q, elem_nodes[e])
-        out[e] = energy_parts(x, q1, q2, q3, l[e], jf[e], jm[e], g0[e], k0[e], cf[e], cm[e])
-    return out
 
 
 @njit(cache=True)

@@ -69,8 +69,27 @@ class HSRElements:
         return self.cf[:, None, :] * (G - self.g0), self.cm[:, None, :] * (K - self.k0)
 
     def energies(self, node_r, node_t, node_q):
-        """Elastic energy (ne, 4): axial, shear, torsion, bending, pN um (= aJ)."""
-        return kern.energies_all(node_r, node_t, node_q, *self.args())
+        """Elastic energy (ne, 4): axial, shear, torsion, bending, pN um (= aJ), with the residual's
+        quadrature over the strains of ``strains``:
+
+            U_axial = sum_g W_g J_g C_F1 dGamma_1^2 / 2,   U_shear = sum_g W_g J_g (C_F2 dGamma_2^2 + C_F3 dGamma_3^2) / 2
+            U_torsion = sum_g W_g J_g C_M1 dK_1^2 / 2,     U_bending = sum_g W_g J_g (C_M2 dK_2^2 + C_M3 dK_3^2) / 2
+
+        (dGamma = Gamma - Gamma_0 at the 3 Lobatto force points, weights WF; dK = K - K_0 at the 3
+        Gauss moment points, WM).  The strains come from the residual's tuple-arithmetic kernel,
+        ~7x faster than the same sums in small arrays (``tests/oracles.py``: ``energy_parts``,
+        docs/benchmarks.md section 4)."""
+        G, K = self.strains(node_r, node_t, node_q)
+        wf = (0.5 * kern.WF) * self.jf  # (ne, 3)
+        wm = (0.5 * kern.WM) * self.jm
+        fG = self.cf[:, None, :] * (G - self.g0) ** 2  # (ne, 3 points, 3 components)
+        fK = self.cm[:, None, :] * (K - self.k0) ** 2
+        out = np.empty((self.n, 4))
+        out[:, 0] = np.einsum("ep,ep->e", wf, fG[:, :, 0])
+        out[:, 1] = np.einsum("ep,ep->e", wf, fG[:, :, 1] + fG[:, :, 2])
+        out[:, 2] = np.einsum("ep,ep->e", wm, fK[:, :, 0])
+        out[:, 3] = np.einsum("ep,ep->e", wm, fK[:, :, 1] + fK[:, :, 2])
+        return out
 
 
 def hermite_length(x12, tol=1e-14, max_iter=50):
