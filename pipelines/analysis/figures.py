@@ -89,7 +89,9 @@ def continuum(comp, out_dir, nu=0.3):
     n = max(len(data), 1)
     fig, axs = plt.subplots(1, n, figsize=(4.2 * n, 4), squeeze=False)
     for ax, (F, (X, Y)) in zip(axs[0], sorted(data.items())):
-        ax.plot(X, Y, ".", ms=2, color="k", alpha=0.5)
+        # one marker per node and force (~10^5 per panel at paper scale): a raster image in the
+        # PDF, whose vector markers took a minute to write and tens of MB
+        ax.plot(X, Y, ".", ms=2, color="k", alpha=0.5, rasterized=True)
         if fit and np.isfinite(fit["E_eff_Pa"]):
             xs = np.array([X.min(), X.max()])
             ax.plot(xs, continuum_slope(nu, fit["E_eff_Pa"]) * xs, "--", color="tab:orange",
