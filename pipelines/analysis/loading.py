@@ -131,11 +131,25 @@ def run_dirs(root):
 NETWORK_GROUPS = ("box", "filaments", "crosslinks")
 
 
-def read_pull(path, run=None, measure="assembly"):
+def _check_measure(measure):
     from pipelines.analysis.measure import MEASURES
     if measure not in MEASURES:
         raise ConfigError(f"element measure {measure!r}: must be one of {list(MEASURES)}")
-    attrs, g = checkpoint.read(path, "pull")
+
+
+def _complete(path, stage):
+    """``checkpoint.read(path, stage)``, or None if the file is not a complete checkpoint of it
+    (one read: ``checkpoint.is_complete`` reads the whole file too)."""
+    try:
+        return checkpoint.read(path, stage)
+    except ConfigError:
+        return None
+
+
+def read_pull(path, run=None, measure="assembly", content=None):
+    """The ``Pull`` of a pull file; ``content``: its ``checkpoint.read`` if already read."""
+    _check_measure(measure)
+    attrs, g = content if content is not None else checkpoint.read(path, "pull")
     cfg = yaml.safe_load(attrs.get("config_yaml", "")) or {}
     return Pull(path=Path(path), run=run or Path(path).parent.name, direction=str(attrs["direction"]),
                 attrs=attrs, levels=g["levels"], reference=g["reference"],
@@ -146,20 +160,21 @@ def load_campaign(root, measure="assembly"):
     """All complete pull files under ``root`` (ConfigError if there are none); per-element
     quantities read on the element ``measure`` (``pipelines/analysis/measure.py``)."""
     from pipelines.scene import DIRECTIONS
+    _check_measure(measure)
     root = Path(root)
     runs, pulls, nets = [], [], {}
     order = {d: i for i, d in enumerate(DIRECTIONS)}
     for d in run_dirs(root):
         files = sorted(d.glob("pull_*.h5"), key=lambda p: order.get(p.stem[5:], 99))
-        ps = [read_pull(f, d.name, measure) for f in files if checkpoint.is_complete(f, "pull")]
+        content = [(f, _complete(f, "pull")) for f in files]
+        ps = [read_pull(f, d.name, measure, c) for f, c in content if c is not None]
         if not ps:
             continue
         runs.append(d)
         pulls += ps
-        eq = d / "equilibrated.h5"
-        if checkpoint.is_complete(eq, "equilibrate"):
-            _, g = checkpoint.read(eq, "equilibrate")
-            nets[d.name] = {k: g[k] for k in NETWORK_GROUPS}
+        eq = _complete(d / "equilibrated.h5", "equilibrate")
+        if eq is not None:
+            nets[d.name] = {k: eq[1][k] for k in NETWORK_GROUPS}
         else:
             nets[d.name] = ps[0].network
     if not pulls:
