@@ -305,6 +305,15 @@ def quat_from_rotmat(R):
 
 
 @njit(cache=True)
+def quats_from_rotmats(R):
+    """Unit quaternions (n, 4) of rotation matrices R (n, 3, 3): ``quat_from_rotmat`` of each."""
+    out = np.empty((R.shape[0], 4))
+    for k in range(R.shape[0]):
+        out[k] = quat_from_rotmat(np.ascontiguousarray(R[k]))
+    return out
+
+
+@njit(cache=True)
 def relative_rotvec(qa, qb):
     """Material rotation vector log(R(qa)^T R(qb)), via quaternions."""
     return rotvec_from_quat(quat_mul(quat_conj(qa), qb))

@@ -7,8 +7,6 @@ spatial rotation increments applied multiplicatively, ``q <- exp(theta) q``.
 """
 from dataclasses import dataclass, field
 
-import math
-
 import numpy as np
 from numba import njit
 from scipy.optimize import brentq
@@ -55,21 +53,21 @@ class Filament:
 def triad_from_tangent(t):
     """Triad with g1 along t; g2 from the cross product with the global axis least parallel to t.
 
-    Written out in scalars: it runs once per node when a model is built (np.cross on single
-    vectors made it half of the build time of a small model)."""
-    x, y, z = (float(c) for c in t)
-    n = math.sqrt(x * x + y * y + z * z)
-    x, y, z = x / n, y / n, z / n
-    ax, ay, az = abs(x), abs(y), abs(z)
-    if ax <= ay and ax <= az:    # e_x x g1
-        u = (0.0, -z, y)
-    elif ay <= az:               # e_y x g1
-        u = (z, 0.0, -x)
-    else:                        # e_z x g1
-        u = (-y, x, 0.0)
-    m = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
-    a, b, c = u[0] / m, u[1] / m, u[2] / m
-    return np.array([[x, a, y * c - z * b], [y, b, z * a - x * c], [z, c, x * b - y * a]])
+    ``t`` (3,) gives one triad (3, 3) with columns g1, g2, g3; ``t`` (n, 3) gives n of them."""
+    t = np.asarray(t, float)
+    g1 = t / np.sqrt((t * t).sum(axis=-1))[..., None]
+    x, y, z = g1[..., 0], g1[..., 1], g1[..., 2]
+    ax, ay, az = np.abs(x), np.abs(y), np.abs(z)
+    zero = np.zeros_like(x)
+    use_x = (ax <= ay) & (ax <= az)
+    use_y = ~use_x & (ay <= az)
+    # e_x x g1, e_y x g1 or e_z x g1
+    u = np.where(use_x[..., None], np.stack([zero, -z, y], -1),
+                 np.where(use_y[..., None], np.stack([z, zero, -x], -1), np.stack([-y, x, zero], -1)))
+    g2 = u / np.sqrt((u * u).sum(axis=-1))[..., None]
+    a, b, c = g2[..., 0], g2[..., 1], g2[..., 2]
+    g3 = np.stack([y * c - z * b, z * a - x * c, x * b - y * a], -1)
+    return np.stack([g1, g2, g3], -1)
 
 
 def element_boundaries(lengths):
@@ -142,28 +140,31 @@ class BeamModel:
         stiff = stiffness if isinstance(stiffness, (list, tuple)) else [stiffness] * len(polylines)
         stations = [None] * len(polylines) if stations is None else list(stations)
         r, t, q, bnd, enodes, cf, cm, fils = [], [], [], [], [], [], [], []
+        n_nodes = n_elems = 0
         for pts, ne, st, sb in zip(polylines, n_el, stiff, stations):
             if ne < 1:
                 raise ValueError(f"elements must be >= 1, got {ne}")
             pos, dirs = _resample_polyline(pts, ne, sb)
-            base = len(r)
-            for i in range(2 * ne + 1):
-                boundary = i % 2 == 0
-                r.append(pos[i] if boundary else np.full(3, np.nan))
-                t.append(dirs[i] if boundary else np.full(3, np.nan))
-                q.append(rot.quat_from_rotmat(triad_from_tangent(dirs[i])))
-                bnd.append(boundary)
-            e0 = len(enodes)
-            for e in range(ne):
-                enodes.append((base + 2 * e, base + 2 * e + 2, base + 2 * e + 1))
-                cf.append(st.cf)
-                cm.append(st.cm)
-            fils.append(np.arange(e0, e0 + ne))
-        m = cls(np.array(r), np.array(t), np.array(q), np.array(bnd))
+            base = n_nodes
+            boundary = np.arange(2 * ne + 1) % 2 == 0
+            r.append(np.where(boundary[:, None], pos, np.nan))
+            t.append(np.where(boundary[:, None], dirs, np.nan))
+            q.append(dirs)  # the triads' tangents, turned into quaternions below in one call
+            bnd.append(boundary)
+            e = np.arange(ne)
+            enodes.append(np.stack([base + 2 * e, base + 2 * e + 2, base + 2 * e + 1], axis=1))
+            cf.append(np.broadcast_to(st.cf, (ne, 3)))
+            cm.append(np.broadcast_to(st.cm, (ne, 3)))
+            fils.append(np.arange(n_elems, n_elems + ne))
+            n_nodes += 2 * ne + 1
+            n_elems += ne
+        join = (lambda parts, shape: np.concatenate(parts) if parts else np.zeros((0,) + shape))
+        m = cls(join(r, (3,)), join(t, (3,)), rot.quats_from_rotmats(triad_from_tangent(join(q, (3,)))),
+                join(bnd, ()).astype(bool))
         m._number_dofs()
-        enodes = np.array(enodes, np.int64)
-        edofs = np.array([m.element_dofs(nd) for nd in enodes], np.int64)
-        m.elements = hsr.build(m.node_r, m.node_t, m.node_q, enodes, edofs, np.array(cf), np.array(cm))
+        enodes = join(enodes, (3,)).astype(np.int64)
+        m.elements = hsr.build(m.node_r, m.node_t, m.node_q, enodes, m.element_dofs(enodes), join(cf, (3,)),
+                               join(cm, (3,)))
         for els in fils:
             lens = m.elements.l[els]
             m.filaments.append(Filament(els, np.concatenate([[0.0], np.cumsum(lens)[:-1]]), float(lens.sum())))
@@ -190,8 +191,18 @@ class BeamModel:
             raise ValueError(f"node {node} is a middle node: it has no {fieldname!r} DOFs")
         return self.node_dof[node] + off + np.arange(3)
 
-    def element_dofs(self, nodes):
-        return np.concatenate([self.node_field_dofs(nodes[en], f) for f, en in hsr.LAYOUT])
+    def element_dofs(self, elem_nodes):
+        """Global DOFs (ne, 21) of elements with nodes ``elem_nodes`` (ne, 3), in ``hsr.LAYOUT``
+        order: a field's DOFs sit at its offset in the node's [r, theta, t] or [theta]."""
+        elem_nodes = np.asarray(elem_nodes, np.int64).reshape(-1, 3)
+        cols = []
+        for fieldname, en in hsr.LAYOUT:
+            nodes = elem_nodes[:, en]
+            off = {"r": 0, "theta": 3, "t": 6}[fieldname] if fieldname != "theta" or en != 2 else 0
+            if not np.all(self.node_boundary[nodes] == (en != 2)):
+                raise ValueError("element nodes must be (boundary, boundary, middle)")
+            cols.append(self.node_dof[nodes][:, None] + off + np.arange(3))
+        return np.concatenate(cols, axis=1).astype(np.int64)
 
     # --- state -----------------------------------------------------------------------------
 
@@ -231,19 +242,20 @@ class BeamModel:
         fil = self.filaments[filament]
         if s < -tol * fil.length or s > fil.length * (1 + tol):
             raise ValueError(f"s = {s} is outside filament {filament} (length {fil.length:g} um)")
-        k = int(np.clip(np.searchsorted(fil.s_start, s, side="left") - 1, 0, len(fil.elements) - 1))
+        k = min(max(int(np.searchsorted(fil.s_start, s, side="left")) - 1, 0), len(fil.elements) - 1)
         e = int(fil.elements[k])
         return e, self._xi_of_arclength(e, s - fil.s_start[k])
 
     def _xi_of_arclength(self, e, ds):
-        """Invert the reference arc length inside element e (exact for straight elements)."""
+        """Invert the reference arc length inside element e (exact for straight elements: J = l / 2
+        at the force points, to 1e-8 um + 1e-12 of l / 2)."""
         el = self.elements
-        l = el.l[e]
+        l = float(el.l[e])
         frac = min(max(ds / l, 0.0), 1.0)
         xi = 2.0 * frac - 1.0
-        x, *_ = _gather_ref(self, e)
-        if np.allclose(el.jf[e], 0.5 * l, rtol=1e-12):
+        if all(abs(j - 0.5 * l) <= 1e-8 + 1e-12 * 0.5 * l for j in el.jf[e].tolist()):
             return xi
+        x, *_ = _gather_ref(self, e)
         xg, wg = quadrature.rule("exact")
 
         def arclen(xe):

@@ -10,7 +10,9 @@ and is used only to check it: none runs in the pipeline.
 * ``residual_arrays``: the HSR residual written with small numpy arrays and explicit matrices, an
   independent implementation of the tuple kernel ``_hsr_kernels.residual``; ``energy_parts``:
   its element energy (axial, shear, torsion, bending) the same way, the reference of
-  ``HSRElements.energies``;
+  ``HSRElements.energies``; ``reference_strains``: the strains of one element the same way, the
+  reference of the tuple kernel ``_hsr_kernels.strains_all`` (which also sets the stress-free
+  strains);
 * ``link_gradient``, ``link_stiffness_complex_step``, ``evaluate_links_reference``: the linker's
   spot loads, their complex-step stiffness and the element vectors and tangents assembled from
   them with explicit interpolation matrices, the reference of ``_link_kernels.evaluate_links``;
@@ -36,6 +38,25 @@ CS = 1e-30  # complex step of the linker oracles (no subtraction: any tiny step 
 
 
 # --- HSR element --------------------------------------------------------------------------------
+
+@njit(cache=True)
+def reference_strains(x, q1, q2, q3, l, jf, jm):
+    """Gamma = Lambda^T r' at the force points and K = T^T Psi' at the moment points of one element,
+    in small numpy arrays and explicit matrices: the reference of ``_hsr_kernels.strains_all``."""
+    g0 = np.zeros((3, 3))
+    k0 = np.zeros((3, 3))
+    lam3 = rotmat_from_quat(q3)
+    psi1 = relative_rotvec(q3, q1)
+    psi2 = relative_rotvec(q3, q2)
+    for g in range(3):
+        rp = centreline(x, l, hermite_d(XF[g]) / jf[g])
+        L1, L2, _, _ = lagrange3(XF[g])
+        g0[g] = mtv3(rotmat_from_rotvec(L1 * psi1 + L2 * psi2), mtv3(lam3, rp))
+    for g in range(3):
+        L1, L2, dL1, dL2 = lagrange3(XM[g])
+        k0[g] = mtv3(tmat(L1 * psi1 + L2 * psi2), (dL1 * psi1 + dL2 * psi2) / jm[g])
+    return g0, k0
+
 
 @njit(cache=True)
 def energy_parts(x, q1, q2, q3, l, jf, jm, g0, k0, cf, cm):

@@ -5,6 +5,7 @@ import numpy as np
 
 from beamfem import _drag_kernels as dk
 from beamfem.elements import _hsr_kernels as hk
+from oracles import reference_strains
 
 NE = 300  # above both PARALLEL_MIN thresholds
 
@@ -70,7 +71,7 @@ def test_strains_parallel_equals_serial():
 
 def test_strains_kernel_equals_the_array_implementation():
     """The tuple-arithmetic strain kernel (used twice per mixed Newton update) against
-    ``reference_strains``, the array implementation that sets the stress-free strains: the same
+    ``tests/oracles.py: reference_strains``, its array implementation: the same
     formulas, so equal to round-off (1e-13 of the largest strain, on random states whose relative
     rotations reach ~pi and whose tangents are far from unit length)."""
     rng, r, t, q, nodes, l = _state(5)
@@ -79,7 +80,7 @@ def test_strains_kernel_equals_the_array_implementation():
     G, Kp = hk.strains_all(r, t, q, nodes, l, jf, jm)
     for e in range(NE):
         x, q1, q2, q3 = hk.gather(r, t, q, nodes[e])
-        g0, k0 = hk.reference_strains(x, q1, q2, q3, l[e], jf[e], jm[e])
+        g0, k0 = reference_strains(x, q1, q2, q3, l[e], jf[e], jm[e])
         np.testing.assert_allclose(G[e], g0, rtol=0, atol=1e-13 * max(1.0, np.abs(g0).max()))
         np.testing.assert_allclose(Kp[e], k0, rtol=0, atol=1e-13 * max(1.0, np.abs(k0).max()))
 

@@ -220,7 +220,8 @@ def test_prerefine_halves_every_element_before_the_pull(run, tmp_path):
     assert len(g["filaments"]["element_nodes"]) == 2 * 48
     L = g["levels"]
     F = np.asarray(attrs["force_direction"])[None] * L["force_pN"][:, None]
-    assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= 1e-8 * L["force_pN"])
+    # the pull's own acceptance: the imbalance is the free residual's position sum (test_pull)
+    assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= attrs["tol_res"] * L["force_pN"])
 
 
 
@@ -245,7 +246,7 @@ def test_equilibrate_refine_gives_a_refined_equilibrium_that_pulls(run, tmp_path
     pa, pg = checkpoint.read(path, "pull")
     L = pg["levels"]
     F = np.asarray(pa["force_direction"])[None] * L["force_pN"][:, None]
-    assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= 1e-8 * L["force_pN"])
+    assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= pa["tol_res"] * L["force_pN"])
     assert len(pg["filaments"]["element_nodes"]) == len(g["filaments"]["element_nodes"])
 
 
@@ -361,7 +362,8 @@ def test_refine_near_halves_only_the_filaments_near_the_load(run, tmp_path):
     np.testing.assert_allclose(attrs["refine_near_um"], radii)
     L = g["levels"]
     F = np.asarray(attrs["force_direction"])[None] * L["force_pN"][:, None]
-    assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= 1e-8 * L["force_pN"])
+    # the pull's own acceptance: the imbalance is the free residual's position sum (test_pull)
+    assert np.all(np.linalg.norm(L["reaction_sum"] + F, axis=1) <= attrs["tol_res"] * L["force_pN"])
     # the refined network is kept for the network's later pulls; loaded, it gives the same pull
     cache = PR.local_setup_path(tmp_path)
     assert checkpoint.is_complete(cache, PR.LOCAL_STAGE)

@@ -516,9 +516,10 @@ def _evaluate_loop(node_r, node_t, node_q, elem_nodes, l, jf, jm, g0, k0, cf, cm
 
 def strains_all(node_r, node_t, node_q, elem_nodes, l, jf, jm):
     """Gamma (ne, 3, 3) at the force points and K (ne, 3, 3) at the moment points, called twice per
-    mixed Newton update: in the residual's tuple arithmetic, no small arrays per element (its
-    cost against ``reference_strains`` per element: docs/benchmarks.md, section 4); on the
-    threads from PARALLEL_MIN_ELEMENTS on."""
+    mixed Newton update and once at the stress-free state for Gamma_0, K_0 (``hsr.build``): in the
+    residual's tuple arithmetic, no small arrays per element (its cost against the array form
+    ``tests/oracles.py: reference_strains``: docs/benchmarks.md, section 4); on the threads from
+    PARALLEL_MIN_ELEMENTS on."""
     ne = elem_nodes.shape[0]
     G = np.empty((ne, 3, 3))
     Kp = np.empty((ne, 3, 3))
@@ -528,9 +529,9 @@ def strains_all(node_r, node_t, node_q, elem_nodes, l, jf, jm):
 
 @njit(cache=True)
 def _strains_one(e, node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp):
-    """Element e's strains into G[e], Kp[e]: ``reference_strains`` in the residual's tuple
-    arithmetic (no heap allocation but the gathered state; equal to ``reference_strains`` to
-    round-off)."""
+    """Element e's strains into G[e], Kp[e]: Gamma = Lambda^T r' at the force points, K = T^T Psi' at
+    the moment points, in the residual's tuple arithmetic (no heap allocation but the gathered
+    state)."""
     x, q1, q2, q3 = gather(node_r, node_t, node_q, elem_nodes[e])
     psi1 = V.rel_rotvec(q3, q1)
     psi2 = V.rel_rotvec(q3, q2)
@@ -561,24 +562,6 @@ def _strains_loop(node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp):
     for e in prange(elem_nodes.shape[0]):
         # int64 index: one signature of _strains_one for both forms (a parallel prange gives uint64)
         _strains_one(np.int64(e), node_r, node_t, node_q, elem_nodes, l, jf, jm, G, Kp)
-
-
-@njit(cache=True)
-def reference_strains(x, q1, q2, q3, l, jf, jm):
-    """Gamma_0 = Lambda^T r' at force points and K_0 = T^T Psi' at moment points of a state."""
-    g0 = np.zeros((3, 3))
-    k0 = np.zeros((3, 3))
-    lam3 = rotmat_from_quat(q3)
-    psi1 = relative_rotvec(q3, q1)
-    psi2 = relative_rotvec(q3, q2)
-    for g in range(3):
-        rp = centreline(x, l, hermite_d(XF[g]) / jf[g])
-        L1, L2, _, _ = lagrange3(XF[g])
-        g0[g] = mtv3(rotmat_from_rotvec(L1 * psi1 + L2 * psi2), mtv3(lam3, rp))
-    for g in range(3):
-        L1, L2, dL1, dL2 = lagrange3(XM[g])
-        k0[g] = mtv3(tmat(L1 * psi1 + L2 * psi2), (dL1 * psi1 + dL2 * psi2) / jm[g])
-    return g0, k0
 
 
 @njit(cache=True)

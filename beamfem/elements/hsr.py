@@ -10,7 +10,6 @@ The numerics live in ``_hsr_kernels`` (numba, contiguous arrays of all elements 
 this module declares the DOF layout and builds the reference (stress-free) data.
 """
 from dataclasses import dataclass
-import math
 
 import numpy as np
 
@@ -117,25 +116,30 @@ def jacobian(x12, l, xi):
 
 
 def build(node_r, node_t, node_q, elem_nodes, elem_dofs, cf, cm):
-    """Reference data of HSR elements from the stress-free nodal state."""
+    """Reference data of HSR elements from the stress-free nodal state.
+
+    A straight element with unit tangents along its chord c has r(xi) linear: l = |c| and
+    J = l / 2 exactly.  A curved one gets l from ``hermite_length`` and J = |r'(xi)| at the
+    points.  Gamma_0 and K_0 are the strains of the stress-free state in the residual's own
+    kernel (``_hsr_kernels.strains_all``), so that state's residual is zero to the last bit."""
+    elem_nodes = np.ascontiguousarray(elem_nodes, dtype=np.int64)
     ne = len(elem_nodes)
-    l = np.empty(ne)
-    jf = np.empty((ne, 3))
-    jm = np.empty((ne, 3))
-    g0 = np.empty((ne, 3, 3))
-    k0 = np.empty((ne, 3, 3))
-    for e, nd in enumerate(elem_nodes):
-        x, q1, q2, q3 = kern.gather(node_r, node_t, node_q, nd)
-        chord = x[6:9] - x[0:3]
-        c = math.sqrt(chord @ chord)
-        if c > 0 and max(np.abs(x[3:6] - chord / c).max(), np.abs(x[9:12] - chord / c).max()) <= 1e-14:
-            l[e] = c  # straight, unit tangents along the chord: r(xi) is linear, l and J exact
-            jf[e] = jm[e] = 0.5 * c
-        else:
-            l[e] = hermite_length(x)
-            jf[e] = [jacobian(x, l[e], xi) for xi in kern.XF]
-            jm[e] = [jacobian(x, l[e], xi) for xi in kern.XM]
-        g0[e], k0[e] = kern.reference_strains(x, q1, q2, q3, l[e], jf[e], jm[e])
-    return HSRElements(np.ascontiguousarray(elem_nodes, dtype=np.int64),
-                       np.ascontiguousarray(elem_dofs, dtype=np.int64), l, jf, jm, g0, k0,
-                       np.ascontiguousarray(cf, dtype=float), np.ascontiguousarray(cm, dtype=float))
+    chord = node_r[elem_nodes[:, 1]] - node_r[elem_nodes[:, 0]]
+    c = np.sqrt(np.einsum("ij,ij->i", chord, chord))
+    unit = chord / np.where(c > 0, c, 1.0)[:, None]
+    off = np.maximum(np.abs(node_t[elem_nodes[:, 0]] - unit).max(axis=1, initial=0.0),
+                     np.abs(node_t[elem_nodes[:, 1]] - unit).max(axis=1, initial=0.0))
+    straight = (c > 0) & (off <= 1e-14)
+    l = c.copy()
+    jf = np.repeat(0.5 * c[:, None], 3, axis=1)
+    jm = jf.copy()
+    for e in np.nonzero(~straight)[0]:
+        x, _, _, _ = kern.gather(node_r, node_t, node_q, elem_nodes[e])
+        l[e] = hermite_length(x)
+        jf[e] = [jacobian(x, l[e], xi) for xi in kern.XF]
+        jm[e] = [jacobian(x, l[e], xi) for xi in kern.XM]
+    g0, k0 = kern.strains_all(node_r, node_t, node_q, elem_nodes, l, jf, jm) if ne else (
+        np.empty((0, 3, 3)), np.empty((0, 3, 3)))
+    return HSRElements(elem_nodes, np.ascontiguousarray(elem_dofs, dtype=np.int64).reshape(ne, NDOF), l, jf, jm,
+                       g0, k0, np.ascontiguousarray(cf, dtype=float).reshape(ne, 3),
+                       np.ascontiguousarray(cm, dtype=float).reshape(ne, 3))
