@@ -45,7 +45,8 @@ The paper's protocol (:289-304), config section ``pull``, its solver tuning unde
   static residual at their start, folded iterates ending it for the refinement round); converged
   when the static residual's 2-norm is below ``tol_res * F``.  ``mode: dynamic``: the paper's ramp, the force rising
   linearly to the last level over ``ramp_time`` with the filament drag (implicit Euler, step ``dt``
-  and the level times).
+  and the level times), each step converged when its residual is below ``ramp_tol_res * F(t)``
+  and its increment below ``ramp_tol_inc``.
 * **Disconnected parts.**  Only filaments connected to the loaded filament through crosslinks are
   solved; all DOFs of the others are held (their state is carried over unchanged; they carry no
   load).  The loaded cluster must contain at least one pinned node.

@@ -177,7 +177,7 @@ def _ramp_interval(setup, mech, f_unit, ramp, t, t_next, label, reuse_first=Fals
     def attempt(trial):
         Fs = Fmax * trial.value / T
         mech.external = Fs * f_unit
-        return mech.step(trial.step, max(Fs, 0.5), max(p["tol_res"], 1e-9), p["max_iter"], tol_inc=p["tol_inc"],
+        return mech.step(trial.step, max(Fs, 0.5), max(p["ramp_tol_res"], 1e-9), p["max_iter"], tol_inc=p["ramp_tol_inc"],
                          reuse_first=reuse_first)
 
     def give_up(trial, err):
@@ -240,6 +240,7 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
              "tangent": t_, "normal1": n1, "normal2": n2, "mode": p["mode"], "shell_um": p["shell"],
              "shell_frame": p["shell_frame"], "pin": p["pin"], "n_pinned_nodes": len(setup.pinned),
              "n_cluster_filaments": int(setup.in_cluster.sum()), "tol_res": p["tol_res"],
+             "ramp_tol_res": p["ramp_tol_res"], "ramp_tol_inc": p["ramp_tol_inc"],
              "wall_time_s": _time.perf_counter() - t0,
              "wall_time_total_s": _time.perf_counter() - (refinement or {}).get("t0", t0),
              "refinement_rounds": (refinement or {}).get("rounds", 0), "prerefine": p["prerefine"],
@@ -247,7 +248,7 @@ def run_pull(setup, direction, out_path, realization=0, progress=True, refinemen
              "cpu_time_total_s": _time.process_time() - (refinement or {}).get("c0", c0),
              "refined_filaments": np.array((refinement or {}).get("filaments", []), np.int64),
              "attribute_units": "load_s: um; force_direction, tangent, normal1, normal2: 1; shell_um: um; "
-                                "wall_time_s, wall_time_total_s, cpu_time_total_s: s; refine_near_um: um; tol_res: relative to the force"}
+                                "wall_time_s, wall_time_total_s, cpu_time_total_s: s; refine_near_um: um; tol_res, ramp_tol_res: relative to the force; ramp_tol_inc: um, rad"}
     rec.check(rec.rows)
     finish_checks.finite_state(m, label)
     if p["mode"] == "dynamic":

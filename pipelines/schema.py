@@ -202,12 +202,18 @@ class NumericsEquilibrate(Section):
 
 
 class NumericsPull(Section):
-    tol_res: Num = key(1.0e-6, "a level (a ramp step: of its implicit Euler equation) is converged when ||R|| < "
+    tol_res: Num = key(1.0e-6, "a level of the static pull (mode static) is converged when ||R|| < "
                        "tol_res F (and its Newton increment is below tol_inc); above the residual's round-off floor "
                        "of a paper-scale network (~4e-9 pN) from 0.5 pN on", gt=0)
     tol_inc: Num = key(1.0e-6, "... and the last Newton increment, or the increment estimated with the last "
                        "factors, is below tol_inc: the state's remaining error, 4 orders below the discretization's "
                        "(docs/benchmarks.md section 28)", "um, rad", gt=0)
+    ramp_tol_res: Num = key(1.0e-4, "a time step of the ramp (mode dynamic) is converged when the 2-norm of its "
+                            "implicit Euler residual is below ramp_tol_res F(t) (F at least 0.5 pN; and its Newton "
+                            "increment below ramp_tol_inc): u.f within ~1e-6 of a 1e-6 tolerance, below the ramp's "
+                            "own time-step error at every level (docs/benchmarks.md section 30)", gt=0)
+    ramp_tol_inc: Num = key(1.0e-4, "... and the last Newton increment, or the increment estimated with the last "
+                            "factors, is below ramp_tol_inc", "um, rad", gt=0)
     max_iter: Int = key(25, "Newton iterations per load step", ge=1)
     max_cuts: Int = key(12, "halvings of a failed load increment", ge=0)
     relax_steps: Int = key(2000, "pseudo-time steps of a hard level's relaxation", ge=1)

@@ -229,23 +229,40 @@ def test_disconnected_parts_are_carried_over(run, tmp_path):
     assert np.abs(np.nan_to_num(g["levels"]["node_displacement"][0])).max() > 1e-4
 
 
-@pytest.mark.parametrize("mode", ["static", "dynamic"])
-def test_the_increment_tolerance_is_the_pulls_own_key(run, mode):
-    """``numerics.pull.tol_inc`` decides when a level's (or a ramp step's) Newton solve stops once
-    its residual passes: a looser one takes fewer iterations and lands within it of the tight
-    one's state (each accepted state is within its tol_inc of the solution, by the estimated
-    increment)."""
+@pytest.mark.parametrize("mode,res_key,inc_key", [("static", "tol_res", "tol_inc"),
+                                                   ("dynamic", "ramp_tol_res", "ramp_tol_inc")])
+def test_the_increment_tolerance_is_the_pulls_own_key(run, mode, res_key, inc_key):
+    """``numerics.pull.tol_inc`` decides when a static level's Newton solve stops once its residual
+    passes, ``ramp_tol_inc`` the same for a ramp step: a looser one takes fewer iterations and lands
+    within it of the tight one's state (each accepted state is within its tolerance of the
+    solution, by the estimated increment)."""
     its, uf = {}, {}
     for tol_inc in (1e-12, 1e-3):
         over = {"pull": {"levels": [0.5, 5.0], "mode": mode, "ramp_time": 0.02, "dt": 0.01},
-                "numerics": {"pull": {"tol_res": 1e-4, "tol_inc": tol_inc}}}
+                "numerics": {"pull": {res_key: 1e-4, inc_key: tol_inc}}}
         net, _, _ = load_network(run / "equilibrated.h5", "equilibrate", over)
         setup = PullSetup(net)
-        assert setup.mechanics().tol_inc == tol_inc
+        if mode == "static":
+            assert setup.mechanics().tol_inc == tol_inc
         attrs, L = levels(run_pull(setup, "+n1", run / f"tol_inc_{mode}_{tol_inc:g}.h5", progress=False))
+        assert attrs[res_key] == 1e-4 and (mode == "static" or attrs[inc_key] == tol_inc)
         its[tol_inc], uf[tol_inc] = L["iterations"].sum(), L["load_point_displacement"] @ attrs["force_direction"]
     assert its[1e-3] < its[1e-12], its
     np.testing.assert_allclose(uf[1e-3], uf[1e-12], rtol=0, atol=2e-3)
+
+
+def test_the_ramp_steps_do_not_use_the_static_levels_tolerances(run):
+    """The ramp's steps are solved to ``ramp_tol_res`` / ``ramp_tol_inc`` alone: the static levels'
+    ``tol_res`` / ``tol_inc`` leave a ramp unchanged to the last bit."""
+    out = {}
+    for tol in (1e-12, 1e-3):
+        over = {"pull": {"levels": [0.5, 1.0], "mode": "dynamic", "ramp_time": 0.02, "dt": 0.01},
+                "numerics": {"pull": {"tol_res": tol, "tol_inc": tol}}}
+        net, _, _ = load_network(run / "equilibrated.h5", "equilibrate", over)
+        attrs, L = levels(run_pull(PullSetup(net), "+t", run / f"ramp_static_tol_{tol:g}.h5", progress=False))
+        out[tol] = (L["iterations"], L["load_point_displacement"])
+    np.testing.assert_array_equal(out[1e-3][0], out[1e-12][0])
+    np.testing.assert_array_equal(out[1e-3][1], out[1e-12][1])
 
 
 def test_dynamic_ramp_option(run):
