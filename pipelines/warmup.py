@@ -102,7 +102,11 @@ def warm(progress=True, report=0, threads=1, jobs=None):
             t = timings[ev.data["dispatcher"].py_func.__qualname__]
             t[-1] = time.perf_counter() - t[-1]
 
+    from pipelines import checkpoint
     t0 = time.perf_counter()
+    # the warm-up's files go with its temporary directory: an interrupt later in this process must
+    # not name them as its checkpoints
+    written_before = checkpoint.last_written, checkpoint.resumed_from
     helper = _start_helper(jobs)
     listener = Timer()
     event.register("numba:compile", listener)
@@ -126,6 +130,7 @@ def warm(progress=True, report=0, threads=1, jobs=None):
             helper.kill()
         raise
     finally:
+        checkpoint.last_written, checkpoint.resumed_from = written_before
         numba.set_num_threads(threads_before)
         event.unregister("numba:compile", listener)
         _join_helper(helper, progress)

@@ -34,3 +34,23 @@ def test_bad_input_comes_before_the_announcement(spied, monkeypatch, tmp_path):
     assert r.exit_code == 2
     assert "filaments.count" in r.output and "compiling" not in r.output
     assert spied == []
+
+
+def test_the_warmups_scratch_files_are_not_reported_as_checkpoints(monkeypatch):
+    """An interrupt after the warm-up names the checkpoints of the run, not the warm-up's files,
+    which went with its temporary directory (``cli.errors``: ``checkpoint.last_written``)."""
+    from pipelines import assemble, checkpoint, equilibrate, pull
+
+    def writes(stage):
+        def stand_in(*a, **k):
+            checkpoint.last_written = ("/tmp/warmup-scratch/file.h5", stage)
+        return stand_in
+    monkeypatch.setattr(assemble, "assemble", writes("assemble"))
+    monkeypatch.setattr(equilibrate, "equilibrate", writes("equilibrate"))
+    monkeypatch.setattr(pull, "pull", writes("pull"))
+    monkeypatch.setattr(W, "_start_helper", lambda jobs: None)
+    monkeypatch.setattr(checkpoint, "last_written", ("runs/c/r000/assembled.h5", "assemble"))
+    monkeypatch.setattr(checkpoint, "resumed_from", None)
+    W.warm(progress=False)
+    assert checkpoint.last_written == ("runs/c/r000/assembled.h5", "assemble")
+    assert checkpoint.resumed_from is None
