@@ -12,7 +12,7 @@ the crosslink set is frozen.  Two methods (config section ``equilibrate``, its s
 * ``damped`` -- the paper's protocol: ``time`` (1 s) of implicit Euler dynamics with the filament
   drag on the grid of step ``dt``, each sub-step solved to ``tol`` (absolute).  A sub-step that
   Newton does not converge in ``step_max_iter`` iterations is halved at once; the sub-step is kept
-  from one grid step to the next and doubled again after ``DAMPED_RESTORE_AFTER`` converged
+  from one grid step to the next and doubled again after ``numerics.equilibrate.restore_after`` converged
   sub-steps that end on a multiple of the doubled sub-step, so the sub-steps land on the grid.
   (The assembled network's first steps need ~1e-5 s: restarting every grid step at ``dt`` would
   pay the failed attempts again at each of them.)  The static residual reached is stored; it is
@@ -299,7 +299,6 @@ class PartialCheckpoint:
         self.last = _time.perf_counter()
 
 
-DAMPED_RESTORE_AFTER = 4  # converged sub-steps before a halved damped sub-step is doubled (as the assembly)
 DAMPED_CARRY = ("substep_level", "substeps_in_row")  # the sub-step control carried to the next grid step
 
 
@@ -342,12 +341,12 @@ def _damped_steps(mech, e, bar, ck, stats, first, n):
 def _damped_step(mech, e, k, level, in_row, max_iter, reuse_first=False):
     """Grid step k (of length dt) by ``continuation.advance`` in time: sub-steps dt / 2^level, a
     failed one halved down to dt / 2^max_halvings (then NewtonFailure), doubled after
-    ``DAMPED_RESTORE_AFTER`` converged ones in a row (``in_row`` of them already made) that end on
+    ``numerics.equilibrate.restore_after`` converged ones in a row (``in_row`` of them already made) that end on
     the doubled sub-step's grid; ``reuse_first``: each sub-step's first tangent on the last solve's
     factors.  Returns ``continuation.Reached`` (its ``step``, ``in_row``: what grid step k + 1
     starts with)."""
     dt = e["dt"]
-    steps = continuation.Steps(dt / 2 ** level, min_step=dt / 2 ** e["max_halvings"], grow_after=DAMPED_RESTORE_AFTER,
+    steps = continuation.Steps(dt / 2 ** level, min_step=dt / 2 ** e["max_halvings"], grow_after=e["restore_after"],
                                max_step=dt, align=True, snap=None)
 
     def exhausted(trial, err):

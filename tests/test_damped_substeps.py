@@ -1,6 +1,6 @@
 """The damped equilibration's sub-step control (``pipelines.equilibrate._damped_steps``): a failed
 implicit Euler sub-step is halved, the sub-step is kept from one grid step to the next and doubled
-after ``DAMPED_RESTORE_AFTER`` converged sub-steps that end on the doubled sub-step's grid."""
+after ``numerics.equilibrate.restore_after`` converged sub-steps that end on the doubled sub-step's grid."""
 import numpy as np
 import pytest
 
@@ -41,7 +41,7 @@ class FakeMech:
 
 
 E = {"dt": 0.01, "tol": 1e-8, "damped_tol": 1e-7, "tol_inc": 1e-6, "max_iter": 25, "step_max_iter": 8, "max_halvings": 6,
-     "checkpoint_every": 3}
+     "checkpoint_every": 3, "restore_after": 4}
 
 
 def run(mech, n, first=0, stats=None, ck=None):
@@ -118,3 +118,21 @@ def test_too_many_halvings_names_the_step_and_time():
     mech = FakeMech(lambda t: 0.01 / 2 ** 10)
     with pytest.raises(NewtonFailure, match=r"damped step 1 at t = 0 s: no convergence with sub-step 0.000156 s"):
         run(mech, 1)
+
+
+def test_restore_after_is_the_run_of_converged_substeps_before_a_doubling(monkeypatch):
+    """``numerics.equilibrate.restore_after``: with 1, each converged sub-step that ends on the
+    doubled sub-step's grid doubles it.  dt, dt/2 and dt/4 fail at t = 0; dt/8 converges and ends at
+    dt/8, off the dt/4 grid, so dt/8 again, which ends at dt/4: then dt/4 to dt/2, dt/2 to dt, and
+    dt on.  With 4 the first four converged sub-steps are all dt/8."""
+    monkeypatch.setitem(E, "restore_after", 1)
+    dt = 0.01
+    mech = FakeMech(lambda t: dt / 8 if t < 1e-12 else 1.0)
+    run(mech, 2)
+    ok = [h for h, c in zip(mech.trials, _converged(mech)) if c]
+    assert ok == pytest.approx([dt / 8, dt / 8, dt / 4, dt / 2, dt])
+    monkeypatch.setitem(E, "restore_after", 4)
+    mech = FakeMech(lambda t: dt / 8 if t < 1e-12 else 1.0)
+    run(mech, 2)
+    ok4 = [h for h, c in zip(mech.trials, _converged(mech)) if c]
+    assert len(ok4) > len(ok) and ok4[:4] == pytest.approx([dt / 8] * 4)
