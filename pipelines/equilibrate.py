@@ -12,8 +12,9 @@ the crosslink set is frozen.  Two methods (config section ``equilibrate``, its s
 * ``damped`` -- the paper's protocol: ``time`` (1 s) of implicit Euler dynamics with the filament
   drag on the grid of step ``dt``, each sub-step solved to ``tol`` (absolute).  A sub-step that
   Newton does not converge in ``step_max_iter`` iterations is halved at once; the sub-step is kept
-  from one grid step to the next and doubled again after ``numerics.equilibrate.restore_after`` converged
-  sub-steps that end on a multiple of the doubled sub-step, so the sub-steps land on the grid.
+  from one grid step to the next and doubled again after ``numerics.equilibrate.restore_after``
+  (1) converged sub-steps that end on a multiple of the doubled sub-step, so the sub-steps land on
+  the grid.
   (The assembled network's first steps need ~1e-5 s: restarting every grid step at ``dt`` would
   pay the failed attempts again at each of them.)  The static residual reached is stored; it is
   generally *not* below ``tol`` (the slowest network modes relax over seconds).

@@ -190,8 +190,8 @@ class NumericsEquilibrate(Section):
     tol_inc: Num = key(1.0e-6, "the Newton increment, or the increment estimated with the last factors, below "
                        "which a solve whose residual passes is converged (the damped steps, the static method's "
                        "Newton finish; docs/benchmarks.md section 28)", "um, rad", gt=0)
-    restore_after: Int = key(4, "converged damped sub-steps in a row (ending on the doubled sub-step's grid) before "
-                             "a halved one is doubled (method damped)", ge=1)
+    restore_after: Int = key(1, "converged damped sub-steps in a row (ending on the doubled sub-step's grid) before "
+                             "a halved one is doubled (method damped; docs/benchmarks.md section 32)", ge=1)
     growth: Num = key(4.0, "pseudo-time step growth after a converged step", ge=1)
     max_steps: Int = key(400, "pseudo-time steps at most", ge=1)
     max_halvings: Int = key(12, "halvings of a failed step", ge=0)
