@@ -139,7 +139,7 @@ class BeamModel:
         n_el = np.broadcast_to(np.asarray(n_elements, int), (len(polylines),))
         stiff = stiffness if isinstance(stiffness, (list, tuple)) else [stiffness] * len(polylines)
         stations = [None] * len(polylines) if stations is None else list(stations)
-        r, t, q, bnd, enodes, cf, cm, fils = [], [], [], [], [], [], [], []
+        r, t, g1, bnd, enodes, cf, cm, fils = [], [], [], [], [], [], [], []
         n_nodes = n_elems = 0
         for pts, ne, st, sb in zip(polylines, n_el, stiff, stations):
             if ne < 1:
@@ -149,7 +149,7 @@ class BeamModel:
             boundary = np.arange(2 * ne + 1) % 2 == 0
             r.append(np.where(boundary[:, None], pos, np.nan))
             t.append(np.where(boundary[:, None], dirs, np.nan))
-            q.append(dirs)  # the triads' tangents, turned into quaternions below in one call
+            g1.append(dirs)  # every node's triad has g1 along the reference tangent
             bnd.append(boundary)
             e = np.arange(ne)
             enodes.append(np.stack([base + 2 * e, base + 2 * e + 2, base + 2 * e + 1], axis=1))
@@ -159,7 +159,7 @@ class BeamModel:
             n_nodes += 2 * ne + 1
             n_elems += ne
         join = (lambda parts, shape: np.concatenate(parts) if parts else np.zeros((0,) + shape))
-        m = cls(join(r, (3,)), join(t, (3,)), rot.quats_from_rotmats(triad_from_tangent(join(q, (3,)))),
+        m = cls(join(r, (3,)), join(t, (3,)), rot.quats_from_rotmats(triad_from_tangent(join(g1, (3,)))),
                 join(bnd, ()).astype(bool))
         m._number_dofs()
         enodes = join(enodes, (3,)).astype(np.int64)
