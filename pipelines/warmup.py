@@ -21,7 +21,7 @@ WARMUP_SCENE = {"name": "warmup", "seed": 3, "box": [3.0, 3.0, 3.0],
                 "filaments": {"count": 23, "length": 4.0, "elements": 4},
                 "linkers": {"count": 270, "free_binding": "sphere"},
                 "assemble": {"time": 0.3, "dt": 0.01, "checkpoint_every": 100},
-                "equilibrate": {"refine": 1},
+                "equilibrate": {"refine": 1, "crosslink_nodes": True},
                 "pull": {"levels": [1.0, 2.0], "directions": ["+t"]}}
 PACKAGES = ("beamfem", "pipelines")
 

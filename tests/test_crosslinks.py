@@ -146,3 +146,26 @@ def test_a_crosslink_between_element_ends_is_assembled_on_its_two_nodes(xi_a, xi
     # the at-nodes crosslink alone touches only the 12 DOFs of its two nodes
     only = Assembler(m.ndof, [maps[1]]).matrix([blocks[1]])
     assert set(np.unique(only.nonzero()[0])) <= set(maps[1][0].tolist())
+
+
+def test_a_crosslink_between_element_ends_takes_given_stresses_as_the_general_kernel():
+    """The mixed tangent (stresses given, ``beamfem.mixed``) of a crosslink between two nodes equals
+    the 12 node columns of the general 42-DOF kernel's, with the same stresses, to round-off, and
+    its residual stays the ordinary one."""
+    rng = np.random.default_rng(8)
+    m = two_filaments()
+    cl = Crosslinks(m, default_stiffness())
+    cl.add((1, 1.0), (5, -1.0))
+    cl.add(m.locate(0, 2.6), m.locate(1, 1.1))
+    m.apply_increment(0.01 * rng.normal(size=m.ndof))
+    stresses = tuple(rng.normal(size=(cl.n, 3)) * s for s in (10.0, 1.0))
+    (_, rn), (_, kn) = cl.evaluate(True, stresses)
+    (_, rn0), _ = cl.evaluate(False)
+    general, at_nodes, local = cl.groups()
+    res, kt = lk.evaluate_links_mixed(*cl._args(), *stresses)
+    ref_k = kt[at_nodes[:, None, None], local[:, :, None], local[:, None, :]]
+    ref_r = np.take_along_axis(res[at_nodes], local, axis=1)
+    assert np.abs(ref_k).max() > 1.0
+    np.testing.assert_allclose(kn, ref_k, rtol=0, atol=1e-11 * np.abs(ref_k).max())
+    np.testing.assert_allclose(rn, ref_r, rtol=0, atol=1e-11 * np.abs(ref_r).max())
+    np.testing.assert_array_equal(rn, rn0)

@@ -181,3 +181,25 @@ def test_one_numba_thread_takes_the_serial_loops(monkeypatch):
     finally:
         numba.set_num_threads(before)
     assert calls == ["serial", "serial", "parallel", "serial"]
+
+
+def test_linker_at_nodes_evaluation_parallel_equals_serial():
+    from beamfem.elements import _link_kernels as lk
+    from beamfem.elements.linker import default_stiffness
+    stiff = default_stiffness()
+    rng, r, t, q, nodes, l = _state(9)
+    n = 300
+    link_nodes = rng.integers(0, r.shape[0], size=(n, 2)).astype(np.int64)
+    Q = rng.normal(size=(n, 2, 4))
+    Q /= np.linalg.norm(Q, axis=2, keepdims=True)
+    shift = np.zeros((n, 3))
+    L0 = rng.uniform(0.05, 0.15, n)
+    none = np.zeros((1, 3))
+    args = (r, q, link_nodes, Q, shift, L0, stiff.cf, stiff.cm, True, none, none, False)
+    loop = lk._links_at_nodes_loop
+    serial, parallel = loop.serial(*args), loop.parallel(*args)
+    for a, b in zip(serial, parallel):
+        np.testing.assert_array_equal(a, b)
+        assert np.all(np.isfinite(a))
+    for a, b in zip(lk.evaluate_links_at_nodes(*args[:9]), serial):
+        np.testing.assert_array_equal(a, b)

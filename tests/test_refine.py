@@ -111,13 +111,14 @@ def test_adaptive_pull_gives_up_after_the_last_round(run, monkeypatch, tmp_path)
 def test_refinement_rerun_gives_the_refined_networks_equilibria(run, monkeypatch, tmp_path):
     """A pull that fails at its third level and reruns on the refined network (the levels reached
     offered as guesses) records the same equilibria as a pull on that refined network from zero
-    force (both converged to tol_res = 1e-10 of the force: agreement to 1e-7 um allows for the
-    conditioning of the displacement), with the force balance at every level."""
+    force (both converged to tol_res = 1e-9 of the force, above the residual's round-off floor of
+    ~1e-10 pN on this network: agreement to 1e-7 um allows for the conditioning of the
+    displacement), with the force balance at every level."""
     import shutil
     shutil.copy(run / "equilibrated.h5", tmp_path / "equilibrated.h5")
     levels = [0.5, 2.0, 5.0, 10.0]
     net, _, _ = load_network(tmp_path / "equilibrated.h5", "equilibrate",
-                             {"pull": {"levels": levels}, "numerics": {"pull": {"tol_res": 1e-10, "tol_inc": 1e-10}}})
+                             {"pull": {"levels": levels}, "numerics": {"pull": {"tol_res": 1e-9, "tol_inc": 1e-10}}})
     setup = PS.PullSetup(net)
     real_record, calls = PRec.Recorder.record, []
 
@@ -142,6 +143,9 @@ def test_refinement_rerun_gives_the_refined_networks_equilibria(run, monkeypatch
     np.testing.assert_allclose(W["load_point_displacement"], C["load_point_displacement"], atol=1e-7)
     np.testing.assert_allclose(W["node_displacement"], C["node_displacement"], atol=1e-7)
     F = np.asarray(attrs["force_direction"])[None] * W["force_pN"][:, None]
+    # each level met the Newton test itself (not its round-off acceptance), and the imbalance, the
+    # sum of the free residual's position components, is within the same bound
+    assert np.all(W["residual_norm"] <= attrs["tol_res"] * W["force_pN"])
     assert np.all(np.linalg.norm(W["reaction_sum"] + F, axis=1) <= attrs["tol_res"] * W["force_pN"])
 
 

@@ -489,6 +489,64 @@ def _evaluate_links_loop(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, 
     return res, kt
 
 
+def evaluate_links_at_nodes(node_r, node_q, link_nodes, link_Q, link_shift, link_L0, cf, cm, want_tangent,
+                            sF=None, sM=None):
+    """Residual vectors (nl, 12) and tangents (nl, 12, 12) over (r_a, theta_a, r_b, theta_b) of
+    linkers whose two spots are nodes ``link_nodes`` (nl, 2): a spot at a node is the node's
+    position and triad, so B is the identity and the Itilde term vanishes, and the linker's own
+    gradient and K_l (``_link_blocks``) are the whole of it.  They equal the 12 node columns of
+    ``evaluate_links`` at |xi| = 1, whose other 30 hold round-off, without computing those.  With
+    ``sF``, ``sM`` (nl, 3) the tangents use those stresses (``beamfem.mixed``); the residuals are
+    the ordinary ones."""
+    given = sF is not None
+    none = np.zeros((1, 3))
+    sF = none if sF is None else np.ascontiguousarray(sF, dtype=np.float64)
+    sM = none if sM is None else np.ascontiguousarray(sM, dtype=np.float64)
+    kern = _links_at_nodes_loop.pick(link_nodes.shape[0])
+    return kern(node_r, node_q, link_nodes, link_Q, link_shift, link_L0, cf, cm, bool(want_tangent or given),
+                sF, sM, given)
+
+
+@njit(cache=True)
+def _evaluate_link_at_nodes(k, res, kt, node_r, node_q, link_nodes, link_Q, link_shift, link_L0, cf, cm,
+                            want_tangent, sF, sM, given):
+    """Residual res[k] (12,) and, if asked, tangent kt[k] (12, 12) of linker k between two nodes
+    (``evaluate_links_at_nodes``); the same tuple types as ``_evaluate_link``'s, so one compiled
+    ``_link_blocks_core`` serves both."""
+    ra = node_r[link_nodes[k, 0]]
+    rb = node_r[link_nodes[k, 1]]
+    qa = node_q[link_nodes[k, 0]]
+    qb = node_q[link_nodes[k, 1]]
+    pa = (ra[0], ra[1], ra[2])
+    pb = (rb[0], rb[1], rb[2])
+    qa = (qa[0], qa[1], qa[2], qa[3])
+    qb = (qb[0], qb[1], qb[2], qb[3])
+    grad, B = _link_blocks(pa, qa, pb, qb, link_Q[k, 0], link_Q[k, 1], link_shift[k], link_L0[k], cf, cm)
+    for j in range(4):
+        g = grad[j]
+        for i in range(3):
+            res[k, 3 * j + i] = g[i]
+    if not want_tangent:
+        return
+    if given:  # sF, sM are one-row stand-ins otherwise
+        grad, B = _link_blocks_core(pa, qa, pb, qb, link_Q[k, 0], link_Q[k, 1], link_shift[k], link_L0[k], cf, cm,
+                                    (sF[k, 0], sF[k, 1], sF[k, 2]), (sM[k, 0], sM[k, 1], sM[k, 2]), given)
+    _link_blocks_to(kt[k], B)
+
+
+@twins(PARALLEL_MIN_LINKS)
+def _links_at_nodes_loop(node_r, node_q, link_nodes, link_Q, link_shift, link_L0, cf, cm, want_tangent, sF, sM,
+                         given):
+    nl = link_nodes.shape[0]
+    res = np.empty((nl, 12))
+    kt = np.empty((nl if want_tangent else 0, 12, 12))  # every entry is set by _link_blocks_to
+    for k in prange(nl):
+        # int64 index: one signature of _evaluate_link_at_nodes for both forms (prange gives uint64)
+        _evaluate_link_at_nodes(np.int64(k), res, kt, node_r, node_q, link_nodes, link_Q, link_shift, link_L0,
+                                cf, cm, want_tangent, sF, sM, given)
+    return res, kt
+
+
 @njit(cache=True)
 def link_forces(node_r, node_t, node_q, elem_nodes, elem_l, link_elem, link_xi, link_Q, link_shift, link_L0, cf, cm):
     """Energy (nl,) and material force (nl, 3) = (N, Q2, Q3) of every linker."""

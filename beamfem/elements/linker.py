@@ -111,26 +111,41 @@ class Crosslinks:
         keep = np.arange(self.n) != index
         self.elem, self.xi, self.Q, self.shift, self.L0 = (a[keep] for a in (self.elem, self.xi, self.Q, self.shift, self.L0))
 
-    def _args(self):
+    def _args(self, which=slice(None)):
         m = self.model
-        return (m.node_r, m.node_t, m.node_q, m.elements.nodes, m.elements.l, self.elem, self.xi, self.Q,
-                self.shift, self.L0, self.stiffness.cf, self.stiffness.cm)
+        return (m.node_r, m.node_t, m.node_q, m.elements.nodes, m.elements.l, self.elem[which], self.xi[which],
+                self.Q[which], self.shift[which], self.L0[which], self.stiffness.cf, self.stiffness.cm)
+
+    def end_nodes(self, at_nodes):
+        """(k, 2) nodes of the spots of crosslinks ``at_nodes`` (both spots at element ends): the
+        element's left node at xi = -1, its right node at +1."""
+        ends = np.where(self.xi[at_nodes] > 0.0, 1, 0)
+        return np.ascontiguousarray(self.model.elements.nodes[self.elem[at_nodes], ends], dtype=np.int64)
 
     def evaluate(self, tangent=True, stresses=None):
         """Vectors and tangents of the two groups of ``dofmaps``: (n_general, 42) and
         (n_general, 42, 42), (n_at_nodes, 12) and (n_at_nodes, 12, 12) (BrownianProblem extra);
-        with ``stresses`` (``stresses()``'s layout) the tangents use them (``beamfem.mixed``)."""
-        if tangent and stresses is not None:
-            res, kt = lk.evaluate_links_mixed(*self._args(), *stresses)
+        with ``stresses`` (``stresses()``'s layout) the tangents use them (``beamfem.mixed``).
+        The general ones by ``evaluate_links``, those at nodes by ``evaluate_links_at_nodes``
+        (their 12 DOFs alone)."""
+        general, at_nodes, _ = self.groups()
+        mixed = tangent and stresses is not None
+        if mixed:
+            res, kt = lk.evaluate_links_mixed(*self._args(general), *(s[general] for s in stresses))
         else:
-            res, kt = lk.evaluate_links(*self._args(), tangent)
-        general, at_nodes, local = self.groups()
-        vecs = [res[general], np.take_along_axis(res[at_nodes], local, axis=1)]
+            res, kt = lk.evaluate_links(*self._args(general), tangent)
+        m = self.model
+        if at_nodes.size:
+            sub = (np.ascontiguousarray(self.Q[at_nodes]), np.ascontiguousarray(self.shift[at_nodes]),
+                   self.L0[at_nodes])
+            rn, kn = lk.evaluate_links_at_nodes(m.node_r, m.node_q, self.end_nodes(at_nodes), *sub, self.stiffness.cf,
+                                                self.stiffness.cm, tangent,
+                                                *((s[at_nodes] for s in stresses) if mixed else ()))
+        else:  # (no compilation of that kernel for scenes that never put a crosslink at nodes)
+            rn, kn = np.zeros((0, 12)), np.zeros((0, 12, 12))
         if not tangent:
-            return vecs, None
-        # one gather of the 12 x 12 blocks (no copy of the whole 42 x 42 ones first)
-        blocks = kt[at_nodes[:, None, None], local[:, :, None], local[:, None, :]]
-        return vecs, [kt[general], blocks]
+            return [res, rn], None
+        return [res, rn], [kt, kn]
 
     def strains(self):
         """(R(Psi/2)^T rho = Gamma + E1 (n, 3), K = Psi / L0 (n, 3)) at each linker's midpoint."""
