@@ -14,9 +14,10 @@ the crosslink set is frozen.  Two methods (config section ``equilibrate``, its s
   Newton does not converge in ``step_max_iter`` iterations is halved at once; the sub-step is kept
   from one grid step to the next and doubled again after ``numerics.equilibrate.restore_after``
   (1) converged sub-steps that end on a multiple of the doubled sub-step, so the sub-steps land on
-  the grid.
-  (The assembled network's first steps need ~1e-5 s: restarting every grid step at ``dt`` would
-  pay the failed attempts again at each of them.)  The static residual reached is stored; it is
+  the grid.  The first sub-step is ``dt / 2^start_halvings`` (9: ~2e-5 s), halved further if it
+  fails.  (The assembled network's first steps need ~1e-5 s: starting at ``dt``, the first grid
+  step pays 7-9 failed attempts, each one through the whole solver chain; restarting every grid
+  step at ``dt`` would pay them again at each of them.)  The static residual reached is stored; it is
   generally *not* below ``tol`` (the slowest network modes relax over seconds).
 * ``static`` (default) -- a direct static equilibrium solve: pseudo-time relaxation with a growing
   step (``dt`` times ``growth`` after every converged step, up to ``regularization_time``), then a
@@ -308,6 +309,8 @@ def _damped(mech, e, progress, ck=None):
     bar = Progress(n, "equilibrate (damped)", progress)
     resumed = ck.load() if ck is not None else None
     stats = {k: resumed.get(k, 0) if resumed else 0 for k in STATS + DAMPED_CARRY}
+    if not resumed:  # the first sub-step: dt / 2^start_halvings (a resumed run carries its own)
+        stats["substep_level"] = min(e["start_halvings"], e["max_halvings"])
     stats["pseudo_time"] = float(stats["pseudo_time"])
     first = bar.step = int(stats["steps"])
     with bar.watching_newton():

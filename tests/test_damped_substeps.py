@@ -136,3 +136,19 @@ def test_restore_after_is_the_run_of_converged_substeps_before_a_doubling(monkey
     run(mech, 2)
     ok4 = [h for h, c in zip(mech.trials, _converged(mech)) if c]
     assert len(ok4) > len(ok) and ok4[:4] == pytest.approx([dt / 8] * 4)
+
+
+def test_the_first_substep_is_dt_halved_start_halvings_times():
+    """``numerics.equilibrate.start_halvings``: the relaxation's first sub-step is dt / 2^k (capped at
+    max_halvings), so a state that needs dt / 8 pays no failed attempts at k = 3, where k = 0 pays
+    three; a resumed run starts from its carried sub-step instead."""
+    dt = 0.01
+    for k, failed in ((0, 3), (3, 0), (2, 1)):
+        mech = FakeMech(lambda t: dt / 8 if t < 1e-12 else 1.0)
+        eq._damped(mech, {**E, "time": 2 * dt, "start_halvings": k, "restore_after": 1}, False)
+        assert mech.trials[0] == pytest.approx(dt / 2 ** k)
+        assert sum(not c for c in _converged(mech)) == failed
+        assert mech.model.t == pytest.approx(2 * dt)
+    mech = FakeMech(lambda t: 1.0)
+    eq._damped(mech, {**E, "time": dt, "start_halvings": 99}, False)
+    assert mech.trials[0] == pytest.approx(dt / 2 ** E["max_halvings"])
