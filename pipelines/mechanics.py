@@ -59,6 +59,17 @@ class RelaxState:
 STEP_RTOL = 0.1
 
 
+def _drop(res, kt, kept):
+    """Zero, in place, the vectors (n, k) and tangents (n, k, k) (or None) of the parts not ``kept``
+    ((n,) bool): only those rows are written, where multiplying by ``kept`` would pass over the
+    whole (n, k, k) array (39 MB per element tangent at paper scale)."""
+    drop = np.flatnonzero(~kept)
+    if drop.size:
+        res[drop] = 0.0
+        if kt is not None:
+            kt[drop] = 0.0
+
+
 class Mechanics:
     """Filaments + crosslinks + drag of a ``Network``, fixed DOFs, and a dead external force vector."""
 
@@ -92,8 +103,8 @@ class Mechanics:
         self.length = 1.0 + float(np.abs(m.node_r[m.node_boundary]).max())
         # elements/crosslinks left out of the residual and tangent (load-free parts of a static pull,
         # ``pipelines/load_path.py``): None keeps all
-        self.element_kept = None if element_kept is None else np.asarray(element_kept, float)
-        self.link_kept = None if link_kept is None else np.asarray(link_kept, float)
+        self.element_kept = None if element_kept is None else np.asarray(element_kept, bool)
+        self.link_kept = None if link_kept is None else np.asarray(link_kept, bool)
         # element rotations |Psi| of the worst Newton iterate (ne,), rad, when watched (pulls: an
         # iterate near pi means the elements cannot represent the fold; pipelines/pull_continuation.py)
         self.watch_rotations = False
@@ -107,16 +118,14 @@ class Mechanics:
     def _elements(self, tangent):
         res, kt = self.model.evaluate(tangent, self.stresses.of(0) if tangent else None)
         if self.element_kept is not None:
-            res = res * self.element_kept[:, None]
-            kt = kt * self.element_kept[:, None, None] if tangent else kt
+            _drop(res, kt if tangent else None, self.element_kept)
         return res, kt
 
     def _links(self, tangent):
         xv, xb = self.links.evaluate(tangent, self.stresses.of(1) if tangent else None)
         if self.link_kept is not None and self.links.n:
-            kept = self.links.grouped(self.link_kept)
-            xv = [v * k[:, None] for v, k in zip(xv, kept)]
-            xb = [b * k[:, None, None] for b, k in zip(xb, kept)] if tangent else xb
+            for v, b, k in zip(xv, xb if tangent else (None, None), self.links.grouped(self.link_kept)):
+                _drop(v, b, k)
         return xv, xb
 
     # --- residuals ---------------------------------------------------------------------------
