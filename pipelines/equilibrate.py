@@ -20,7 +20,8 @@ the crosslink set is frozen.  Two methods (config section ``equilibrate``, its s
   step at ``dt`` would pay them again at each of them.)  The static residual reached is stored; it is
   generally *not* below ``tol`` (the slowest network modes relax over seconds).
 * ``static`` (default) -- a direct static equilibrium solve: pseudo-time relaxation with a growing
-  step (``dt`` times ``growth`` after every converged step, up to ``regularization_time``), then a
+  step (from ``dt / 2^start_halvings``, times ``growth`` after every converged step, up to
+  ``regularization_time``), then a
   regularized Newton solve (iteration matrix ``K + C/regularization_time``, unregularized static
   residual; ``pipelines/mechanics.py``), until the static residual is below ``tol``.  Each
   pseudo-time step is solved to ``mechanics.STEP_RTOL`` of the static residual at its start (the
@@ -229,7 +230,7 @@ def _static(mech, e, progress, ck=None):
         bar.update(k, first, dt=f"{dt:.3g}s", residual=f"{rn:.2e}", newton=bar.iterations)
 
     with bar.watching_newton():
-        st = mech.relax(1.0, e["tol"], dt0=e["dt"], growth=e["growth"], h_newton=e["regularization_time"],
+        st = mech.relax(1.0, e["tol"], dt0=e["dt"] / 2 ** min(e["start_halvings"], e["max_halvings"]), growth=e["growth"], h_newton=e["regularization_time"],
                         max_steps=e["max_steps"], max_halvings=e["max_halvings"], max_iter=e["max_iter"],
                         on_step=show, step_max_iter=e["step_max_iter"], start=start,
                         on_resume_point=None if ck is None else lambda state: ck.save(_relax_attrs(state)))

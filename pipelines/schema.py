@@ -192,9 +192,10 @@ class NumericsEquilibrate(Section):
                        "Newton finish; docs/benchmarks.md section 28)", "um, rad", gt=0)
     restore_after: Int = key(1, "converged damped sub-steps in a row (ending on the doubled sub-step's grid) before "
                              "a halved one is doubled (method damped; docs/benchmarks.md section 32)", ge=1)
-    start_halvings: Int = key(9, "halvings of dt the damped relaxation's first sub-step starts with (at most "
-                              "max_halvings; method damped): the assembled state's forces need 7-9 at paper scale, "
-                              "and a failed sub-step costs ten converged ones (docs/benchmarks.md section 33)", ge=0)
+    start_halvings: Int = key(9, "halvings of dt the relaxation's first step starts with (at most max_halvings; "
+                              "the damped method's first sub-step, the static method's first pseudo-time step): "
+                              "the assembled state's forces need 7-9 at paper scale, and a failed step costs ten "
+                              "converged ones (docs/benchmarks.md section 33)", ge=0)
     growth: Num = key(4.0, "pseudo-time step growth after a converged step", ge=1)
     max_steps: Int = key(400, "pseudo-time steps at most", ge=1)
     max_halvings: Int = key(12, "halvings of a failed step", ge=0)

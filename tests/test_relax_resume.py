@@ -8,6 +8,7 @@ The network is ``tests/test_pull.build_network``'s (16 filaments, far from equil
 attempts (``fails``) and held step sizes (``hold``) are among those resumed.
 """
 import dataclasses
+import json
 import os
 import shutil
 import signal
@@ -28,7 +29,9 @@ from tests.test_pull import build_network
 
 ROOT = Path(__file__).resolve().parents[1]
 TOL, STEP_ITER = 1e-8, 2
-SECTION = {"numerics": {"equilibrate": {"step_max_iter": STEP_ITER}}}
+# the pseudo-time relaxation from dt itself (start_halvings 0), so that its first steps fail and the
+# resume points hold halved and held steps
+SECTION = {"numerics": {"equilibrate": {"step_max_iter": STEP_ITER, "start_halvings": 0}}}
 
 
 @pytest.fixture(scope="module")
@@ -128,7 +131,7 @@ def test_signal_during_the_static_equilibration_names_the_partial(tmp_path, asse
     """``netforce equilibrate`` signalled once it has written a partial: one line naming it, and
     the rerun resumes from it (``resuming equilibrating.h5``) to the uninterrupted run's file."""
     cfg = tmp_path / "section.yaml"
-    cfg.write_text(f"numerics: {{equilibrate: {{step_max_iter: {STEP_ITER}}}}}\n")
+    cfg.write_text(json.dumps(SECTION) + "\n")  # (JSON is YAML)
     ref, d = run_dir(tmp_path, "ref", assembled), run_dir(tmp_path, "signalled", assembled)
     equilibrate(ref, SECTION, progress=False)
     env = dict(os.environ, **{checkpoint.INTERVAL_ENV: "0", checkpoint.DELAY_ENV: "0.3"})
