@@ -521,3 +521,33 @@ def test_refine_mode_skips_the_symmetric_path_after_it_failed_within_a_solve():
     s.factorize(near)
     s.solve(b)
     assert L.BACKENDS[s.name]().symmetric and s.lu_starts == 3 * skip
+
+
+def test_refine_mode_starts_past_the_cholesky_after_one_failed_within_a_solve():
+    """A symmetric indefinite tangent: its first factorization of a Newton solve tries the
+    Cholesky (which fails) and is served by an LDL^T; the solve's later factorizations start at
+    the LDL^T (no Cholesky attempt, no new fallback); ``start_solve`` tries the Cholesky first
+    again.  Every answer is A's own."""
+    n = L.SMALL_N + 100
+    A = (_spd(11, n) + sp.diags(np.where(np.arange(n) % 7 == 0, -3.0, 1.0))).tocsr()  # indefinite
+    b = np.random.default_rng(12).standard_normal(n)
+    s = L.make_solver("auto", symmetric="refine", check_tol=1e-10, single=True)
+    if not any(s._backend(i).spd_only for i in range(len(s.chain))):
+        pytest.skip("no Cholesky backend in this chain")
+
+    def step():
+        s.factorize(A)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", L.LinearSolverFallback)
+            x = s.solve(b)
+        # the refine-mode contract (A is ill-conditioned: the residual, not x, is the test)
+        assert np.abs(A @ x - b).max() <= s.refine_rtol * np.abs(b).max()
+        assert not s._backend(s._level).spd_only
+        return s.fallbacks, s.cholesky_skips
+    s.start_solve()
+    f0, c0 = step()
+    assert f0 >= 1 and c0 == 0
+    assert step() == (f0, 1) and step() == (f0, 2)
+    s.start_solve()
+    f1, c1 = step()
+    assert f1 > f0 and c1 == 2

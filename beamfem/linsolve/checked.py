@@ -32,7 +32,9 @@ class CheckedSolver(LinearSolver):
     replaced), ``last_residual``.
     Each ``factorize`` starts again from the first backend of the chain, except in refine mode
     right after the symmetric path failed within the same nonlinear solve (``start_solve``):
-    then a few factorizations start at the first LU (``LU_AFTER_FAILURE``).
+    then a few factorizations start at the first LU (``LU_AFTER_FAILURE``); and, once a Cholesky
+    of the solve has failed, the rest of its factorizations start at the first backend that is not
+    a Cholesky.
     """
 
     def __init__(self, kinds, check_tol=1e-8, small_chain=None, refine_steps=0):
@@ -60,6 +62,8 @@ class CheckedSolver(LinearSolver):
         # ``_backoff`` doubles with every failed retry of the symmetric path (``LU_AFTER_FAILURE``)
         self._skip, self._backoff = 0, LU_AFTER_FAILURE[0]
         self.lu_starts = 0  # factorizations that started at the LU (statistics)
+        self._indefinite = False  # a Cholesky of this nonlinear solve failed (``_first_backend``)
+        self.cholesky_skips = 0  # factorizations that started past the Cholesky backends (statistics)
         self.last_residual = np.nan
         self._backends = {}
         self._level = 0
@@ -157,6 +161,9 @@ class CheckedSolver(LinearSolver):
                 # one Cholesky failing on a matrix means the next Cholesky fails too: skip it (but
                 # a single-precision one may fail where its double twin does not)
                 spd = self._backend(i).spd_only and not self._backend(i).single
+                # the later tangents of this nonlinear solve are alike: they start past the
+                # Cholesky backends (``_first_backend``)
+                self._indefinite = self._indefinite or (self._backend(i).spd_only and self.refine_steps > 0)
                 self._fail(i, f"factorization: {exc}")
                 i += 1
                 while spd and i < len(self.chain) - 1 and self._backend(i).spd_only:
@@ -193,12 +200,21 @@ class CheckedSolver(LinearSolver):
     def start_solve(self):
         """Forget the symmetric path's failures of the last nonlinear solve."""
         self._skip, self._backoff = 0, LU_AFTER_FAILURE[0]
+        self._indefinite = False
 
     def _first_backend(self):
-        """Where this factorization's chain starts: 0, or the first LU backend while the symmetric
-        path is being skipped after a failure (refine mode)."""
-        if self._skip <= 0 or self.refine_steps <= 0:
+        """Where this factorization's chain starts: 0; the first LU backend while the symmetric
+        path is being skipped after a failure (refine mode); else, once a Cholesky of this
+        nonlinear solve has failed (an indefinite symmetric part), the first backend that is not
+        a Cholesky (refine mode: its failed attempt costs about a factorization)."""
+        if self.refine_steps <= 0:
             return 0
+        if self._skip <= 0:
+            if not self._indefinite:
+                return 0
+            first = next((i for i in range(len(self.chain)) if not self._backend(i).spd_only), 0)
+            self.cholesky_skips += first > 0
+            return first
         self._skip -= 1
         lu = [i for i in range(len(self.chain)) if not self._backend(i).symmetric]
         if not lu:
