@@ -46,13 +46,11 @@ def through_12(cl, tangent):
     return vecs[1], (blocks[1] if tangent else None)
 
 
-def cpu_ms(f, repeats):
-    out = []
-    for _ in range(repeats):
-        t = time.process_time()
-        f()
-        out.append(time.process_time() - t)
-    return 1e3 * float(np.median(out))
+def cpu_ms(f):
+    """CPU milliseconds of one call."""
+    t = time.process_time()
+    f()
+    return 1e3 * (time.process_time() - t)
 
 
 def main():
@@ -68,8 +66,8 @@ def main():
         new, old = through_12(cl, tangent), through_42(cl, tangent)  # (compiles both first)
         times = {"12": [], "42": []}
         for _ in range(a.repeats):  # interleaved
-            times["12"].append(cpu_ms(lambda: through_12(cl, tangent), 1))
-            times["42"].append(cpu_ms(lambda: through_42(cl, tangent), 1))
+            times["12"].append(cpu_ms(lambda: through_12(cl, tangent)))
+            times["42"].append(cpu_ms(lambda: through_42(cl, tangent)))
         diff = max(float(np.abs(x - y).max() / np.abs(y).max()) for x, y in zip(new, old) if x is not None)
         rows.append(("residual + tangent" if tangent else "residual", np.median(times["42"]), np.median(times["12"]),
                      diff))
