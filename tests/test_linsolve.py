@@ -523,6 +523,7 @@ def test_refine_mode_skips_the_symmetric_path_after_it_failed_within_a_solve():
     assert L.BACKENDS[s.name]().symmetric and s.lu_starts == 3 * skip
 
 
+@pytest.mark.skipif("pardiso_chol32" not in L.available_backends(), reason="PARDISO not installed")
 def test_refine_mode_starts_past_the_cholesky_after_one_failed_within_a_solve():
     """A symmetric indefinite tangent: its first factorization of a Newton solve tries the
     Cholesky (which fails) and is served by an LDL^T; the solve's later factorizations start at
@@ -532,8 +533,6 @@ def test_refine_mode_starts_past_the_cholesky_after_one_failed_within_a_solve():
     A = (_spd(11, n) + sp.diags(np.where(np.arange(n) % 7 == 0, -3.0, 1.0))).tocsr()  # indefinite
     b = np.random.default_rng(12).standard_normal(n)
     s = L.make_solver("auto", symmetric="refine", check_tol=1e-10, single=True)
-    if not any(s._backend(i).spd_only for i in range(len(s.chain))):
-        pytest.skip("no Cholesky backend in this chain")
 
     def step():
         s.factorize(A)
