@@ -220,6 +220,11 @@ def nearest_equilibrium(net, solver=None):
     return net, mech, {**st, "newton": False}
 
 
+def _start_level(e):
+    """Halvings of dt of either method's first step: ``start_halvings``, at most ``max_halvings``."""
+    return min(e["start_halvings"], e["max_halvings"])
+
+
 def _static(mech, e, progress, ck=None):
     bar = Progress(e["max_steps"], "equilibrate (static)", progress)
     resumed = ck.load() if ck is not None else None
@@ -230,7 +235,8 @@ def _static(mech, e, progress, ck=None):
         bar.update(k, first, dt=f"{dt:.3g}s", residual=f"{rn:.2e}", newton=bar.iterations)
 
     with bar.watching_newton():
-        st = mech.relax(1.0, e["tol"], dt0=e["dt"] / 2 ** min(e["start_halvings"], e["max_halvings"]), growth=e["growth"], h_newton=e["regularization_time"],
+        st = mech.relax(1.0, e["tol"], dt0=e["dt"] / 2 ** _start_level(e), growth=e["growth"],
+                        h_newton=e["regularization_time"],
                         max_steps=e["max_steps"], max_halvings=e["max_halvings"], max_iter=e["max_iter"],
                         on_step=show, step_max_iter=e["step_max_iter"], start=start,
                         on_resume_point=None if ck is None else lambda state: ck.save(_relax_attrs(state)))
@@ -311,7 +317,7 @@ def _damped(mech, e, progress, ck=None):
     resumed = ck.load() if ck is not None else None
     stats = {k: resumed.get(k, 0) if resumed else 0 for k in STATS + DAMPED_CARRY}
     if not resumed:  # the first sub-step: dt / 2^start_halvings (a resumed run carries its own)
-        stats["substep_level"] = min(e["start_halvings"], e["max_halvings"])
+        stats["substep_level"] = _start_level(e)
     stats["pseudo_time"] = float(stats["pseudo_time"])
     first = bar.step = int(stats["steps"])
     with bar.watching_newton():
