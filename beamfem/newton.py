@@ -118,6 +118,10 @@ class NewtonSettings:
     # the factors at hand are those of the last solve (the previous time step), whose last
     # iterate is the state this solve starts from
     reuse_first: bool = False
+    # fail an attempt whose residual has not once fallen below its start residual after this many
+    # updates (None: run to max_iter): at hard pull levels such attempts ran all 25 iterations at
+    # 1e7-1e9 times the target (docs/benchmarks.md, section 33)
+    stall_after: int | None = None
 
 
 @dataclass
@@ -224,7 +228,7 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
     target = settings.tol_res * scale
     R, _ = evaluate(False)
     R[fixed] = 0.0
-    tangents, inc, r0, r_last = 0, np.inf, None, np.inf
+    tangents, inc, r0, r_last, best = 0, np.inf, None, np.inf, np.inf
     it = applied = 0  # applied: updates made (= it, unless a callback raised inside an iteration)
     try:
         for it in range(settings.max_iter + 1):
@@ -241,8 +245,12 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
             if inc <= settings.tol_stall * problem.length and rn <= settings.stall_factor * target:
                 break
             r0 = rn if r0 is None else r0
+            best = min(best, rn) if it > 0 else best
             if rn > settings.diverge_factor * max(r0, target):
                 raise NewtonFailure(f"residual diverged to {rn:.3g} at iteration {it}")
+            if settings.stall_after is not None and it >= settings.stall_after and best >= r0:
+                raise NewtonFailure(f"no progress in {it} iterations (residual {rn:.3e}, never below the "
+                                    f"start's {r0:.3e})")
             if it == settings.max_iter:
                 raise NewtonFailure(f"no convergence in {settings.max_iter} iterations (residual {rn:.3e}, "
                                     f"tolerance {target:.3e}, last increment {inc:.3e})")

@@ -160,15 +160,17 @@ class Mechanics:
             if a.max() > self.worst_rotation.max(initial=0.0):
                 self.worst_rotation = a
 
-    def _newton(self, evaluate, scale, tol_res, max_iter, redo_ordinary=True, tol_inc=None, reuse_first=False):
+    def _newton(self, evaluate, scale, tol_res, max_iter, redo_ordinary=True, tol_inc=None, reuse_first=False,
+                stall_after=None):
         """``beamfem.newton.newton`` on ``evaluate`` with this network's masks, solver, limit and
         (if ``mixed``) mixed stresses; iterations or NewtonFailure.  ``reuse_first`` (with
-        ``reuse_factors``): the solve's first tangent on the last solve's factors."""
+        ``reuse_factors``): the solve's first tangent on the last solve's factors;
+        ``stall_after``: ``NewtonSettings.stall_after``."""
         settings = NewtonSettings(tol_res=tol_res, tol_inc=self.tol_inc if tol_inc is None else tol_inc,
                                   max_iter=max_iter,
                                   reuse_factorization=self.reuse_factors, reuse_below=REUSE_BELOW,
                                   estimate_increment=self.estimate_increment,
-                                  reuse_first=self.reuse_factors and reuse_first)
+                                  reuse_first=self.reuse_factors and reuse_first, stall_after=stall_after)
         m = self.model
         system = System(evaluate, self._apply, m.state, m.set_state, self.masks, self.solver, scale,
                         self.length, self._limit, self.stresses)
@@ -176,13 +178,14 @@ class Mechanics:
 
     # --- solvers -----------------------------------------------------------------------------
 
-    def newton_static(self, h, scale, tol_res, max_iter=25, redo_ordinary=True):
+    def newton_static(self, h, scale, tol_res, max_iter=25, redo_ordinary=True, stall_after=None):
         """Regularized Newton (iteration matrix K + C/h, residual R_static); iterations or NewtonFailure.
 
         ``redo_ordinary``: a failed mixed solve is redone with ordinary Newton from its start (else
-        its failure is the solve's)."""
+        its failure is the solve's); ``stall_after``: an attempt whose residual has not once fallen
+        below its start's after that many updates fails there (``NewtonSettings.stall_after``)."""
         return self._newton(lambda tangent=True: self._evaluate(None, h, tangent, anchored=False),
-                            scale, tol_res, max_iter, redo_ordinary)
+                            scale, tol_res, max_iter, redo_ordinary, stall_after=stall_after)
 
     def step(self, dt, scale, tol_res, max_iter=25, tol_inc=1e-9, redo_ordinary=True, reuse_first=False):
         """One implicit Euler step of the damped dynamics (no noise); iterations or NewtonFailure.

@@ -101,7 +101,7 @@ class _LevelHooks:
         self.mech.external = trial.value * self.f_unit
         redo = p["redo_ordinary"] == "always" or (p["redo_ordinary"] == "first" and trial.cuts == 0)
         return self.mech.newton_static(p["regularization_time"], trial.value, p["tol_res"], p["max_iter"],
-                                       redo_ordinary=redo)
+                                       redo_ordinary=redo, stall_after=p["stall_after"])
 
     def folded(self):
         return self.mech.worst_rotation.max(initial=0.0) > FOLD_LIMIT

@@ -221,6 +221,9 @@ class NumericsPull(Section):
     ramp_tol_inc: Num = key(1.0e-4, "... and the last Newton increment, or the increment estimated with the last "
                             "factors, is below ramp_tol_inc", "um, rad", gt=0)
     max_iter: Int = key(25, "Newton iterations per load step", ge=1)
+    stall_after: Optional[Int] = key(8, "a load step's Newton attempt whose residual has not once fallen below its "
+                                     "start's after this many updates fails there instead of running to max_iter; "
+                                     "null: never (docs/benchmarks.md section 33)", ge=1)
     max_cuts: Int = key(12, "halvings of a failed load increment", ge=0)
     relax_steps: Int = key(2000, "pseudo-time steps of a hard level's relaxation", ge=1)
     regularization_time: Num = key(1.0e4, "iteration matrix K + C / regularization_time", "s", gt=0)

@@ -102,3 +102,42 @@ def _on_pattern(asm, K):
     for r, c, v in zip(rows, K.indices, K.data):
         out.data[lookup[(r, c)]] = v
     return out
+
+
+def _atan_system(u0):
+    """R = atan(u) - 0 from u0: Newton's iterates grow in magnitude for |u0| > 1.39, so the
+    residual rises towards pi/2 and never falls below the start's."""
+    u = np.array([u0])
+
+    def evaluate(tangent):
+        return np.arctan(u), (sp.csr_matrix(np.array([[1.0 / (1.0 + u[0] ** 2)]])) if tangent else None)
+
+    def apply(du):
+        u[:] += du
+    none = np.zeros(0, np.int64)
+    return u, System(evaluate, apply, u.copy, lambda s: u.__setitem__(slice(None), s), (none, none, none),
+                     make_solver("dense"), 1.0)
+
+
+def test_stall_after_fails_an_attempt_that_never_gets_below_its_start_residual():
+    """``stall_after``: an attempt whose residual has not once fallen below its start's after k
+    updates fails there (k updates counted), where without it the attempt runs on; an attempt
+    that makes progress is not affected."""
+    _, system = _atan_system(1.5)
+    counters = {}
+    with pytest.raises(NewtonFailure, match="no progress in 4 iterations"):
+        newton(system, NewtonSettings(tol_res=1e-10, stall_after=4), counters)
+    assert counters["iterations"] == 4
+    _, system = _atan_system(1.5)
+    counters = {}
+    with pytest.raises(NewtonFailure):  # (later: the iterates grow until the tangent underflows)
+        newton(system, NewtonSettings(tol_res=1e-10), counters)
+    assert counters["iterations"] > 4
+    # the cubic's residual rises 100x at the first update and falls below its start's at the fifth
+    u, system = _system(make_solver("dense"))
+    its = newton(system, NewtonSettings(tol_res=1e-12, tol_inc=1e-12, stall_after=5))
+    np.testing.assert_allclose(u, [1.0, 2.0], rtol=0, atol=1e-12)
+    assert its >= 6
+    _, system = _system(make_solver("dense"))
+    with pytest.raises(NewtonFailure, match="no progress in 4 iterations"):
+        newton(system, NewtonSettings(tol_res=1e-12, tol_inc=1e-12, stall_after=4))
