@@ -27,8 +27,9 @@ callables):
 Convergence needs both ``||R_free||_2 <= tol_res * scale`` (``scale`` a force norm of the problem)
 and ``||du||_inf <= tol_inc`` (um / rad) of the last increment, as 4C's TOLRES / TOLDISP do; a state
 that already satisfies the residual test needs no iteration.  Divergence (non-finite numbers, or a
-residual growing by ``diverge_factor`` over the first one), a failed linear solve and exhaustion of
-``max_iter`` raise ``NewtonFailure`` so that the caller can cut the step.
+residual growing by ``diverge_factor`` over the first one), a failed linear solve, exhaustion of
+``max_iter`` and, with ``stall_after``, that many updates without one residual below the start's
+raise ``NewtonFailure`` so that the caller can cut the step.
 
 Mixed then ordinary (``newton(..., mixed=True)``): the solve runs first with the tangents at the
 stresses that ``problem.stresses`` extrapolates from the last iterate, watching the residual
