@@ -1,7 +1,7 @@
 """The late, expensive phase of a paper-scale assembly: N more steps from a finished one, per variant.
 
     python benchmarks/bench_assemble_late.py runs/paper/r000/assembled.h5 [--steps 10]
-           [--variants t1,t2] [--repeats 1]
+           [--variants t1,t2] [--repeats 1] [--history]
 
 The assembled network (~2900 crosslinks at paper scale, where a Newton iteration costs most) is
 relabelled as a partial checkpoint and the assembly continued for ``--steps`` steps of the same
@@ -29,6 +29,8 @@ directory, once per variant, each in its own process (thread counts are process-
 Printed per variant: wall and CPU seconds per step, Newton iterations per step, the share of the
 wall time in the sparse factorizations (``CheckedSolver.factorize``, timed in the child), and
 whether the end state equals the first variant's (bit for bit, or the max position difference).
+With ``--history``, on stderr: PARDISO's time per phase (analysis, factorization, solve) and the
+residual norm of every iterate of every Newton solve, against its target.
 """
 import argparse
 import json
@@ -83,6 +85,7 @@ def child(src, steps, out_json, variant):
     runtime.configure()
     import h5py
     import numpy as np
+    import yaml
     from beamfem import linsolve
     from pipelines import checkpoint
     from pipelines.assemble import PARTIAL, assemble
@@ -131,6 +134,26 @@ def child(src, steps, out_json, variant):
         return x
 
     linsolve.CheckedSolver.solve = solve
+    phases = {}  # PARDISO phase -> [calls, seconds] (11 analysis, 22 factorization, 33 solve)
+    orig_pardiso = linsolve.pardiso.PardisoSolver._pardiso
+
+    def pardiso_timed(self, phase, M, b):
+        t = time.perf_counter()
+        try:
+            return orig_pardiso(self, phase, M, b)
+        finally:
+            c = phases.setdefault(str(phase), [0, 0.0])
+            c[0] += 1
+            c[1] += time.perf_counter() - t
+
+    linsolve.pardiso.PardisoSolver._pardiso = pardiso_timed
+    histories = []  # per Newton solve: [target, ||R|| of every iterate]
+    from beamfem.newton import observe
+
+    def record(it, rn, target):
+        if it == 0:
+            histories.append([target])
+        histories[-1].append(rn)
     attrs, _ = checkpoint.read(src, "assemble")
     cfg = loads_yaml(attrs["config_yaml"])
     step0 = int(attrs["step"])
@@ -141,11 +164,15 @@ def child(src, steps, out_json, variant):
         shutil.copy(src, part)
         with h5py.File(part, "r+") as f:
             f.attrs["stage"] = "assemble-partial"
+            # the partial file's scene is the continued one (a longer assembly.time): the stage
+            # refuses to resume a partial checkpoint of another scene
+            f.attrs["config_yaml"] = yaml.safe_dump(checkpoint._plain(cfg), sort_keys=False)
             for k in ("newton_iterations", "substeps", "wall_time_s"):
                 if k in f.attrs:
                     del f.attrs[k]
         w0, c0 = time.perf_counter(), time.process_time()
-        out = assemble(cfg, tmp, realization=int(attrs.get("realization", 0)), progress=False)
+        with observe(record):
+            out = assemble(cfg, tmp, realization=int(attrs.get("realization", 0)), progress=False)
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
         a, g = checkpoint.read(out, "assemble")
         pos = np.asarray(g["filaments"]["node_position"])
@@ -155,7 +182,7 @@ def child(src, steps, out_json, variant):
                "threads": int(os.environ.get("NUMBA_NUM_THREADS", "0")),
                "fallbacks": sum(m.fallbacks for m in made), "refinements": sum(m.refinements for m in made),
                "reuses": sum(m.reuses for m in made), "stale_failures": sum(m.stale_failures for m in made),
-               "served": served}
+               "served": served, "pardiso_phases": phases, "histories": histories}
     out_json.write_text(json.dumps(res))
 
 
@@ -165,6 +192,8 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=10)
     ap.add_argument("--variants", default="lu1,sym1")
     ap.add_argument("--repeats", type=int, default=1, help="runs per variant, interleaved (medians reported)")
+    ap.add_argument("--history", action="store_true",
+                    help="also print PARDISO's phase times and every Newton solve's residual norms (first run of each variant)")
     ap.add_argument("--child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
@@ -202,8 +231,22 @@ def main(argv=None):
             print(f"  {v}: solves served by {r0['served']}, fallbacks {r0['fallbacks']}, "
                   f"refinement solves {r0['refinements']}, reused factors {r0['reuses']} "
                   f"(then factored anyway {r0['stale_failures']})", file=sys.stderr)
+            if args.history:
+                _print_history(v, r0)
             print(f"| {v} | {r0['threads']} | {w / r0['steps']:.2f} | {c / r0['steps']:.2f} | "
                   f"{r0['newton'] / r0['steps']:.1f} | {100 * fs:.0f} % | {w / w_first:.2f} | {r0['crosslinks']} | {same} |")
+
+
+
+def _print_history(variant, run):
+    """PARDISO's phases (calls, seconds, seconds per call) and the residual norms (pN) of every
+    Newton solve of a run, its target first, on stderr (the table stays on stdout)."""
+    names = {"11": "analysis", "22": "factorization", "33": "solve"}
+    for ph, (n, sec) in sorted(run["pardiso_phases"].items()):
+        print(f"  {variant}: PARDISO {names.get(ph, ph)}: {n} calls, {sec:.2f} s, {sec / max(n, 1):.4f} s each",
+              file=sys.stderr)
+    for h in run["histories"]:
+        print(f"  {variant}: target {h[0]:.2e} pN: " + " ".join(f"{x:.1e}" for x in h[1:]), file=sys.stderr)
 
 
 if __name__ == "__main__":
