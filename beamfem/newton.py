@@ -264,8 +264,7 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
                 _factorize(solver, K, free, reuse=True)
             else:
                 _factorize(solver, K, free)
-            eta = FORCING if (FORCING and rn > FORCING_ABOVE * target) else None
-            du = _solve(solver, -R, free, eta)
+            du = _solve(solver, -R, free)
             r_last = rn
             if not np.all(np.isfinite(du)):
                 raise NewtonFailure(f"linear solve gave non-finite increment at iteration {it}")
@@ -297,9 +296,6 @@ def limit_rotation(du, rotation_dofs, cap):
 # float32 solve (residual ~1e-3 at paper scale) suffices, no refinement (docs/benchmarks.md,
 # section 6)
 ESTIMATE_RTOL = 1e-2
-import os as _os
-FORCING = float(_os.environ.get("FORCING", "0"))
-FORCING_ABOVE = float(_os.environ.get("FORCING_ABOVE", "1e4"))
 
 
 def _estimate_small(solver, R, free, tol_inc):

@@ -53,7 +53,6 @@ class CheckedSolver(LinearSolver):
         self.reuses = 0  # factorizations replaced by refinement with earlier factors
         self.rescues = 0  # stalled refinements that GMRES with the same factors completed
         self.stale_failures = 0  # ... of which ended in a factorization after all
-        self.stale_rescues = 0  # stale factors that GMRES with them made serve
         self._S = None
         self._tpos = None  # (indptr, indices, transposition map) of the last pattern (_sym_fast)
         self.check_tol = check_tol
@@ -121,7 +120,7 @@ class CheckedSolver(LinearSolver):
             self._S = self._sym_fast(self._A)
         return self._S
 
-    def _rescue(self, backend, x0, b, nb, budget=None, rtol=None):
+    def _rescue(self, backend, x0, b, nb):
         """After a stalled refinement: flexible GMRES on the correction ``A d = b - A x0``,
         preconditioned by the same factors, at most ``RESCUE_SOLVES`` solves, to the refinement's
         own tests.  Returns x0 + d, or None (then the chain goes on to the next backend)."""
@@ -133,10 +132,8 @@ class CheckedSolver(LinearSolver):
             den = self._normA * np.abs(x).max() + nb
             rel = np.abs(r).max() / den if den > 0 else np.abs(r).max()
             rr = np.abs(r).max() / nb if nb > 0 else 0.0
-            if rtol is not None:
-                return bool(np.isfinite(rr) and rr <= rtol)
             return bool(np.isfinite(rel) and rel <= self.check_tol and rr <= self.refine_rtol)
-        d, r, solves, ok = _krylov.fgmres(self._A.__matmul__, backend.solve, r0, budget or RESCUE_SOLVES, accept)
+        d, r, solves, ok = _krylov.fgmres(self._A.__matmul__, backend.solve, r0, RESCUE_SOLVES, accept)
         self.refinements += solves
         if not ok:
             return None
@@ -274,11 +271,6 @@ class CheckedSolver(LinearSolver):
                     if self._refined(i) and not self._stale:
                         self._backoff = LU_AFTER_FAILURE[0]  # the symmetric path works again
                     return x
-            if self._stale and STALE_KRYLOV > 0 and np.all(np.isfinite(x)):
-                y = self._rescue(backend, x, b, nb, STALE_KRYLOV, rtol if loose else None)
-                if y is not None:
-                    self.stale_rescues += 1
-                    return y
             if self._stale:  # the earlier factors were not good enough: factor A itself
                 self.stale_failures += 1
                 A, self._A = self._A, None
@@ -331,8 +323,6 @@ REFINE_RTOL = 1e-4  # and the relative residual they aim at
 # paper-scale assembly fall through to the double LU of A, the slowest factorization of the chain
 # (docs/benchmarks.md, section 2)
 RESCUE_SOLVES = 20
-import os as _os
-STALE_KRYLOV = int(_os.environ.get("STALE_KRYLOV", "0"))
 # refine mode: after the symmetric path failed for a tangent, the next 2 factorizations of the same
 # nonlinear solve start at the LU, 4 after a failed retry, ... up to 32 (its tangents are alike: a failed
 # symmetric attempt costs its factorization, the refinement and the GMRES rescue, several LUs)
