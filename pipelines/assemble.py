@@ -120,10 +120,12 @@ class Progress:
             yield
 
 
-def _run_stats(stats, t0):
-    """Checkpoint attributes of the run so far (all runs of a resumed assembly together)."""
+def _run_stats(stats, t0, c0):
+    """Checkpoint attributes of the run so far (all runs of a resumed assembly together): Newton
+    iterations, sub-steps, wall and process CPU seconds (``t0``, ``c0``: this run's start)."""
     return {"newton_iterations": stats["iterations"], "substeps": stats["substeps"],
-            "wall_time_s": stats["wall"] + _time.perf_counter() - t0}
+            "wall_time_s": stats["wall"] + _time.perf_counter() - t0,
+            "cpu_time_s": stats["cpu"] + _time.process_time() - c0}
 
 
 def _refuse_other_scene(path, stage, config):
@@ -150,15 +152,15 @@ def assemble(config, run_dir, realization=0, progress=True, solver=None):
     _refuse_other_scene(partial, "assemble-partial", config)
     seed = scene.seed
     # run statistics, carried over a resume: Newton iterations, sub-steps, wall seconds of all runs
-    stats = {"iterations": 0, "substeps": 0, "wall": 0.0}
+    stats = {"iterations": 0, "substeps": 0, "wall": 0.0, "cpu": 0.0}
     if checkpoint.is_complete(partial, "assemble-partial"):
         net, pattrs, _ = Network.load(partial, scene, "assemble-partial")
         checkpoint.note_resumed(partial, "assemble-partial")
         stats = {"iterations": int(pattrs.get("newton_iterations", 0)), "substeps": int(pattrs.get("substeps", 0)),
-                 "wall": float(pattrs.get("wall_time_s", 0.0))}
+                 "wall": float(pattrs.get("wall_time_s", 0.0)), "cpu": float(pattrs.get("cpu_time_s", 0.0))}
     else:
         net = Network.initial(scene, stage_rng(seed, realization, "init"))
-    t0 = _time.perf_counter()
+    t0, c0 = _time.perf_counter(), _time.process_time()
     a = scene.assemble
     dt = a["dt"]
     n_steps = int(round(a["time"] / dt))
@@ -181,8 +183,8 @@ def assemble(config, run_dir, realization=0, progress=True, solver=None):
         bar.update(net.step, first, t=f"{net.time:.3g}s", crosslinks=net.crosslinks.n,
                    newton=info["iterations"], substeps=info["substeps"])
         if net.step % a["checkpoint_every"] == 0 and net.step < n_steps:
-            net.save(partial, "assemble-partial", {"realization": realization, **_run_stats(stats, t0)})
+            net.save(partial, "assemble-partial", {"realization": realization, **_run_stats(stats, t0, c0)})
     finish_checks.finite_state(net.model, f"{run_dir.name}/{OUTPUT}: ")
-    net.save(out, "assemble", {"realization": realization, "min_dt_s": stats["min_dt"], **_run_stats(stats, t0)})
+    net.save(out, "assemble", {"realization": realization, "min_dt_s": stats["min_dt"], **_run_stats(stats, t0, c0)})
     partial.unlink(missing_ok=True)
     return out

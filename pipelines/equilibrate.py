@@ -124,6 +124,7 @@ def load_network(path, stage, override=None):
 
 def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, force=False):
     """Equilibrate ``RUN_DIR/assembled.h5`` into ``RUN_DIR/equilibrated.h5`` (skipped if complete)."""
+    c0 = _time.process_time()
     run_dir = Path(run_dir)
     out = run_dir / OUTPUT
     if not force and checkpoint.is_complete(out, "equilibrate"):
@@ -165,7 +166,8 @@ def equilibrate(run_dir, config=None, method=None, progress=True, solver=None, f
                  "relaxation_time_s": stats["pseudo_time"], "wall_time_s": _time.perf_counter() - t0,
                  "elastic_energy_aJ": mech.elastic_energy(), "assembled_elastic_energy_aJ": e0,
                  "refine": e["refine"], "refine_at": e["refine_at"], "crosslink_nodes": bool(e["crosslink_nodes"]),
-                 "iterations_attempted": int(attempted + mech.counters.get("iterations", 0))}
+                 "iterations_attempted": int(attempted + mech.counters.get("iterations", 0)),
+                 "cpu_time_total_s": _time.process_time() - c0}
     finish_checks.equilibrated(net.model, out_attrs, f"{run_dir.name}/{OUTPUT}: ")
     net.save(out, "equilibrate", out_attrs)
     (run_dir / PARTIAL).unlink(missing_ok=True)

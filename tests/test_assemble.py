@@ -1,4 +1,7 @@
 """netforce assemble end to end: binding with mechanics, determinism, resume, bad input."""
+import time
+
+import h5py
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -101,7 +104,12 @@ def test_same_seed_same_result_and_resume_after_a_kill(tmp_path, monkeypatch, so
         A.assemble(cfg, tmp_path / "killed", 0, progress=False)
     A.kinetics_step = orig
     assert (tmp_path / "killed" / A.PARTIAL).exists() and not (tmp_path / "killed" / A.OUTPUT).exists()
+    assert checkpoint.read(tmp_path / "killed" / A.PARTIAL, "assemble-partial")[0]["cpu_time_s"] > 0
+    with h5py.File(tmp_path / "killed" / A.PARTIAL, "r+") as f:
+        f.attrs["cpu_time_s"] = 1000.0  # a mark: the resumed total must carry it over
+    c = time.process_time()
     resumed = final_state(A.assemble(cfg, tmp_path / "killed", 0, progress=False))
+    resume_cpu = time.process_time() - c
     for a, b in zip(ref, resumed):
         np.testing.assert_array_equal(a, b)
     # the run statistics add up over the two runs
@@ -109,6 +117,8 @@ def test_same_seed_same_result_and_resume_after_a_kill(tmp_path, monkeypatch, so
     ka, _ = checkpoint.read(tmp_path / "killed" / A.OUTPUT, "assemble")
     assert ka["newton_iterations"] == ra["newton_iterations"] > 0 and ka["substeps"] == ra["substeps"]
     assert ka["wall_time_s"] > 0
+    # CPU seconds too: the killed run's checkpointed share (marked 1000 s) is carried over
+    assert ra["cpu_time_s"] > 0 and 1000.0 < ka["cpu_time_s"] <= 1000.0 + resume_cpu
     other = final_state(A.assemble(cfg, tmp_path / "r1", 1, progress=False))
     assert not np.array_equal(other[1], ref[1])  # another realization differs
 

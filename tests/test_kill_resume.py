@@ -48,7 +48,8 @@ DRIVER = ("import sys\n"
           "    pull(sys.argv[2], 'all', progress=False)\n")
 FILES = ("assembled.h5", "equilibrated.h5", "pull_+t.h5")
 STATIC_FILES = FILES[:2]
-VOLATILE_ATTRS = {"created", "git_commit", "netforce_version", "wall_time_s", "wall_time_total_s", "cpu_time_total_s"}
+VOLATILE_ATTRS = {"created", "git_commit", "netforce_version", "wall_time_s", "wall_time_total_s", "cpu_time_s",
+                  "cpu_time_total_s"}
 WRITE_DELAY = 0.15  # s: every checkpoint write stays open this long
 
 # (file whose NAME.tmp is watched, which appearance of it after the start, when to kill):

@@ -6,6 +6,7 @@ one link per spot): one connected cluster of ~110 crosslinks, born stress-free i
 the equilibrated network is prestressed.  Built in seconds (no linker kinetics needed here).
 """
 import shutil
+import time
 
 import h5py
 import numpy as np
@@ -81,9 +82,13 @@ def test_equilibrate_reports_the_unregularized_static_residual(run):
 
 def test_damped_relaxation_is_the_paper_protocol_and_stores_its_residual(run, tmp_path):
     shutil.copy(run / "assembled.h5", tmp_path / "assembled.h5")
+    c = time.process_time()
     p = equilibrate(tmp_path, {"equilibrate": {"time": 0.05}}, method="damped", progress=False)
+    cpu = time.process_time() - c
     attrs, _ = checkpoint.read(p, "equilibrate")
     assert attrs["method"] == "damped" and attrs["steps"] == 5
+    # the stage's CPU time, loading included: at least the relaxation's share of it
+    assert 0 < attrs["cpu_time_total_s"] <= cpu and attrs["cpu_time_total_s"] >= 0.5 * attrs["wall_time_s"]
     assert attrs["relaxation_time_s"] == pytest.approx(0.05)
     assert attrs["time_s"] == pytest.approx(0.05 + 0.05)
     assert not attrs["converged"] and attrs["residual_norm"] > attrs["tolerance"]
