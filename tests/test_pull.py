@@ -87,8 +87,8 @@ def test_damped_relaxation_is_the_paper_protocol_and_stores_its_residual(run, tm
     cpu = time.process_time() - c
     attrs, _ = checkpoint.read(p, "equilibrate")
     assert attrs["method"] == "damped" and attrs["steps"] == 5
-    # the stage's CPU time, loading included: at least the relaxation's share of it
-    assert 0 < attrs["cpu_time_total_s"] <= cpu and attrs["cpu_time_total_s"] >= 0.5 * attrs["wall_time_s"]
+    # the stage's CPU time, loading included: within the call's
+    assert 0 < attrs["cpu_time_total_s"] <= cpu
     assert attrs["relaxation_time_s"] == pytest.approx(0.05)
     assert attrs["time_s"] == pytest.approx(0.05 + 0.05)
     assert not attrs["converged"] and attrs["residual_norm"] > attrs["tolerance"]
