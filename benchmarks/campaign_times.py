@@ -7,8 +7,10 @@ Per realization: the wall seconds of its assemble and equilibrate tasks as logge
 each; a task resumed after a kill is logged once per finished attempt, and its times are summed),
 the crosslinks, and each pull's wall seconds as logged; the commits of the assembly and the
 pulls.  Then per stage: tasks, sum, median and largest, and the slowest pull by name with its
-CPU seconds (``cpu_time_total_s`` of its file) and Newton iterations; and the logged runs of the
-campaign (a run that was killed logs no ``run`` line).
+CPU seconds (``cpu_time_total_s`` of its file) and Newton iterations; the CPU seconds per stage
+that the files record (``cpu_time_s`` of ``assembled.h5``, ``cpu_time_total_s`` of
+``equilibrated.h5`` and of the pull files); and the logged runs of the campaign (a run that was
+killed logs no ``run`` line).
 """
 import argparse
 import json
@@ -75,6 +77,7 @@ def main(argv=None):
             print(f"| {s} | {w.size} | {w.sum():.0f} | {np.median(w):.1f} | {w.max():.1f} |")
     print(f"| all | {sum(len(v) for v in t.values())} | {total:.0f} ({total / 3600:.2f} h; on two cores at least "
           f"{total / 7200:.2f} h) | | |")
+    _cpu_table(a.campaign)
     if t["pull"]:
         (r, e), w = max(t["pull"].items(), key=lambda kv: kv[1])
         f = a.campaign / r / output_name(e)
@@ -86,6 +89,23 @@ def main(argv=None):
               f"{its} Newton iterations (attempted)")
     runs = [r for r in log if r.get("kind") == "run"]
     print(f"runs logged (finished): {len(runs)}, {sum(r.get('wall_s', 0.0) for r in runs) / 3600:.2f} h")
+
+
+# the CPU seconds each stage's file records (files of older commits lack them)
+CPU_ATTRS = {"assemble": ("assembled.h5", "cpu_time_s"), "equilibrate": ("equilibrated.h5", "cpu_time_total_s"),
+             "pull": ("pull_*.h5", "cpu_time_total_s")}
+
+
+def _cpu_table(campaign):
+    """Per stage: the CPU seconds its files record (sum, median, largest), and how many files do."""
+    print("\n| stage | files recording CPU s | CPU s, sum | median | largest |")
+    print("|---|---|---|---|---|")
+    for stage, (pattern, key) in CPU_ATTRS.items():
+        files = sorted(p for rd in campaign.glob("r[0-9][0-9][0-9]") for p in rd.glob(pattern)
+                       if not p.name.endswith(".partial.h5"))
+        c = np.array([v for v in (attr(p, key) for p in files) if v is not None], float)
+        cells = f"{c.sum():.0f} | {np.median(c):.1f} | {c.max():.1f}" if c.size else "- | - | -"
+        print(f"| {stage} | {c.size} of {len(files)} | {cells} |")
 
 
 if __name__ == "__main__":
