@@ -151,7 +151,7 @@ def assemble(config, run_dir, realization=0, progress=True, solver=None):
         return out
     _refuse_other_scene(partial, "assemble-partial", config)
     seed = scene.seed
-    # run statistics, carried over a resume: Newton iterations, sub-steps, wall seconds of all runs
+    # run statistics, carried over a resume: Newton iterations, sub-steps, wall and CPU seconds of all runs
     stats = {"iterations": 0, "substeps": 0, "wall": 0.0, "cpu": 0.0}
     if checkpoint.is_complete(partial, "assemble-partial"):
         net, pattrs, _ = Network.load(partial, scene, "assemble-partial")
