@@ -167,7 +167,7 @@ def child(src, steps, out_json, variant):
             # the partial file's scene is the continued one (a longer assembly.time): the stage
             # refuses to resume a partial checkpoint of another scene
             f.attrs["config_yaml"] = yaml.safe_dump(checkpoint._plain(cfg), sort_keys=False)
-            for k in ("newton_iterations", "substeps", "wall_time_s"):
+            for k in ("newton_iterations", "substeps", "wall_time_s", "cpu_time_s"):
                 if k in f.attrs:
                     del f.attrs[k]
         w0, c0 = time.perf_counter(), time.process_time()
