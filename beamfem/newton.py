@@ -140,6 +140,7 @@ class System:
     limit: object = None
     stresses: object = None
     sweep: object = None
+    border: object = None
 
 
 _observers = []  # callbacks of ``observe``
@@ -167,12 +168,16 @@ def newton(problem, settings=NewtonSettings(), counters=None, mixed=False, redo_
     failed ones included, and ``mixed_restarts``.
     """
     counters = {} if counters is None else counters
+    border = getattr(problem, "border", None)
     if mixed:
         saved = problem.state()
+        load = None if border is None else border.load_factor
         try:
             return _attempt(problem, settings, counters, problem.stresses)
         except (MixedStall, NewtonFailure) as err:
             problem.set_state(saved)
+            if border is not None:
+                border.set_load_factor(load)
             if not redo_ordinary:
                 raise NewtonFailure(f"mixed Newton: {err}") from None
             counters["mixed_restarts"] = counters.get("mixed_restarts", 0) + 1
@@ -220,6 +225,8 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
     """Iterate ``u <- u + du`` with ``K du = -R`` until converged (module docstring)."""
     masks, solver, limit = problem.masks, problem.solver, problem.limit
     sweep = problem.sweep if settings.rt_sweeps > 0 else None
+    border = getattr(problem, "border", None)
+    first = 0 if border is None else 1
     if hasattr(solver, "start_solve"):
         solver.start_solve()
     fixed = masks[2]
@@ -238,18 +245,24 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
                 callback(it, rn, target)
             if not np.isfinite(rn):
                 raise NewtonFailure(f"non-finite residual at iteration {it}")
-            if rn <= target and (it == 0 or inc <= settings.tol_inc):
+            # displacement control: the prescribed displacement is part of the solution
+            on_path = border is None or abs(border.gap()) <= settings.tol_inc
+            if rn <= target and (it == 0 or inc <= settings.tol_inc) and on_path:
                 break
-            if rn <= target and settings.estimate_increment and tangents > 0 and _estimate_small(solver, R, free,
-                                                                                                 settings.tol_inc):
+            if (rn <= target and settings.estimate_increment and border is None and tangents > 0
+                    and _estimate_small(solver, R, free, settings.tol_inc)):
                 break
-            if inc <= settings.tol_stall * problem.length and rn <= settings.stall_factor * target:
+            if inc <= settings.tol_stall * problem.length and rn <= settings.stall_factor * target and on_path:
                 break
-            r0 = rn if r0 is None else r0
-            best = min(best, rn) if it > 0 else best
-            if rn > settings.diverge_factor * max(r0, target):
+            # the reference of the divergence and progress tests: the start, or with a border the
+            # first iterate (the start is an equilibrium off the prescribed displacement)
+            if it == first:
+                r0 = rn
+            elif it > first:
+                best = min(best, rn)
+            if r0 is not None and rn > settings.diverge_factor * max(r0, target):
                 raise NewtonFailure(f"residual diverged to {rn:.3g} at iteration {it}")
-            if settings.stall_after is not None and it >= settings.stall_after and best >= r0:
+            if settings.stall_after is not None and r0 is not None and it >= settings.stall_after and best >= r0:
                 raise NewtonFailure(f"no progress in {it} iterations (residual {rn:.3e}, never below the "
                                     f"start's {r0:.3e})")
             if it == settings.max_iter:
@@ -266,10 +279,18 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
                 _factorize(solver, K, free)
             du = _solve(solver, -R, free)
             r_last = rn
-            if not np.all(np.isfinite(du)):
+            dlam = 0.0
+            if border is not None:
+                du, dlam = border.bordered(du, _solve(solver, border.load, free))
+            if not np.all(np.isfinite(du)) or not np.isfinite(dlam):
                 raise NewtonFailure(f"linear solve gave non-finite increment at iteration {it}")
             if limit is not None:
+                big = float(np.abs(du).max(initial=0.0))
                 du = limit(du)
+                if border is not None and big > 0.0:  # the load factor scaled with the increment
+                    dlam *= float(np.abs(du).max(initial=0.0)) / big
+            if border is not None:
+                border.set_load_factor(border.load_factor + dlam)
             apply_increment(du)
             applied += 1
             R, _ = evaluate(False)
