@@ -22,7 +22,15 @@ callables):
 * ``stresses``: None or the problem's ``mixed.MixedStresses`` (its ``evaluate`` reads
   ``stresses.of(i)`` for the tangent), used by ``newton(..., mixed=True)``;
 * ``sweep``: None or ``sweep(K, R, du, n, fresh) -> (R, du)``, the position/tangent sweeps below,
-  used when ``settings.rt_sweeps`` > 0.
+  used when ``settings.rt_sweeps`` > 0;
+* ``border`` (optional): None or a displacement control (``path_following.LoadPointControl``):
+  the load's force is then an unknown and a point's displacement prescribed, the bordered system
+  solved with K's factors and a second solve ``K^-1 f`` per iteration (``border.bordered``), the
+  force updated with the increment (``border.set_load_factor``), restored with the state when a
+  mixed attempt is redone.  Convergence then also needs the prescribed displacement within
+  ``tol_inc`` (``border.gap()``), the estimated-increment test is not used, and the divergence and
+  progress tests start from the first iterate (the start is an equilibrium off the prescribed
+  displacement).
 
 Convergence needs both ``||R_free||_2 <= tol_res * scale`` (``scale`` a force norm of the problem)
 and ``||du||_inf <= tol_inc`` (um / rad) of the last increment, as 4C's TOLRES / TOLDISP do; a state

@@ -66,7 +66,8 @@ class PathSteps:
     """Step control of ``to_force``: the first and the largest displacement step (um), the
     growth after an easy solve (at most ``easy`` Newton iterations) and the cut after a failed one,
     the smallest step, the steps allowed, and the force tolerance of the landing (a fraction of the
-    force to go)."""
+    force to go); ``stop_at_limit``: a fall of the force along the path (a limit point of the load,
+    past which a dead load jumps) ends the path with ``LimitPoint``."""
     first: float = 0.1
     max_step: float = 0.4
     grow: float = 2.0
@@ -75,6 +76,12 @@ class PathSteps:
     min_step: float = 1e-4
     max_steps: int = 40
     land_rtol: float = 0.02
+    stop_at_limit: bool = False
+
+
+class LimitPoint(NewtonFailure):
+    """The force fell along the path (``PathSteps.stop_at_limit``): past a limit point a dead load
+    leaves the path, and its equilibrium is that of the jump, not the path's."""
 
 
 @dataclass
@@ -93,7 +100,8 @@ def to_force(solve, control, F, steps, state, set_state, counted=None):
     """Step the prescribed displacement of ``control`` until its force reaches ``F`` (pN) within
     ``steps.land_rtol`` of the force to go, from the current state (an equilibrium at
     ``control.load_factor`` < F); returns ``Followed`` (the state then there) or raises
-    ``NewtonFailure`` (the state and force restored to the start's).
+    ``NewtonFailure`` (the state and force restored to the start's; ``LimitPoint`` where the force
+    falls along the path, with ``steps.stop_at_limit``).
 
     solve(control) -> Newton iterations of the displacement-controlled solve at ``control.target``
     (raising ``NewtonFailure``); state() / set_state(s): the problem's state; counted(): the
@@ -134,6 +142,11 @@ def to_force(solve, control, F, steps, state, set_state, counted=None):
         out.iterations += k
         out.steps += 1
         d_new, F_new = control.target, control.load_factor
+        if steps.stop_at_limit and (F_new - Fd) * (d_new - d) < 0:
+            set_state(start)
+            control.set_load_factor(F0)
+            raise LimitPoint(f"displacement control: the force falls from {Fd:.6g} to {F_new:.6g} pN between "
+                             f"d = {d:.6g} and {d_new:.6g} um: a limit point of the load")
         if abs(F_new - F) <= steps.land_rtol * abs(go):
             out.force, out.displacement = F_new, d_new
             return out

@@ -27,6 +27,9 @@ FOLD_CUTS = 3  # step cuts at a level before folded iterates send the pull to re
 # waypoint: only the path's neighbourhood matters there, the level itself is solved to tol_res
 PATH_TOL = 1e-3
 PATH_MAX_ITER = 8  # Newton iterations of a waypoint: one that needs more is cheaper cut in half
+# past a limit point of the load a dead load jumps: the relaxation finds where (the path would
+# give the first state at F past it, another equilibrium, and cost more: docs/benchmarks.md 35)
+PATH_STEPS = path_following.PathSteps(stop_at_limit=True)
 
 
 def _static_levels(setup, mech, f_unit, rec, bar, label="", warm=(), start=0):
@@ -131,8 +134,9 @@ class _LevelHooks:
 
     def follow(self, trial):
         """The level reached by load-point displacement control from the state at ``trial.start``
-        (``beamfem.path_following.to_force``: waypoints solved to ``PATH_TOL``), then solved at F
-        under the dead load; its Newton iterations, or None (the state and load restored)."""
+        (``beamfem.path_following.to_force``: waypoints solved to ``PATH_TOL``; a fall of the force
+        along the path, a limit point, ends it), then solved at F under the dead load; its Newton
+        iterations, or None (the state and load restored)."""
         setup, mech, p = self.setup, self.mech, self.p
         m, v = setup.model, self.f_unit_direction()
         start = m.state()
@@ -150,9 +154,12 @@ class _LevelHooks:
                                       tol_inc=PATH_TOL, border=control)
         control = path_following.LoadPointControl(self.f_unit, measure, set_force, trial.start)
         try:
-            out = path_following.to_force(solve, control, self.F, path_following.PathSteps(), m.state, m.set_state)
+            out = path_following.to_force(solve, control, self.F, PATH_STEPS, m.state, m.set_state)
             set_force(self.F)
-            return out.iterations + mech.newton_static(p["regularization_time"], self.F, p["tol_res"], p["max_iter"],
+            # within the landing tolerance of F on a path of rising force: a few iterations, or
+            # the dead load is not stable there and the cuts and the relaxation decide
+            return out.iterations + mech.newton_static(p["regularization_time"], self.F, p["tol_res"],
+                                                       PATH_MAX_ITER, redo_ordinary=False,
                                                        stall_after=p["stall_after"])
         except NewtonFailure:
             m.set_state(start)

@@ -147,3 +147,20 @@ def test_a_level_reached_by_displacement_control_is_the_load_controlled_equilibr
         assert rn <= setup.p["tol_res"] * 5.0
         b = setup.model.node_boundary
         np.testing.assert_allclose(setup.model.node_r[b], r_direct[b], rtol=0, atol=1e-7)
+
+
+def test_stop_at_limit_ends_the_path_where_the_force_falls():
+    """With ``stop_at_limit`` the path towards 0.9 pN ends with ``LimitPoint`` once a step passes
+    the maximum 0.636 pN (the force falls between two waypoints), the start restored; below the
+    maximum (0.5 pN) it lands as without."""
+    u, system, control = _system()
+
+    def solve(c):
+        return newton(system, NewtonSettings(tol_res=1e-10, tol_inc=1e-10, max_iter=30))
+    steps = PF.PathSteps(first=0.1, stop_at_limit=True)
+    with pytest.raises(PF.LimitPoint, match="the force falls from 0.6"):
+        PF.to_force(solve, control, 0.9, steps, system.state, system.set_state)
+    np.testing.assert_array_equal(u, [0.0, 0.0])
+    assert control.load_factor == 0.0
+    out = PF.to_force(solve, control, 0.5, steps, system.state, system.set_state)
+    assert abs(out.force - 0.5) <= steps.land_rtol * 0.5 and u[0] < X_MAX
