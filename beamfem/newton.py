@@ -22,15 +22,7 @@ callables):
 * ``stresses``: None or the problem's ``mixed.MixedStresses`` (its ``evaluate`` reads
   ``stresses.of(i)`` for the tangent), used by ``newton(..., mixed=True)``;
 * ``sweep``: None or ``sweep(K, R, du, n, fresh) -> (R, du)``, the position/tangent sweeps below,
-  used when ``settings.rt_sweeps`` > 0;
-* ``border`` (optional): None or a displacement control (``path_following.LoadPointControl``):
-  the load's force is then an unknown and a point's displacement prescribed, the bordered system
-  solved with K's factors and a second solve ``K^-1 f`` per iteration (``border.bordered``), the
-  force updated with the increment (``border.set_load_factor``), restored with the state when a
-  mixed attempt is redone.  Convergence then also needs the prescribed displacement within
-  ``tol_inc`` (``border.gap()``), the estimated-increment test is not used, and the divergence and
-  progress tests start from the first iterate (the start is an equilibrium off the prescribed
-  displacement).
+  used when ``settings.rt_sweeps`` > 0.
 
 Convergence needs both ``||R_free||_2 <= tol_res * scale`` (``scale`` a force norm of the problem)
 and ``||du||_inf <= tol_inc`` (um / rad) of the last increment, as 4C's TOLRES / TOLDISP do; a state
@@ -148,7 +140,6 @@ class System:
     limit: object = None
     stresses: object = None
     sweep: object = None
-    border: object = None
 
 
 _observers = []  # callbacks of ``observe``
@@ -176,16 +167,12 @@ def newton(problem, settings=NewtonSettings(), counters=None, mixed=False, redo_
     failed ones included, and ``mixed_restarts``.
     """
     counters = {} if counters is None else counters
-    border = getattr(problem, "border", None)
     if mixed:
         saved = problem.state()
-        load = None if border is None else border.load_factor
         try:
             return _attempt(problem, settings, counters, problem.stresses)
         except (MixedStall, NewtonFailure) as err:
             problem.set_state(saved)
-            if border is not None:
-                border.set_load_factor(load)
             if not redo_ordinary:
                 raise NewtonFailure(f"mixed Newton: {err}") from None
             counters["mixed_restarts"] = counters.get("mixed_restarts", 0) + 1
@@ -233,8 +220,6 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
     """Iterate ``u <- u + du`` with ``K du = -R`` until converged (module docstring)."""
     masks, solver, limit = problem.masks, problem.solver, problem.limit
     sweep = problem.sweep if settings.rt_sweeps > 0 else None
-    border = getattr(problem, "border", None)
-    first = 0 if border is None else 1
     if hasattr(solver, "start_solve"):
         solver.start_solve()
     fixed = masks[2]
@@ -253,24 +238,18 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
                 callback(it, rn, target)
             if not np.isfinite(rn):
                 raise NewtonFailure(f"non-finite residual at iteration {it}")
-            # displacement control: the prescribed displacement is part of the solution
-            on_path = border is None or abs(border.gap()) <= settings.tol_inc
-            if rn <= target and (it == 0 or inc <= settings.tol_inc) and on_path:
+            if rn <= target and (it == 0 or inc <= settings.tol_inc):
                 break
-            if (rn <= target and settings.estimate_increment and border is None and tangents > 0
-                    and _estimate_small(solver, R, free, settings.tol_inc)):
+            if rn <= target and settings.estimate_increment and tangents > 0 and _estimate_small(solver, R, free,
+                                                                                                 settings.tol_inc):
                 break
-            if inc <= settings.tol_stall * problem.length and rn <= settings.stall_factor * target and on_path:
+            if inc <= settings.tol_stall * problem.length and rn <= settings.stall_factor * target:
                 break
-            # the reference of the divergence and progress tests: the start, or with a border the
-            # first iterate (the start is an equilibrium off the prescribed displacement)
-            if it == first:
-                r0 = rn
-            elif it > first:
-                best = min(best, rn)
-            if r0 is not None and rn > settings.diverge_factor * max(r0, target):
+            r0 = rn if r0 is None else r0
+            best = min(best, rn) if it > 0 else best
+            if rn > settings.diverge_factor * max(r0, target):
                 raise NewtonFailure(f"residual diverged to {rn:.3g} at iteration {it}")
-            if settings.stall_after is not None and r0 is not None and it >= settings.stall_after and best >= r0:
+            if settings.stall_after is not None and it >= settings.stall_after and best >= r0:
                 raise NewtonFailure(f"no progress in {it} iterations (residual {rn:.3e}, never below the "
                                     f"start's {r0:.3e})")
             if it == settings.max_iter:
@@ -287,18 +266,10 @@ def _iterate(problem, evaluate, apply_increment, settings, counters):
                 _factorize(solver, K, free)
             du = _solve(solver, -R, free)
             r_last = rn
-            dlam = 0.0
-            if border is not None:
-                du, dlam = border.bordered(du, _solve(solver, border.load, free))
-            if not np.all(np.isfinite(du)) or not np.isfinite(dlam):
+            if not np.all(np.isfinite(du)):
                 raise NewtonFailure(f"linear solve gave non-finite increment at iteration {it}")
             if limit is not None:
-                big = float(np.abs(du).max(initial=0.0))
                 du = limit(du)
-                if border is not None and big > 0.0:  # the load factor scaled with the increment
-                    dlam *= float(np.abs(du).max(initial=0.0)) / big
-            if border is not None:
-                border.set_load_factor(border.load_factor + dlam)
             apply_increment(du)
             applied += 1
             R, _ = evaluate(False)

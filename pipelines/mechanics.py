@@ -161,12 +161,11 @@ class Mechanics:
                 self.worst_rotation = a
 
     def _newton(self, evaluate, scale, tol_res, max_iter, redo_ordinary=True, tol_inc=None, reuse_first=False,
-                stall_after=None, border=None):
+                stall_after=None):
         """``beamfem.newton.newton`` on ``evaluate`` with this network's masks, solver, limit and
         (if ``mixed``) mixed stresses; iterations or NewtonFailure.  ``reuse_first`` (with
         ``reuse_factors``): the solve's first tangent on the last solve's factors;
-        ``stall_after``: ``NewtonSettings.stall_after``; ``border``: a
-        ``path_following.LoadPointControl`` (the load's force an unknown)."""
+        ``stall_after``: ``NewtonSettings.stall_after``."""
         settings = NewtonSettings(tol_res=tol_res, tol_inc=self.tol_inc if tol_inc is None else tol_inc,
                                   max_iter=max_iter,
                                   reuse_factorization=self.reuse_factors, reuse_below=REUSE_BELOW,
@@ -174,23 +173,19 @@ class Mechanics:
                                   reuse_first=self.reuse_factors and reuse_first, stall_after=stall_after)
         m = self.model
         system = System(evaluate, self._apply, m.state, m.set_state, self.masks, self.solver, scale,
-                        self.length, self._limit, self.stresses, border=border)
+                        self.length, self._limit, self.stresses)
         return newton(system, settings, self.counters, mixed=self.mixed, redo_ordinary=redo_ordinary)
 
     # --- solvers -----------------------------------------------------------------------------
 
-    def newton_static(self, h, scale, tol_res, max_iter=25, redo_ordinary=True, stall_after=None, tol_inc=None,
-                      border=None):
+    def newton_static(self, h, scale, tol_res, max_iter=25, redo_ordinary=True, stall_after=None):
         """Regularized Newton (iteration matrix K + C/h, residual R_static); iterations or NewtonFailure.
 
         ``redo_ordinary``: a failed mixed solve is redone with ordinary Newton from its start (else
         its failure is the solve's); ``stall_after``: an attempt whose residual has not once fallen
-        below its start's after that many updates fails there (``NewtonSettings.stall_after``);
-        ``tol_inc``: the increment test (None: this network's); ``border``: displacement control
-        (``beamfem.path_following.LoadPointControl``, which sets ``external``)."""
+        below its start's after that many updates fails there (``NewtonSettings.stall_after``)."""
         return self._newton(lambda tangent=True: self._evaluate(None, h, tangent, anchored=False),
-                            scale, tol_res, max_iter, redo_ordinary, stall_after=stall_after, tol_inc=tol_inc,
-                            border=border)
+                            scale, tol_res, max_iter, redo_ordinary, stall_after=stall_after)
 
     def step(self, dt, scale, tol_res, max_iter=25, tol_inc=1e-9, redo_ordinary=True, reuse_first=False):
         """One implicit Euler step of the damped dynamics (no noise); iterations or NewtonFailure.

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from beamfem import continuation, path_following, post
+from beamfem import continuation
 from beamfem.newton import NewtonFailure
 from beamfem.static import ConvergenceError  # the CLI maps it to exit code 1
 from pipelines import finish_checks, pull_record
@@ -23,13 +23,6 @@ class PullError(ConvergenceError):
 
 FOLD_LIMIT = 2.8  # rad: an iterate this close to the pi limit of the triad interpolation
 FOLD_CUTS = 3  # step cuts at a level before folded iterates send the pull to refinement
-# residual (relative to the level's force) and increment (um, rad) of a displacement-controlled
-# waypoint: only the path's neighbourhood matters there, the level itself is solved to tol_res
-PATH_TOL = 1e-3
-PATH_MAX_ITER = 8  # Newton iterations of a waypoint: one that needs more is cheaper cut in half
-# past a limit point of the load a dead load jumps: the relaxation finds where (the path would
-# give the first state at F past it, another equilibrium, and cost more: docs/benchmarks.md 35)
-PATH_STEPS = path_following.PathSteps(stop_at_limit=True)
 
 
 def _static_levels(setup, mech, f_unit, rec, bar, label="", warm=(), start=0):
@@ -102,7 +95,6 @@ class _LevelHooks:
     def __init__(self, setup, mech, f_unit, F, label, guess):
         self.setup, self.mech, self.f_unit, self.F, self.label, self.guess = setup, mech, f_unit, F, label, guess
         self.p = setup.p
-        self.followed = not self.p["path_following"]  # displacement control is tried once per level
 
     def attempt(self, trial):
         p = self.p
@@ -123,52 +115,9 @@ class _LevelHooks:
             if got is not None:
                 return got
             self.mech.external = trial.value * self.f_unit
-        if not self.followed:
-            self.followed = True
-            got = self.follow(trial)
-            if got is not None:
-                return got
         if self.folded() and trial.cuts + 1 >= FOLD_CUTS:
             self.fold_error(trial, err)
         return None
-
-    def follow(self, trial):
-        """The level reached by load-point displacement control from the state at ``trial.start``
-        (``beamfem.path_following.to_force``: waypoints solved to ``PATH_TOL``; a fall of the force
-        along the path, a limit point, ends it), then solved at F under the dead load; its Newton
-        iterations, or None (the state and load restored)."""
-        setup, mech, p = self.setup, self.mech, self.p
-        m, v = setup.model, self.f_unit_direction()
-        start = m.state()
-
-        def measure():
-            return float((post.point_values(m, setup.element, setup.xi)["position"] - setup.load_point0) @ v)
-
-        def set_force(F):
-            mech.external = F * self.f_unit
-
-        def solve(control):
-            # a waypoint that the mixed Newton cannot solve is cut, not redone: a shorter step is cheaper
-            return mech.newton_static(p["regularization_time"], max(control.load_factor, self.F), PATH_TOL,
-                                      PATH_MAX_ITER, redo_ordinary=False, stall_after=p["stall_after"],
-                                      tol_inc=PATH_TOL, border=control)
-        control = path_following.LoadPointControl(self.f_unit, measure, set_force, trial.start)
-        try:
-            out = path_following.to_force(solve, control, self.F, PATH_STEPS, m.state, m.set_state)
-            set_force(self.F)
-            # within the landing tolerance of F on a path of rising force: a few iterations, or
-            # the dead load is not stable there and the cuts and the relaxation decide
-            return out.iterations + mech.newton_static(p["regularization_time"], self.F, p["tol_res"],
-                                                       PATH_MAX_ITER, redo_ordinary=False,
-                                                       stall_after=p["stall_after"])
-        except NewtonFailure:
-            m.set_state(start)
-            set_force(trial.value)
-            return None
-
-    def f_unit_direction(self):
-        """The unit vector of the load's force (the load point's displacement is measured along it)."""
-        return self.setup.force_direction
 
     def fold_error(self, trial, err):
         """Neither smaller steps nor relaxation can help: refine."""

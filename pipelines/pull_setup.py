@@ -167,9 +167,6 @@ class PullSetup:
             carry(self.model, self.net.crosslinks, self.path, self.reference_state)
 
     def unit_force_vector(self, direction):
-        """(v, f): the unit vector of ``direction`` and the unit point force along it spread over
-        the DOFs; v is kept as ``force_direction`` (the load point's displacement is measured along
-        it by the pull's displacement control)."""
-        v = self.force_direction = direction_vector(direction, self.tangent)
+        v = direction_vector(direction, self.tangent)
         f, _ = external_forces(self.model, [PointLoad(self.element, self.xi, v, np.zeros(3))], 1.0)
         return v, f

@@ -231,9 +231,6 @@ class NumericsPull(Section):
     refine_rounds: Int = key(3, "adaptive refinement reruns of a level that folds an element", ge=0)
     refine_psi: Num = key(1.0, "filaments with |Psi| above this are refined", "rad", gt=0)
     relax_after_cuts: Int = key(1, "cuts of a load increment before the pseudo-time relaxation", ge=0)
-    path_following: Bool = key(True, "a level whose first load step fails is reached by load-point displacement "
-                               "control (beamfem.path_following) before any cut or relaxation, then solved at its "
-                               "force")
     newton: NEWTON = key("mixed", NEWTON_DOC)
     reuse_factors: Bool = key(True, REUSE_DOC)
     redo_ordinary: Literal["always", "first", "never"] = key(
