@@ -46,23 +46,8 @@ def main(argv=None):
     ap.add_argument("--trace", action="store_true", help="print every attempt of the level")
     a = ap.parse_args(argv)
 
-    from beamfem import runtime
-    runtime.configure()
     from pipelines import pull_continuation as PC
-    from pipelines import pull_refine as PR
-    from pipelines import pull_setup as PS
-    from pipelines.equilibrate import load_network
-    net, _, _ = load_network(a.equilibrated, "equilibrate", {"pull": a.set})
-    setup = PS.PullSetup(net)
-    if setup.p["refine_near"]:
-        setup = PR.locally_refined_setup(setup, setup.p["refine_near"])
-    mech = setup.mechanics()
-    mech.watch_rotations = True
-    _, f = setup.unit_force_vector(a.direction)
-    prev = 0.0
-    for F in [F for F in setup.p["levels"] if F <= a.before]:
-        PC._reach_level(setup, mech, f, prev, F, "")
-        prev = F
+    setup, mech, _, f, prev = continued(a.equilibrated, {"pull": a.set}, a.direction, a.before)
     start = setup.model.state()
     base_p = dict(setup.p)
     if a.trace:
@@ -91,6 +76,30 @@ def main(argv=None):
         rn, _ = mech.residual_norms()
         print(f"{name:12s} {mech.counters.get('iterations', 0):10d} {mech.counters.get('tangents', 0):8d} "
               f"{cpu:7.1f} {rn:9.2e} {np.abs(r - ref).max():11.2e}", flush=True)
+
+
+def continued(equilibrated, config, direction, before):
+    """The pull set-up of ``equilibrated`` (with ``config``; refined near the load as the pull
+    stage does) continued along ``direction`` with the pull's own continuation through its levels
+    up to ``before`` pN: (setup, mechanics, unit vector, unit force vector, the last level)."""
+    from beamfem import runtime
+    runtime.configure()
+    from pipelines import pull_continuation as PC
+    from pipelines import pull_refine as PR
+    from pipelines import pull_setup as PS
+    from pipelines.equilibrate import load_network
+    net, _, _ = load_network(equilibrated, "equilibrate", config)
+    setup = PS.PullSetup(net)
+    if setup.p["refine_near"]:
+        setup = PR.locally_refined_setup(setup, setup.p["refine_near"])
+    mech = setup.mechanics()
+    mech.watch_rotations = True
+    v, f = setup.unit_force_vector(direction)
+    prev = 0.0
+    for F in [F for F in setup.p["levels"] if F <= before]:
+        PC._reach_level(setup, mech, f, prev, F, "")
+        prev = F
+    return setup, mech, v, f, prev
 
 
 def trace_attempts():

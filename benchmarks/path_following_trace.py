@@ -41,23 +41,14 @@ def main(argv=None):
         from beamfem import path_following as PF
     except ImportError:
         sys.exit("beamfem.path_following is not in this checkout: put a worktree of commit 6888f7c on PYTHONPATH")
-    from beamfem import newton as NW, post, runtime
+    from beamfem import newton as NW, post
     from beamfem.linsolve.pardiso import PardisoSolver
-    from pipelines import pull_continuation as PC, pull_refine as PR, pull_setup as PS
-    from pipelines.equilibrate import load_network
-    runtime.configure()
-    net, _, _ = load_network(a.equilibrated, "equilibrate", a.set)
-    setup = PS.PullSetup(net)
-    if setup.p["refine_near"]:
-        setup = PR.locally_refined_setup(setup, setup.p["refine_near"])
-    mech = setup.mechanics()
-    mech.watch_rotations = True
-    v, f = setup.unit_force_vector(a.direction)
+    from pipelines import pull_continuation as PC
+    # after the packages of PYTHONPATH's checkout are imported: bench_hard_level puts this
+    # repository first on sys.path
+    from bench_hard_level import continued
+    setup, mech, v, f, prev = continued(a.equilibrated, a.set, a.direction, a.before)
     p, m = setup.p, setup.model
-    prev = 0.0
-    for F in [F for F in p["levels"] if F <= a.before]:
-        PC._reach_level(setup, mech, f, prev, F, "")
-        prev = F
     start = m.state()
 
     def g():
