@@ -8,7 +8,7 @@ The paper's protocol (:289-304), config section ``pull``, its solver tuning unde
            prerefine: 0, refine_near: []}
     numerics:
       pull: {tol_res: 1.0e-8, max_iter: 25, max_cuts: 12, relax_steps: 2000, regularization_time: 1.0e4,
-             prune: true, refine_rounds: 3, refine_psi: 1.0, relax_after_cuts: 1, newton: mixed,
+             prune: true, refine_rounds: 3, refine_psi: 1.0, relax_after_cuts: 0, newton: mixed,
              reuse_factors: true, redo_ordinary: first, relax_step_max_iter: 8, relax_step_rtol: 0.1}
 
 * **Periodicity removed.**  Positions are stored unwrapped, so every filament is a continuous curve;
@@ -40,7 +40,7 @@ The paper's protocol (:289-304), config section ``pull``, its solver tuning unde
   100 pN, 1, 2, ..., 100 at the paper's ``ramp_time`` 1 s and ``dt`` 0.01 s, as the paper records it).  ``mode: static`` (default): load continuation through the levels, each
   level a regularized Newton solve (iteration matrix ``K + C/regularization_time``, exact static
   residual; ``pipelines/mechanics.py``) from the previous level, the increment halved on failure
-  (``relax_after_cuts`` = 1 time, at most ``max_cuts``), then a pseudo-time relaxation (past a
+  ``relax_after_cuts`` times (default 0, at most ``max_cuts``), then a pseudo-time relaxation (past a
   limit point smaller load steps cannot help; its steps solved to ``relax_step_rtol`` = 0.1 of the
   static residual at their start, folded iterates ending it for the refinement round); converged
   when the static residual's 2-norm is below ``tol_res * F``.  ``mode: dynamic``: the paper's ramp, the force rising

@@ -230,7 +230,8 @@ class NumericsPull(Section):
     prune: Bool = key(True, "load-free parts left out of the static solve and carried rigidly (exact)")
     refine_rounds: Int = key(3, "adaptive refinement reruns of a level that folds an element", ge=0)
     refine_psi: Num = key(1.0, "filaments with |Psi| above this are refined", "rad", gt=0)
-    relax_after_cuts: Int = key(1, "cuts of a load increment before the pseudo-time relaxation", ge=0)
+    relax_after_cuts: Int = key(0, "cuts of a load increment before the pseudo-time relaxation (0: a level whose "
+                                "load step fails is relaxed at once; docs/benchmarks.md section 17)", ge=0)
     newton: NEWTON = key("mixed", NEWTON_DOC)
     reuse_factors: Bool = key(True, REUSE_DOC)
     redo_ordinary: Literal["always", "first", "never"] = key(
